@@ -1,0 +1,6 @@
+//! generic blocks.
+
+use ctrlgraph_core::Registry;
+
+/// Registers the family's kinds.
+pub fn register(_r: &mut Registry) {}

@@ -1,0 +1,20 @@
+//! `ctrlgraph-blocks`: the block library and its registry.
+//!
+//! Families (one folder each in `src/`): `generic` (sources, math, routing, discrete dynamics), `control`
+//! (LQR, RLQR, PID, feedback linearisation, input maps), `quad` (Bebop 2 model, plant, wind, trajectory).
+//! A new block is one file in its family folder plus one `register` line in the family's `mod.rs`.
+
+pub mod control;
+pub mod generic;
+pub mod quad;
+
+use ctrlgraph_core::Registry;
+
+/// A registry holding every block kind of the library.
+pub fn registry() -> Registry {
+    let mut r = Registry::new();
+    generic::register(&mut r);
+    control::register(&mut r);
+    quad::register(&mut r);
+    r
+}

@@ -1,0 +1,231 @@
+//! The `Block` trait every block kind implements, its port declarations, and the views through which a block reads
+//! its inputs and writes its outputs during a tick.
+//!
+//! A block is two-phase, as in Simulink and Drake: [`Block::output`] computes outputs from state and, for inputs
+//! declared `feedthrough`, from this tick's inputs; [`Block::update`] then advances the state with this tick's
+//! inputs. Feedback through a block without feedthrough (a plant, a unit delay) is therefore legal, and a cycle of
+//! feedthrough ports is an algebraic loop.
+
+use crate::shape::Shape;
+use dyn_clone::DynClone;
+
+/// The shape a port declares: fixed, or inferred from the wire connected to it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PortShape {
+    /// A shape known from the block's parameters.
+    Fixed(Shape),
+    /// Taken from whatever is wired to it (inputs) or decided by [`Block::infer`] (outputs).
+    Inferred,
+}
+
+/// Declaration of one input or output port.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PortSpec {
+    /// Port name as written in wires (`block.name`).
+    pub name: String,
+    /// Declared shape.
+    pub shape: PortShape,
+    /// Quantity/unit tag (`"m"`, `"m/s"`, `"N"`, `"cmd"`…); two tagged ends of a wire must agree.
+    pub unit: Option<&'static str>,
+    /// Inputs only: this input is read by [`Block::output`] (direct feedthrough).
+    pub feedthrough: bool,
+    /// Inputs only: the port may be left unconnected (it then reads zeros).
+    pub optional: bool,
+    /// One-line description for the block catalog.
+    pub doc: &'static str,
+}
+
+impl PortSpec {
+    /// A required input with direct feedthrough.
+    pub fn input(name: &str, shape: Shape) -> Self {
+        PortSpec {
+            name: name.to_string(),
+            shape: PortShape::Fixed(shape),
+            unit: None,
+            feedthrough: true,
+            optional: false,
+            doc: "",
+        }
+    }
+    /// An output.
+    pub fn output(name: &str, shape: Shape) -> Self {
+        PortSpec {
+            feedthrough: false,
+            ..PortSpec::input(name, shape)
+        }
+    }
+    /// A port whose shape is inferred from its connection.
+    pub fn inferred(mut self) -> Self {
+        self.shape = PortShape::Inferred;
+        self
+    }
+    /// Marks an input as read only by `update` (no direct feedthrough).
+    pub fn no_feedthrough(mut self) -> Self {
+        self.feedthrough = false;
+        self
+    }
+    /// Marks an input as optional (reads zeros when unconnected).
+    pub fn optional(mut self) -> Self {
+        self.optional = true;
+        self
+    }
+    /// Attaches a unit tag.
+    pub fn unit(mut self, unit: &'static str) -> Self {
+        self.unit = Some(unit);
+        self
+    }
+    /// Attaches a catalog description.
+    pub fn doc(mut self, doc: &'static str) -> Self {
+        self.doc = doc;
+        self
+    }
+}
+
+/// Everything a block declares about itself.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct BlockSpec {
+    /// Input ports, in index order.
+    pub inputs: Vec<PortSpec>,
+    /// Output ports, in index order.
+    pub outputs: Vec<PortSpec>,
+}
+
+/// Timing of the current step, as seen by one block.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tick {
+    /// Base-tick index since the start of the run.
+    pub index: u64,
+    /// Time of this tick, `index * base_period`, in seconds.
+    pub t: f64,
+    /// The block's own period (`every × base period`), in seconds.
+    pub dt: f64,
+}
+
+/// Location of a signal in the plan's buffer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Slot {
+    /// Offset of the first element.
+    pub offset: usize,
+    /// Number of elements.
+    pub len: usize,
+}
+
+/// Read access to a block's inputs. Each input is a slice of the producer's output: wires copy nothing.
+pub struct Inputs<'a> {
+    pub(crate) head: &'a [f64],
+    pub(crate) tail: &'a [f64],
+    pub(crate) tail_start: usize,
+    pub(crate) slots: &'a [Slot],
+    pub(crate) zeros: &'a [f64],
+}
+
+impl<'a> Inputs<'a> {
+    /// Builds a view over a whole buffer (used for the update phase and by tests of single blocks).
+    pub fn new(buf: &'a [f64], slots: &'a [Slot], zeros: &'a [f64]) -> Self {
+        Inputs {
+            head: buf,
+            tail: &[],
+            tail_start: buf.len(),
+            slots,
+            zeros,
+        }
+    }
+
+    /// Input `i` as a slice. A port wired from the block's own output reads zeros during `output` (only legal for
+    /// inputs without feedthrough, which `output` does not read).
+    #[inline]
+    pub fn get(&self, i: usize) -> &'a [f64] {
+        let s = self.slots[i];
+        let end = s.offset + s.len;
+        if end <= self.head.len() {
+            &self.head[s.offset..end]
+        } else if s.offset >= self.tail_start {
+            &self.tail[s.offset - self.tail_start..end - self.tail_start]
+        } else {
+            &self.zeros[..s.len]
+        }
+    }
+
+    /// Input `i` as a scalar (its first element).
+    #[inline]
+    pub fn scalar(&self, i: usize) -> f64 {
+        self.get(i)[0]
+    }
+
+    /// Input `i` copied into a fixed-size array (its shape was checked at planning time).
+    #[inline]
+    pub fn array<const N: usize>(&self, i: usize) -> [f64; N] {
+        let mut a = [0.0; N];
+        a.copy_from_slice(&self.get(i)[..N]);
+        a
+    }
+
+    /// Number of inputs.
+    pub fn len(&self) -> usize {
+        self.slots.len()
+    }
+
+    /// True when the block has no inputs.
+    pub fn is_empty(&self) -> bool {
+        self.slots.is_empty()
+    }
+}
+
+/// Write access to a block's outputs.
+pub struct Outputs<'a> {
+    pub(crate) buf: &'a mut [f64],
+    pub(crate) slots: &'a [Slot],
+}
+
+impl<'a> Outputs<'a> {
+    /// A view over `buf` where `slots` are relative to `buf` (used by the executor and by tests of single blocks).
+    pub fn new(buf: &'a mut [f64], slots: &'a [Slot]) -> Self {
+        Outputs { buf, slots }
+    }
+
+    /// Output `i` as a mutable slice.
+    #[inline]
+    pub fn get(&mut self, i: usize) -> &mut [f64] {
+        let s = self.slots[i];
+        &mut self.buf[s.offset..s.offset + s.len]
+    }
+
+    /// Writes `v` into output `i`.
+    #[inline]
+    pub fn set(&mut self, i: usize, v: &[f64]) {
+        self.get(i).copy_from_slice(v);
+    }
+
+    /// Writes a scalar into output `i`.
+    #[inline]
+    pub fn set_scalar(&mut self, i: usize, v: f64) {
+        self.get(i)[0] = v;
+    }
+}
+
+/// A block of a diagram. Object-safe and clonable (through `dyn-clone`) so a whole plan can be cloned for parallel
+/// runs. Implementations must not allocate in `output` or `update`.
+pub trait Block: DynClone + Send {
+    /// Port declarations. Called at planning time, never per tick.
+    fn spec(&self) -> BlockSpec;
+
+    /// Called at planning time once the shapes of all inputs are known, for blocks with inferred ports; the block
+    /// fixes its output shapes (so that a later `spec()` returns them) or explains why the inputs are unacceptable.
+    fn infer(&mut self, inputs: &[Shape]) -> Result<(), String> {
+        let _ = inputs;
+        Ok(())
+    }
+
+    /// Computes this tick's outputs from the state and the feedthrough inputs.
+    fn output(&mut self, tick: &Tick, u: &Inputs, y: &mut Outputs);
+
+    /// Advances the state with this tick's inputs. Blocks without state keep the default.
+    fn update(&mut self, tick: &Tick, u: &Inputs) {
+        let _ = (tick, u);
+    }
+
+    /// Restores the initial state (a clone of a fresh plan is equivalent).
+    fn reset(&mut self) {}
+}
+
+dyn_clone::clone_trait_object!(Block);

@@ -1,0 +1,261 @@
+//! Typed block parameters.
+//!
+//! A block's parameters arrive as the RON map written in the diagram (after `$const` substitution). Each block kind
+//! declares its parameter struct with [`params!`](crate::params!), which generates a strict reader (unknown names
+//! rejected, like serde's `deny_unknown_fields`, but reporting every bad parameter at once with the list of valid
+//! names) and the catalog entry (name, type, default, description) from one declaration.
+
+use ron::Value;
+use serde::de::DeserializeOwned;
+
+/// The parameters of one block as written in the diagram, in source order.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ParamMap {
+    /// `(name, value)` pairs.
+    pub entries: Vec<(String, Value)>,
+}
+
+/// One problem with one parameter.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamError {
+    /// The parameter concerned, if any.
+    pub param: Option<String>,
+    /// What is wrong.
+    pub message: String,
+    /// What to do about it.
+    pub hint: Option<String>,
+}
+
+impl ParamError {
+    /// An error about parameter `param`.
+    pub fn new(param: &str, message: impl Into<String>) -> Self {
+        ParamError {
+            param: Some(param.to_string()),
+            message: message.into(),
+            hint: None,
+        }
+    }
+    /// An error about the block as a whole (e.g. inconsistent sizes).
+    pub fn block(message: impl Into<String>) -> Self {
+        ParamError {
+            param: None,
+            message: message.into(),
+            hint: None,
+        }
+    }
+    /// Adds a hint.
+    pub fn hint(mut self, hint: impl Into<String>) -> Self {
+        self.hint = Some(hint.into());
+        self
+    }
+}
+
+/// Catalog description of one parameter.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ParamDoc {
+    /// Parameter name.
+    pub name: &'static str,
+    /// Rust type, as written in the declaration.
+    pub ty: &'static str,
+    /// Default as written in the declaration, `None` when required.
+    pub default: Option<&'static str>,
+    /// Description.
+    pub doc: &'static str,
+}
+
+/// Implemented by parameter structs (normally through [`params!`](crate::params!)).
+pub trait FromParams: Sized {
+    /// Reads and checks the parameters, reporting every problem.
+    fn from_params(p: &ParamMap) -> Result<Self, Vec<ParamError>>;
+    /// Catalog entries.
+    fn docs() -> Vec<ParamDoc>;
+}
+
+/// Blocks without parameters.
+impl FromParams for () {
+    fn from_params(p: &ParamMap) -> Result<Self, Vec<ParamError>> {
+        let mut errs = Vec::new();
+        p.check_unknown(&[], &mut errs);
+        if errs.is_empty() {
+            Ok(())
+        } else {
+            Err(errs)
+        }
+    }
+    fn docs() -> Vec<ParamDoc> {
+        Vec::new()
+    }
+}
+
+impl ParamMap {
+    /// Looks a parameter up by name.
+    pub fn get(&self, name: &str) -> Option<&Value> {
+        self.entries.iter().find(|(k, _)| k == name).map(|(_, v)| v)
+    }
+
+    /// Sets (or overrides) a parameter.
+    pub fn set(&mut self, name: &str, value: Value) {
+        match self.entries.iter_mut().find(|(k, _)| k == name) {
+            Some(e) => e.1 = value,
+            None => self.entries.push((name.to_string(), value)),
+        }
+    }
+
+    /// Removes and returns a parameter.
+    pub fn remove(&mut self, name: &str) -> Option<Value> {
+        let i = self.entries.iter().position(|(k, _)| k == name)?;
+        Some(self.entries.remove(i).1)
+    }
+
+    /// Reports every name not in `known`, suggesting the closest known one.
+    pub fn check_unknown(&self, known: &[&str], errs: &mut Vec<ParamError>) {
+        for (k, _) in &self.entries {
+            if !known.contains(&k.as_str()) {
+                let e = ParamError::new(k, format!("unknown parameter `{k}`"));
+                let hint = match crate::suggest::closest(k, known.iter().copied()) {
+                    Some(s) => format!("did you mean `{s}`? valid parameters: {}", list(known)),
+                    None if known.is_empty() => "this block kind takes no parameters".to_string(),
+                    None => format!("valid parameters: {}", list(known)),
+                };
+                errs.push(e.hint(hint));
+            }
+        }
+    }
+
+    /// Reads parameter `name` as `T`, falling back to `default`; records a missing or ill-typed parameter in `errs`.
+    pub fn take<T: DeserializeOwned>(
+        &self,
+        name: &str,
+        default: Option<T>,
+        ty: &str,
+        errs: &mut Vec<ParamError>,
+    ) -> Option<T> {
+        match self.get(name) {
+            Some(v) => match v.clone().into_rust::<T>() {
+                Ok(t) => Some(t),
+                Err(e) => {
+                    errs.push(
+                        ParamError::new(name, format!("parameter `{name}` is ill-typed: {e}"))
+                            .hint(format!("`{name}` must be a {}", describe_type(ty))),
+                    );
+                    None
+                }
+            },
+            None => match default {
+                Some(d) => Some(d),
+                None => {
+                    errs.push(
+                        ParamError::new(name, format!("missing parameter `{name}`"))
+                            .hint(format!("add `{name}: …` (a {})", describe_type(ty))),
+                    );
+                    None
+                }
+            },
+        }
+    }
+}
+
+fn list(names: &[&str]) -> String {
+    names.join(", ")
+}
+
+/// Plain-words reading of a Rust parameter type, for hints aimed at people who do not read Rust.
+pub fn describe_type(ty: &str) -> String {
+    let t: String = ty.chars().filter(|c| !c.is_whitespace()).collect();
+    match t.as_str() {
+        "f64" => "number".into(),
+        "u32" | "u64" | "usize" => "non-negative integer".into(),
+        "i32" | "i64" => "integer".into(),
+        "bool" => "`true` or `false`".into(),
+        "String" => "string in double quotes".into(),
+        "Vec<f64>" => "list of numbers, e.g. [1.0, 2.0]".into(),
+        "Vec<Vec<f64>>" => "matrix as a list of rows, e.g. [[1.0, 0.0], [0.0, 1.0]]".into(),
+        "Option<f64>" => "number (optional)".into(),
+        "Option<Vec<f64>>" => "list of numbers (optional)".into(),
+        other => format!("`{other}`"),
+    }
+}
+
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __param_default {
+    () => {
+        None
+    };
+    ($d:expr) => {
+        Some($d)
+    };
+}
+
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __param_default_str {
+    () => {
+        None
+    };
+    ($d:expr) => {
+        Some(stringify!($d))
+    };
+}
+
+/// Declares a block's parameter struct, its strict reader and its catalog entries in one place.
+///
+/// ```
+/// ctrlgraph_core::params! {
+///     /// Parameters of a gain.
+///     pub struct GainParams {
+///         /// The gain.
+///         k: f64,
+///         /// An offset added after the gain.
+///         offset: f64 = 0.0,
+///     }
+/// }
+/// ```
+#[macro_export]
+macro_rules! params {
+    (
+        $(#[$meta:meta])*
+        $vis:vis struct $name:ident {
+            $( $(#[doc = $doc:literal])+ $field:ident : $ty:ty $(= $default:expr)? ),* $(,)?
+        }
+    ) => {
+        $(#[$meta])*
+        #[derive(Clone, Debug, PartialEq)]
+        $vis struct $name {
+            $( $(#[doc = $doc])+ pub $field: $ty, )*
+        }
+
+        impl $crate::params::FromParams for $name {
+            fn from_params(
+                p: &$crate::params::ParamMap,
+            ) -> ::core::result::Result<Self, Vec<$crate::params::ParamError>> {
+                let known: &[&str] = &[$(stringify!($field)),*];
+                let mut errs = Vec::new();
+                p.check_unknown(known, &mut errs);
+                $(
+                    let $field: Option<$ty> = p.take::<$ty>(
+                        stringify!($field),
+                        $crate::__param_default!($($default)?),
+                        stringify!($ty),
+                        &mut errs,
+                    );
+                )*
+                if !errs.is_empty() {
+                    return Err(errs);
+                }
+                Ok($name { $( $field: $field.expect("checked above"), )* })
+            }
+
+            fn docs() -> Vec<$crate::params::ParamDoc> {
+                vec![$(
+                    $crate::params::ParamDoc {
+                        name: stringify!($field),
+                        ty: stringify!($ty),
+                        default: $crate::__param_default_str!($($default)?),
+                        doc: concat!($($doc),+).trim_ascii(),
+                    },
+                )*]
+            }
+        }
+    };
+}
