@@ -5,12 +5,47 @@
 //! knows nothing of quadrotors, files other than diagrams, or the outside world.
 
 pub mod block;
+pub mod diag;
+pub mod diagram;
+pub mod exec;
+pub mod flatten;
 pub mod params;
+pub mod plan;
 pub mod registry;
 pub mod shape;
+pub mod source;
 pub mod suggest;
 
 pub use block::{Block, BlockSpec, Inputs, Outputs, PortShape, PortSpec, Slot, Tick};
+pub use diag::{Diagnostic, Diagnostics, SourceFileExt};
+pub use exec::NonFinite;
+pub use flatten::Overrides;
 pub use params::{FromParams, ParamDoc, ParamError, ParamMap};
+pub use plan::Plan;
 pub use registry::{BuildCtx, Registry};
 pub use shape::Shape;
+
+use std::path::Path;
+
+/// Loads, flattens, validates and plans a diagram file in one call.
+pub fn load_plan(
+    path: &Path,
+    reg: &Registry,
+    overrides: &Overrides,
+    seed: u64,
+) -> Result<Plan, Diagnostics> {
+    let flat = flatten::load(path, overrides).map_err(Diagnostics)?;
+    plan::build(&flat, reg, seed).map_err(Diagnostics)
+}
+
+/// Like [`load_plan`] with the top-level text given in memory (subsystems are still read from disk).
+pub fn load_plan_str(
+    path: &Path,
+    text: &str,
+    reg: &Registry,
+    overrides: &Overrides,
+    seed: u64,
+) -> Result<Plan, Diagnostics> {
+    let flat = flatten::load_str(path, text, overrides).map_err(Diagnostics)?;
+    plan::build(&flat, reg, seed).map_err(Diagnostics)
+}

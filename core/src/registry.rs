@@ -45,7 +45,8 @@ impl BuildCtx {
     }
 }
 
-type BuildFn = dyn Fn(&ParamMap, &BuildCtx) -> Result<Box<dyn Block>, Vec<ParamError>> + Send + Sync;
+type BuildFn =
+    dyn Fn(&ParamMap, &BuildCtx) -> Result<Box<dyn Block>, Vec<ParamError>> + Send + Sync;
 
 /// One registered block kind.
 pub struct KindInfo {
@@ -80,7 +81,8 @@ impl KindInfo {
 
 /// Parses `a: 1.0, b: [1, 2]` (the inside of a block's parentheses) into a [`ParamMap`].
 pub fn parse_param_text(text: &str) -> Result<ParamMap, String> {
-    let v: ron::Value = ron::from_str(&format!("{{{}}}", quote_keys(text))).map_err(|e| e.to_string())?;
+    let v: ron::Value =
+        ron::from_str(&format!("{{{}}}", quote_keys(text))).map_err(|e| e.to_string())?;
     let mut p = ParamMap::default();
     if let ron::Value::Map(m) = v {
         for (k, v) in m {

@@ -29,8 +29,15 @@ pub fn closest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) ->
 }
 
 /// Up to `n` candidates ordered by closeness to `name`.
-pub fn nearest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>, n: usize) -> Vec<&'a str> {
-    let mut v: Vec<(usize, &str)> = candidates.into_iter().map(|c| (distance(name, c), c)).collect();
+pub fn nearest<'a>(
+    name: &str,
+    candidates: impl IntoIterator<Item = &'a str>,
+    n: usize,
+) -> Vec<&'a str> {
+    let mut v: Vec<(usize, &str)> = candidates
+        .into_iter()
+        .map(|c| (distance(name, c), c))
+        .collect();
     v.sort();
     v.into_iter().take(n).map(|(_, c)| c).collect()
 }

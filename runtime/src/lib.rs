@@ -1,1 +1,11 @@
-//! runtime
+//! `ctrlgraph` runtime: everything that touches the outside world. I/O adapters ([`adapter`]), scenarios,
+//! running and recording ([`run`]), metrics, drawing ([`dot`]), the block catalog, and a testing API for users'
+//! own diagrams ([`testing`]). The `ctrlgraph` binary is a thin CLI over this library.
+
+pub mod adapter;
+pub mod catalog;
+pub mod dot;
+pub mod metrics;
+pub mod run;
+pub mod scenario;
+pub mod testing;

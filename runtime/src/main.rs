@@ -1,1 +1,219 @@
-fn main() {}
+//! The `ctrlgraph` command line: validate, run, draw and list block diagrams.
+
+use clap::{Parser, Subcommand};
+use ctrlgraph::run::{RunError, RunOptions};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "ctrlgraph",
+    version,
+    about = "Describe a control architecture as a RON block diagram and run it"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Check diagram files; prints every problem with file:line:col and a hint. Exit 0 all valid, 1 any invalid.
+    Validate {
+        /// Diagram files (.ron).
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+    },
+    /// Run a diagram (against the simulated Bebop when it has an `Io` block) and write log.csv + summary.json.
+    Run {
+        /// Diagram file.
+        file: PathBuf,
+        /// Scenario name (graphs/scenarios/NAME.ron) or path; default gusts_turbulence.
+        #[arg(long)]
+        scenario: Option<String>,
+        /// Seed of the (first) run.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Number of runs with seeds seed, seed+1, …; metrics averaged as in spec S9.
+        #[arg(long, default_value_t = 1)]
+        runs: u32,
+        /// Run length in seconds (default: the scenario's, or 10 s without a world).
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Override a parameter or constant: `--set ctrl.alpha=0.3`, `--set alpha=0.3`.
+        #[arg(long = "set", value_name = "ID.PARAM=VALUE")]
+        sets: Vec<String>,
+        /// Record an extra signal (`block.port`), in addition to the diagram's probes.
+        #[arg(long = "probe", value_name = "BLOCK.PORT")]
+        probes: Vec<String>,
+        /// Output folder (default runs/<diagram name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Do not write log.csv.
+        #[arg(long)]
+        no_log: bool,
+    },
+    /// Print the diagram as Graphviz DOT (subsystems as clusters): `ctrlgraph dot f.ron | dot -Tsvg > f.svg`.
+    Dot {
+        /// Diagram file.
+        file: PathBuf,
+    },
+    /// List every block kind with its ports and parameters.
+    Blocks {
+        /// Full Markdown catalog (docs/blocks.md).
+        #[arg(long)]
+        markdown: bool,
+    },
+    /// Improvement I% (spec S9) of a run over a reference run: (1 − MAE/MAE_ref) × 100.
+    Compare {
+        /// Reference run folder (or its summary.json).
+        reference: PathBuf,
+        /// Run folders to compare.
+        #[arg(required = true)]
+        runs: Vec<PathBuf>,
+    },
+}
+
+fn color() -> bool {
+    std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none()
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return if e.use_stderr() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::SUCCESS
+            };
+        }
+    };
+    match cli.cmd {
+        Cmd::Validate { files } => {
+            let mut bad = 0;
+            for f in &files {
+                match ctrlgraph::run::load(f, &[], 0) {
+                    Ok(l) => println!(
+                        "{}: ok ({} blocks, {} wires)",
+                        f.display(),
+                        l.plan.len(),
+                        l.plan.wires().len()
+                    ),
+                    Err(d) => {
+                        bad += 1;
+                        eprint!("{}", d.render(color()));
+                    }
+                }
+            }
+            if bad > 0 {
+                eprintln!(
+                    "{bad} of {} file{} invalid",
+                    files.len(),
+                    if files.len() == 1 { "" } else { "s" }
+                );
+                ExitCode::from(1)
+            } else {
+                ExitCode::SUCCESS
+            }
+        }
+        Cmd::Run {
+            file,
+            scenario,
+            seed,
+            runs,
+            duration,
+            sets,
+            probes,
+            out,
+            no_log,
+        } => {
+            let opts = RunOptions {
+                file,
+                scenario,
+                seed,
+                runs,
+                duration,
+                sets,
+                out,
+                record: !no_log,
+                probes,
+            };
+            match ctrlgraph::run::run(&opts) {
+                Ok(r) => {
+                    println!("{}", r.line);
+                    ExitCode::SUCCESS
+                }
+                Err(RunError::Load(d)) => {
+                    eprint!("{}", d.render(color()));
+                    ExitCode::from(1)
+                }
+                Err(e) => {
+                    eprintln!("{e}");
+                    ExitCode::from(1)
+                }
+            }
+        }
+        Cmd::Dot { file } => match ctrlgraph::run::load(&file, &[], 0) {
+            Ok(l) => {
+                print!("{}", ctrlgraph::dot::to_dot(&l.plan));
+                ExitCode::SUCCESS
+            }
+            Err(d) => {
+                eprint!("{}", d.render(color()));
+                ExitCode::from(1)
+            }
+        },
+        Cmd::Blocks { markdown } => {
+            let reg = ctrlgraph_blocks::registry();
+            if markdown {
+                print!("{}", ctrlgraph::catalog::markdown(&reg));
+            } else {
+                print!("{}", ctrlgraph::catalog::text(&reg));
+            }
+            ExitCode::SUCCESS
+        }
+        Cmd::Compare { reference, runs } => {
+            let read = |p: &PathBuf| -> Result<(String, f64), String> {
+                let f = if p.is_dir() {
+                    p.join("summary.json")
+                } else {
+                    p.clone()
+                };
+                let t = std::fs::read_to_string(&f)
+                    .map_err(|e| format!("cannot read {}: {e}", f.display()))?;
+                let v: serde_json::Value = serde_json::from_str(&t)
+                    .map_err(|e| format!("{}: not a summary.json: {e}", f.display()))?;
+                let mae = v["metrics"]["mae_m"].as_f64().ok_or_else(|| {
+                    format!(
+                        "{}: no metrics.mae_m (was the diagram run with a TrackingError metric?)",
+                        f.display()
+                    )
+                })?;
+                Ok((v["diagram"].as_str().unwrap_or("?").to_string(), mae))
+            };
+            let (rname, rmae) = match read(&reference) {
+                Ok(x) => x,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(1);
+                }
+            };
+            println!("reference {rname}: MAE {rmae:.6} m");
+            for r in &runs {
+                match read(r) {
+                    Ok((n, m)) => {
+                        println!("{n}: MAE {m:.6} m, I% = {:.2}", (1.0 - m / rmae) * 100.0)
+                    }
+                    Err(e) => {
+                        eprintln!("error: {e}");
+                        return ExitCode::from(1);
+                    }
+                }
+            }
+            ExitCode::SUCCESS
+        }
+    }
+}

@@ -1,6 +1,36 @@
-//! control blocks.
+//! Control family: the control-law math ([`laws`]) and one block per law or mapping — error state (S2), eq 4
+//! and its inverse (S2.1), feedback linearisation (S6), PID (S5), recursive LQR (S4) and the robust RLQR (S3).
 
-use ctrlgraph_core::Registry;
+pub mod applied_input;
+pub mod error_state;
+pub mod feedback_linearization;
+pub mod input_map;
+pub mod laws;
+pub mod pid;
+pub mod recursive_lqr;
+pub mod rlqr;
+
+use crate::quad::model::Disc;
+use ctrlgraph_core::{ParamError, Registry};
 
 /// Registers the family's kinds.
-pub fn register(_r: &mut Registry) {}
+pub fn register(r: &mut Registry) {
+    error_state::register(r);
+    input_map::register(r);
+    applied_input::register(r);
+    feedback_linearization::register(r);
+    pid::register(r);
+    recursive_lqr::register(r);
+    rlqr::register(r);
+}
+
+/// Reads the `disc` parameter (S2.3).
+pub(crate) fn disc_param(s: &str, errs: &mut Vec<ParamError>) -> Disc {
+    Disc::parse(s).unwrap_or_else(|| {
+        errs.push(
+            ParamError::new("disc", format!("unknown discretisation `{s}`"))
+                .hint("use \"euler\" or \"zoh\""),
+        );
+        Disc::Euler
+    })
+}

@@ -1,0 +1,108 @@
+//! `FeedbackLinearization`: eq 18 with the damping sign of S1 (S6): `ν = Γ(ψ)⁻¹(v + D(ψ)q̇)`,
+//! `v = q̈ᵈ − K_p q̃ − K_d q̃̇ (+ v_extra)`, which makes `q̃̈ = −K_p q̃ − K_d q̃̇ + Ξd` exactly.
+
+use super::laws::fl_law;
+use crate::quad::model::{v4, V4};
+use crate::quad::{finish, fixed, gamma_param};
+use ctrlgraph_core::{
+    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
+};
+
+ctrlgraph_core::params! {
+    /// Parameters of `FeedbackLinearization`.
+    pub struct FeedbackLinearizationParams {
+        /// Proportional gains K_p per axis (S6).
+        kp: Vec<f64> = vec![1.25, 1.25, 3.5, 1.0],
+        /// Derivative gains K_d per axis (S6).
+        kd: Vec<f64> = vec![1.1, 1.1, 2.0, 2.0],
+        /// Model γ (S1).
+        gamma: Vec<f64> = vec![4.5922, 0.4349, 5.2157, 0.4364, 4.6026, 3.0992, 5.9388, -0.3980],
+    }
+}
+
+/// Feedback linearisation (S6).
+#[derive(Clone, Debug)]
+pub struct FeedbackLinearization {
+    kp: V4,
+    kd: V4,
+    gamma: [f64; 8],
+}
+
+impl FeedbackLinearization {
+    /// Builds the law.
+    pub fn new(p: &FeedbackLinearizationParams) -> Result<Self, Vec<ParamError>> {
+        let mut errs = Vec::new();
+        let kp: [f64; 4] = fixed("kp", &p.kp, &mut errs);
+        let kd: [f64; 4] = fixed("kd", &p.kd, &mut errs);
+        let gamma = gamma_param("gamma", &p.gamma, &mut errs);
+        finish(errs, || FeedbackLinearization {
+            kp: V4::from(kp),
+            kd: V4::from(kd),
+            gamma,
+        })
+    }
+}
+
+impl Block for FeedbackLinearization {
+    fn spec(&self) -> BlockSpec {
+        BlockSpec {
+            inputs: vec![
+                PortSpec::input("q", Shape::vector(4))
+                    .unit("pose")
+                    .doc("measured pose"),
+                PortSpec::input("dq", Shape::vector(4))
+                    .unit("twist")
+                    .doc("measured velocity"),
+                PortSpec::input("qd", Shape::vector(4))
+                    .unit("pose")
+                    .doc("desired pose"),
+                PortSpec::input("dqd", Shape::vector(4))
+                    .unit("twist")
+                    .doc("desired velocity"),
+                PortSpec::input("ddqd", Shape::vector(4))
+                    .unit("accel")
+                    .doc("desired acceleration"),
+                PortSpec::input("v_extra", Shape::vector(4))
+                    .unit("accel")
+                    .optional()
+                    .doc("added to v inside eq 18 (Architecture 2 compensation, S7.4)"),
+            ],
+            outputs: vec![
+                PortSpec::output("nu", Shape::vector(4))
+                    .unit("cmd")
+                    .doc("Bebop command ν"),
+                PortSpec::output("v", Shape::vector(4))
+                    .unit("accel")
+                    .doc("linearised input v"),
+            ],
+        }
+    }
+
+    fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
+        let (nu, v) = fl_law(
+            &v4(u.get(0)),
+            &v4(u.get(1)),
+            &v4(u.get(2)),
+            &v4(u.get(3)),
+            &v4(u.get(4)),
+            &self.kp,
+            &self.kd,
+            &v4(u.get(5)),
+            &self.gamma,
+        );
+        y.set(0, nu.as_slice());
+        y.set(1, v.as_slice());
+    }
+}
+
+/// Registers `FeedbackLinearization`.
+pub fn register(r: &mut Registry) {
+    r.register::<FeedbackLinearizationParams, FeedbackLinearization, _>(
+        "FeedbackLinearization",
+        "control",
+        "Feedback linearisation, eq 18 with the S1 damping sign (S6): ν = Γ(ψ)⁻¹(v + D(ψ)q̇), \
+         v = q̈ᵈ − K_p q̃ − K_d q̃̇ + v_extra; the tracking error then obeys q̃̈ = −K_p q̃ − K_d q̃̇ + Ξd.",
+        "",
+        |p, _| FeedbackLinearization::new(&p),
+    );
+}

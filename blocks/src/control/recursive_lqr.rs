@@ -1,0 +1,150 @@
+//! `RecursiveLqr`: the online recursive LQR of S4/S3.7: at each tick one Riccati step from the stored P with
+//! `F_i = F(ψ_i)`, `u_i = K_i x_i`, then P ← P_i; P₀ = p0_scale·I₈.
+
+use super::disc_param;
+use super::laws::{dare, lqr_step};
+use crate::quad::model::{discretise, v8, Disc, M4, M48, M8, V4, V8};
+use crate::quad::{finish, fixed, fixed_or_scalar, gamma_param, positive};
+use ctrlgraph_core::{
+    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
+};
+
+ctrlgraph_core::params! {
+    /// Parameters of `RecursiveLqr`.
+    pub struct RecursiveLqrParams {
+        /// Diagonal of the state weight Q (S4, seed §6.7).
+        q: Vec<f64> = vec![1.2, 1.2, 1.0, 1.0, 1.0, 1.0, 5.0, 5.0],
+        /// Diagonal of the input weight R (4 entries, or 1 broadcast).
+        r: Vec<f64> = vec![0.15, 0.15, 0.15, 0.15],
+        /// Factor on Q (S4 option `lqr_q_scale`; 0.1 = group-code scale).
+        q_scale: f64 = 1.0,
+        /// P₀ = p0_scale · I₈ (S3.7: the seed's P = I₈).
+        p0_scale: f64 = 1.0,
+        /// Discretisation of the error model, "euler" (seed eq 5) or "zoh" (S2.3).
+        disc: String = "euler".to_string(),
+        /// Use the stationary DARE gain (at ψ = 0) from the first tick instead of the warm-up recursion.
+        fixed_gain: bool = false,
+        /// Model γ for F_i (S1).
+        gamma: Vec<f64> = vec![4.5922, 0.4349, 5.2157, 0.4364, 4.6026, 3.0992, 5.9388, -0.3980],
+    }
+}
+
+/// The recursive LQR (S4).
+#[derive(Clone, Debug)]
+pub struct RecursiveLqr {
+    q: M8,
+    r: M4,
+    p0: M8,
+    disc: Disc,
+    gamma: [f64; 8],
+    period: f64,
+    fixed_k: Option<M48>,
+    /// Stored P (plays P_{i+1} for this tick's step).
+    p: M8,
+    /// P_i computed by `output`, committed by `update`.
+    p_pending: M8,
+}
+
+impl RecursiveLqr {
+    /// Builds the regulator for block period `period`.
+    pub fn new(p: &RecursiveLqrParams, period: f64) -> Result<Self, Vec<ParamError>> {
+        let mut errs = Vec::new();
+        let q: [f64; 8] = fixed("q", &p.q, &mut errs);
+        let r: [f64; 4] = fixed_or_scalar("r", &p.r, &mut errs);
+        let gamma = gamma_param("gamma", &p.gamma, &mut errs);
+        let disc = disc_param(&p.disc, &mut errs);
+        positive("q_scale", p.q_scale, &mut errs);
+        positive("p0_scale", p.p0_scale, &mut errs);
+        positive("period", period, &mut errs);
+        if p.r.len() == 4 || p.r.len() == 1 {
+            if r.iter().any(|&v| !(v > 0.0)) {
+                errs.push(ParamError::new("r", "`r` entries must be positive (R ≻ 0)"));
+            }
+        }
+        if p.q.len() == 8 && q.iter().any(|&v| v < 0.0) {
+            errs.push(ParamError::new(
+                "q",
+                "`q` entries must be zero or positive (Q ⪰ 0)",
+            ));
+        }
+        finish(errs, || {
+            let qm = M8::from_diagonal(&V8::from(q)) * p.q_scale;
+            let rm = M4::from_diagonal(&V4::from(r));
+            let fixed_k = p.fixed_gain.then(|| {
+                let (f, g) = discretise(0.0, &gamma, period, disc);
+                dare(&f, &g, &qm, &rm, 1e-14, 1_000_000).0
+            });
+            let p0 = M8::identity() * p.p0_scale;
+            RecursiveLqr {
+                q: qm,
+                r: rm,
+                p0,
+                disc,
+                gamma,
+                period,
+                fixed_k,
+                p: p0,
+                p_pending: p0,
+            }
+        })
+    }
+}
+
+impl Block for RecursiveLqr {
+    fn spec(&self) -> BlockSpec {
+        BlockSpec {
+            inputs: vec![
+                PortSpec::input("x", Shape::vector(8))
+                    .unit("state")
+                    .doc("error state"),
+                PortSpec::input("psi", Shape::vector(1))
+                    .unit("rad")
+                    .doc("measured yaw (F_i = F(ψ_i))"),
+            ],
+            outputs: vec![
+                PortSpec::output("u", Shape::vector(4))
+                    .unit("accel")
+                    .doc("virtual input u = K_i x_i"),
+                PortSpec::output("k", Shape::matrix(4, 8)).doc("gain K_i (4×8, column-major)"),
+            ],
+        }
+    }
+
+    fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
+        let x = v8(u.get(0));
+        let k = match self.fixed_k {
+            Some(k) => k,
+            None => {
+                let (f, g) = discretise(u.scalar(1), &self.gamma, self.period, self.disc);
+                let (k, pn) = lqr_step(&self.p, &f, &g, &self.q, &self.r);
+                self.p_pending = pn;
+                k
+            }
+        };
+        y.set(0, (k * x).as_slice());
+        y.set(1, k.as_slice());
+    }
+
+    fn update(&mut self, _tick: &Tick, _u: &Inputs) {
+        if self.fixed_k.is_none() {
+            self.p = self.p_pending;
+        }
+    }
+
+    fn reset(&mut self) {
+        self.p = self.p0;
+        self.p_pending = self.p0;
+    }
+}
+
+/// Registers `RecursiveLqr`.
+pub fn register(r: &mut Registry) {
+    r.register::<RecursiveLqrParams, RecursiveLqr, _>(
+        "RecursiveLqr",
+        "control",
+        "Online recursive LQR (S4, S3.7): each tick K_i = −(R + GᵀPG)⁻¹GᵀPF_i, P ← Q + F_iᵀPF_i + F_iᵀPGK_i from \
+         P₀ = I₈, with F_i = I + T A(ψ_i) (S2.3); u = K_i x. Warms up over ~4 s to the DARE gain.",
+        "",
+        |p, ctx| RecursiveLqr::new(&p, ctx.period),
+    );
+}

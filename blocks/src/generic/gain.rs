@@ -1,0 +1,166 @@
+//! `Gain`: multiplies its input by a scalar, element-wise by a vector, or by a matrix.
+
+use super::values::Array;
+use ctrlgraph_core::{
+    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
+};
+
+ctrlgraph_core::params! {
+    /// Parameters of [`Gain`].
+    pub struct GainParams {
+        /// The gain: a number (element-wise, any input shape), a list (element-wise, input of that length) or a
+        /// matrix as a list of rows (y = K u).
+        k: Array,
+    }
+}
+
+/// How the gain applies, decided by how `k` was written.
+#[derive(Clone, Debug)]
+enum Mode {
+    /// y = k u for an input of any shape (inferred).
+    Scalar(f64),
+    /// y_i = k_i u_i.
+    Elementwise(Vec<f64>),
+    /// y = K u, K `rows × cols`, column-major.
+    Matrix {
+        rows: usize,
+        cols: usize,
+        k: Vec<f64>,
+    },
+}
+
+/// y = K u (see [`GainParams::k`] for the three forms).
+#[derive(Clone, Debug)]
+pub struct Gain {
+    mode: Mode,
+    /// Input and output shapes; `None` until inferred (scalar gain only).
+    shapes: Option<(Shape, Shape)>,
+}
+
+impl Gain {
+    /// Checks the parameters.
+    pub fn new(p: GainParams) -> Result<Self, Vec<ParamError>> {
+        let d = p.k.dense("k", false).map_err(|e| vec![e])?;
+        let (mode, shapes) = match (&p.k, d.shape) {
+            (Array::Number(k), _) => (Mode::Scalar(*k), None),
+            (Array::List(_), Some(s)) => (Mode::Elementwise(d.data), Some((s, s))),
+            (_, Some(s)) => (
+                Mode::Matrix {
+                    rows: s.rows,
+                    cols: s.cols,
+                    k: d.data,
+                },
+                Some((Shape::vector(s.cols), Shape::vector(s.rows))),
+            ),
+            (_, None) => unreachable!("only a bare number has no shape"),
+        };
+        Ok(Gain { mode, shapes })
+    }
+}
+
+impl Block for Gain {
+    fn spec(&self) -> BlockSpec {
+        let (u, y) = match self.shapes {
+            Some((su, sy)) => (PortSpec::input("u", su), PortSpec::output("y", sy)),
+            None => (
+                PortSpec::input("u", Shape::SCALAR).inferred(),
+                PortSpec::output("y", Shape::SCALAR).inferred(),
+            ),
+        };
+        BlockSpec {
+            inputs: vec![u.doc("input")],
+            outputs: vec![y.doc("K u")],
+        }
+    }
+
+    fn infer(&mut self, inputs: &[Shape]) -> Result<(), String> {
+        match self.shapes {
+            None => self.shapes = Some((inputs[0], inputs[0])),
+            Some((su, _)) if su != inputs[0] => {
+                return Err(format!(
+                    "Gain input `u` has shape {} but `k` needs {su}",
+                    inputs[0]
+                ));
+            }
+            Some(_) => {}
+        }
+        Ok(())
+    }
+
+    fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
+        let u = u.get(0);
+        let out = y.get(0);
+        match &self.mode {
+            Mode::Scalar(k) => out.iter_mut().zip(u).for_each(|(o, u)| *o = k * u),
+            Mode::Elementwise(k) => out
+                .iter_mut()
+                .zip(u)
+                .zip(k)
+                .for_each(|((o, u), k)| *o = k * u),
+            Mode::Matrix { rows, cols, k } => {
+                out.fill(0.0);
+                // Column by column: K is stored column-major, so this walks it contiguously.
+                for j in 0..*cols {
+                    let col = &k[j * rows..(j + 1) * rows];
+                    for (o, kij) in out.iter_mut().zip(col) {
+                        *o += kij * u[j];
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Registers `Gain`.
+pub fn register(r: &mut Registry) {
+    r.register::<GainParams, Gain, _>(
+        "Gain",
+        "generic",
+        "Multiplies input `u` by `k` (direct feedthrough): with a number, y = k·u element-wise for an input of any \
+         shape (inferred); with a list [k_1, …, k_n], y_i = k_i·u_i for a [n] input; with a matrix written as rows \
+         (m × n), y = K u for a [n] input, giving a [m] output.",
+        "k: [[1.0, 2.0], [3.0, 4.0]]",
+        |p, _| Gain::new(p),
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::testutil::*;
+    use ctrlgraph_core::Shape;
+
+    #[test]
+    fn matrix_times_vector() {
+        // K = [[1, 2, 3], [4, 5, 6]], u = [1, -1, 2] → [1 - 2 + 6, 4 - 5 + 12] = [5, 11].
+        let mut h = Harness::new("Gain", "k: [[1, 2, 3], [4, 5, 6]]", &[v(3)]);
+        assert!(h.feedthrough(0));
+        assert_close(
+            &h.run(&[&[1.0, -1.0, 2.0, 0.0, 1.0, 0.0]], 2)[0],
+            &[5.0, 11.0, 2.0, 5.0],
+        );
+    }
+
+    #[test]
+    fn scalar_and_elementwise() {
+        let mut h = Harness::new("Gain", "k: -2", &[Shape::matrix(2, 2)]);
+        assert_eq!(
+            h.spec.outputs[0].shape,
+            ctrlgraph_core::PortShape::Fixed(Shape::matrix(2, 2))
+        );
+        assert_close(
+            &h.run(&[&[1.0, 2.0, 3.0, 4.0]], 1)[0],
+            &[-2.0, -4.0, -6.0, -8.0],
+        );
+        let mut h = Harness::new("Gain", "k: [2, 3]", &[v(2)]);
+        assert_close(&h.run(&[&[1.0, 1.0]], 1)[0], &[2.0, 3.0]);
+    }
+
+    #[test]
+    fn rejects_ragged_matrix() {
+        let e = build_err("Gain", "k: [[1, 2], [3]]");
+        assert!(
+            e.contains("k: row 1 of `k` has 1 entries but row 0 has 2 (ragged matrix)"),
+            "{e}"
+        );
+    }
+}

@@ -1,0 +1,17 @@
+//! Parameter checks shared by the routing blocks (`Concat`, `Split`, `Select`).
+
+use ctrlgraph_core::ParamError;
+
+/// `sizes` must be a non-empty list of positive lengths.
+pub fn check_sizes(sizes: &[usize]) -> Result<(), ParamError> {
+    let hint = "give one positive length per port, e.g. sizes: [2, 2]";
+    if sizes.is_empty() {
+        return Err(ParamError::new("sizes", "`sizes` is empty").hint(hint));
+    }
+    if let Some(i) = sizes.iter().position(|n| *n == 0) {
+        return Err(
+            ParamError::new("sizes", format!("`sizes` has a 0 at position {i}")).hint(hint),
+        );
+    }
+    Ok(())
+}

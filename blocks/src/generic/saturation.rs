@@ -1,0 +1,143 @@
+//! `Saturation`: clamps its input between lower and upper limits.
+
+use super::values::{check_input_shape, common_shape, Array, Dense};
+use ctrlgraph_core::{
+    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
+};
+
+ctrlgraph_core::params! {
+    /// Parameters of [`Saturation`]. Each limit is a number (every element) or a list (one per element);
+    /// `inf`/`-inf` leave a side open.
+    pub struct SaturationParams {
+        /// Lower limit.
+        lower: Array,
+        /// Upper limit.
+        upper: Array,
+    }
+}
+
+/// y_i = min(max(u_i, lower_i), upper_i).
+#[derive(Clone, Debug)]
+pub struct Saturation {
+    lower: Dense,
+    upper: Dense,
+    /// Fixed by list limits, else inferred.
+    shape: Option<Shape>,
+    /// Limits expanded to the signal's length (sized when the shape is known).
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+}
+
+impl Saturation {
+    /// Checks the parameters.
+    pub fn new(p: SaturationParams) -> Result<Self, Vec<ParamError>> {
+        let lower = p.lower.dense("lower", true);
+        let upper = p.upper.dense("upper", true);
+        let (lower, upper) = match (lower, upper) {
+            (Ok(l), Ok(u)) => (l, u),
+            (l, u) => return Err(l.err().into_iter().chain(u.err()).collect()),
+        };
+        let shape = common_shape(&[("lower", &lower), ("upper", &upper)]).map_err(|e| vec![e])?;
+        let n = shape.map_or(1, |s| s.len());
+        let (lo, hi) = (lower.expand(n), upper.expand(n));
+        if let Some(i) = (0..n).find(|&i| lo[i] > hi[i]) {
+            let at = if n > 1 {
+                format!(" at element {i}")
+            } else {
+                String::new()
+            };
+            return Err(vec![ParamError::block(format!(
+                "`lower` ({}) is above `upper` ({}){at}",
+                lo[i], hi[i]
+            ))
+            .hint("swap the limits")]);
+        }
+        let mut b = Saturation {
+            lower,
+            upper,
+            shape: None,
+            lo,
+            hi,
+        };
+        if let Some(s) = shape {
+            b.resize(s);
+        }
+        Ok(b)
+    }
+
+    fn resize(&mut self, s: Shape) {
+        self.shape = Some(s);
+        self.lo = self.lower.expand(s.len());
+        self.hi = self.upper.expand(s.len());
+    }
+}
+
+impl Block for Saturation {
+    fn spec(&self) -> BlockSpec {
+        let (u, y) = (
+            PortSpec::input("u", Shape::SCALAR),
+            PortSpec::output("y", Shape::SCALAR),
+        );
+        let (u, y) = match self.shape {
+            Some(s) => (PortSpec::input("u", s), PortSpec::output("y", s)),
+            None => (u.inferred(), y.inferred()),
+        };
+        BlockSpec {
+            inputs: vec![u.doc("signal to limit")],
+            outputs: vec![y.doc("u clamped to [lower, upper]")],
+        }
+    }
+    fn infer(&mut self, inputs: &[Shape]) -> Result<(), String> {
+        let s = check_input_shape("Saturation", self.shape, "u", inputs[0])?;
+        self.resize(s);
+        Ok(())
+    }
+    fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
+        let out = y.get(0);
+        for (i, (o, x)) in out.iter_mut().zip(u.get(0)).enumerate() {
+            // max/min rather than clamp: clamp panics on NaN limits (excluded at load) and NaN inputs pass
+            // through either way.
+            *o = x.max(self.lo[i]).min(self.hi[i]);
+        }
+    }
+}
+
+/// Registers `Saturation`.
+pub fn register(r: &mut Registry) {
+    r.register::<SaturationParams, Saturation, _>(
+        "Saturation",
+        "generic",
+        "Limits its input element-wise: y_i = min(max(u_i, lower_i), upper_i), direct feedthrough. Limits are \
+         numbers (used for every element; the shape is then inferred from the input) or lists (one per element, \
+         fixing the input to that length); `inf`/`-inf` leave a side open. lower ≤ upper is required.",
+        "lower: -1.0, upper: [1.0, 2.0]",
+        |p, _| Saturation::new(p),
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::testutil::*;
+
+    #[test]
+    fn clamps_each_element() {
+        let mut h = Harness::new("Saturation", "lower: -1, upper: [1, 2]", &[v(2)]);
+        let y = h.run(&[&[-5.0, 5.0, 0.5, 1.5, 3.0, -0.2]], 3);
+        assert_close(&y[0], &[-1.0, 2.0, 0.5, 1.5, 1.0, -0.2]);
+        let mut h = Harness::new("Saturation", "lower: -inf, upper: 0", &[v(3)]);
+        assert_close(&h.run(&[&[-7.0, 0.0, 7.0]], 1)[0], &[-7.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn rejects_bad_limits() {
+        assert!(build_err("Saturation", "lower: 1, upper: -1")
+            .contains("`lower` (1) is above `upper` (-1)"));
+        assert!(build_err("Saturation", "lower: NaN, upper: 1").contains("`lower` is NaN"));
+        let mut b = build("Saturation", "lower: [0, 0], upper: 1").unwrap();
+        let e = b.infer(&[v(3)]).unwrap_err();
+        assert!(
+            e.contains("has shape [3] but the block's parameters fix its shape to [2]"),
+            "{e}"
+        );
+    }
+}

@@ -1,0 +1,237 @@
+//! `DiscreteStateSpace`: a linear time-invariant discrete system x⁺ = A x + B u, y = C x + D u.
+
+use super::values::{check_numbers, matrix};
+use ctrlgraph_core::{
+    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
+};
+
+ctrlgraph_core::params! {
+    /// Parameters of [`DiscreteStateSpace`]; matrices are lists of rows.
+    pub struct DiscreteStateSpaceParams {
+        /// State matrix A (n × n).
+        a: Vec<Vec<f64>>,
+        /// Input matrix B (n × m).
+        b: Vec<Vec<f64>>,
+        /// Output matrix C (p × n).
+        c: Vec<Vec<f64>>,
+        /// Feedthrough matrix D (p × m); `[]` (the default) means zeros. Any non-zero entry makes `u` feed through.
+        d: Vec<Vec<f64>> = Vec::new(),
+        /// Initial state x_0 (n entries); `[]` (the default) means zeros.
+        x0: Vec<f64> = Vec::new(),
+    }
+}
+
+/// A column-major `rows × cols` matrix.
+#[derive(Clone, Debug)]
+struct Mat {
+    rows: usize,
+    cols: usize,
+    data: Vec<f64>,
+}
+
+impl Mat {
+    fn read(name: &str, rows: &[Vec<f64>], errs: &mut Vec<ParamError>) -> Option<Mat> {
+        match matrix(name, rows) {
+            Ok((rows, cols, data)) => Some(Mat { rows, cols, data }),
+            Err(e) => {
+                errs.push(e);
+                None
+            }
+        }
+    }
+
+    /// out += self · v.
+    #[inline]
+    fn mul_add(&self, v: &[f64], out: &mut [f64]) {
+        for (j, vj) in v.iter().enumerate() {
+            let col = &self.data[j * self.rows..(j + 1) * self.rows];
+            for (o, m) in out.iter_mut().zip(col) {
+                *o += m * vj;
+            }
+        }
+    }
+
+    fn dims(&self) -> String {
+        format!("{}×{}", self.rows, self.cols)
+    }
+}
+
+/// x_{k+1} = A x_k + B u_k, y_k = C x_k + D u_k.
+#[derive(Clone, Debug)]
+pub struct DiscreteStateSpace {
+    a: Mat,
+    b: Mat,
+    c: Mat,
+    /// `None` when D is zero: `output` then does not read `u`, which is declared without feedthrough.
+    d: Option<Mat>,
+    x0: Vec<f64>,
+    x: Vec<f64>,
+    /// Scratch for A x + B u, so `update` does not allocate.
+    next: Vec<f64>,
+}
+
+impl DiscreteStateSpace {
+    /// Checks the parameters and their dimensions.
+    pub fn new(p: DiscreteStateSpaceParams) -> Result<Self, Vec<ParamError>> {
+        let mut errs = Vec::new();
+        let a = Mat::read("a", &p.a, &mut errs);
+        let b = Mat::read("b", &p.b, &mut errs);
+        let c = Mat::read("c", &p.c, &mut errs);
+        let d = if p.d.is_empty() {
+            None
+        } else {
+            Mat::read("d", &p.d, &mut errs)
+        };
+        if let Err(e) = check_numbers("x0", &p.x0, false) {
+            errs.push(e);
+        }
+        let (Some(a), Some(b), Some(c)) = (a, b, c) else {
+            return Err(errs);
+        };
+        let n = a.rows;
+        if a.cols != n {
+            errs.push(
+                ParamError::new("a", format!("`a` must be square (n×n) but is {}", a.dims()))
+                    .hint("A maps the state to the next state: one row and one column per state"),
+            );
+        }
+        if b.rows != n {
+            errs.push(
+                ParamError::new("b", format!("`b` has {} rows but `a` has {n}", b.rows))
+                    .hint(format!("B must be n×m with one row per state (n = {n})")),
+            );
+        }
+        if c.cols != n {
+            errs.push(
+                ParamError::new("c", format!("`c` has {} columns but `a` has {n}", c.cols))
+                    .hint(format!("C must be p×n with one column per state (n = {n})")),
+            );
+        }
+        let (m, pp) = (b.cols, c.rows);
+        if let Some(d) = &d {
+            if d.rows != pp || d.cols != m {
+                errs.push(
+                    ParamError::new("d", format!("`d` is {} but must be {pp}×{m}", d.dims()))
+                        .hint("D has one row per output (rows of C) and one column per input (columns of B)"),
+                );
+            }
+        }
+        if !p.x0.is_empty() && p.x0.len() != n {
+            errs.push(
+                ParamError::new(
+                    "x0",
+                    format!("`x0` has {} entries but there are {n} states", p.x0.len()),
+                )
+                .hint("give one initial value per state, or leave `x0` out for zeros"),
+            );
+        }
+        if !errs.is_empty() {
+            return Err(errs);
+        }
+        let d = d.filter(|d| d.data.iter().any(|x| *x != 0.0));
+        let x0 = if p.x0.is_empty() { vec![0.0; n] } else { p.x0 };
+        Ok(DiscreteStateSpace {
+            x: x0.clone(),
+            next: vec![0.0; n],
+            x0,
+            a,
+            b,
+            c,
+            d,
+        })
+    }
+}
+
+impl Block for DiscreteStateSpace {
+    fn spec(&self) -> BlockSpec {
+        let mut u = PortSpec::input("u", Shape::vector(self.b.cols)).doc("input");
+        if self.d.is_none() {
+            u = u.no_feedthrough();
+        }
+        BlockSpec {
+            inputs: vec![u],
+            outputs: vec![PortSpec::output("y", Shape::vector(self.c.rows)).doc("C x + D u")],
+        }
+    }
+    fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
+        let out = y.get(0);
+        out.fill(0.0);
+        self.c.mul_add(&self.x, out);
+        if let Some(d) = &self.d {
+            d.mul_add(u.get(0), out);
+        }
+    }
+    fn update(&mut self, _tick: &Tick, u: &Inputs) {
+        self.next.fill(0.0);
+        self.a.mul_add(&self.x, &mut self.next);
+        self.b.mul_add(u.get(0), &mut self.next);
+        std::mem::swap(&mut self.x, &mut self.next);
+    }
+    fn reset(&mut self) {
+        self.x.copy_from_slice(&self.x0);
+    }
+}
+
+/// Registers `DiscreteStateSpace`.
+pub fn register(r: &mut Registry) {
+    r.register::<DiscreteStateSpaceParams, DiscreteStateSpace, _>(
+        "DiscreteStateSpace",
+        "generic",
+        "A linear discrete-time system advanced once per tick: y_k = C x_k + D u_k, x_(k+1) = A x_k + B u_k, \
+         x_0 = `x0`. A is n×n, B n×m, C p×n, D p×m (matrices as lists of rows); input `u` is [m], output `y` \
+         is [p]. `u` has direct feedthrough only when D has a non-zero entry, so a strictly proper system \
+         (D = 0, the default) may close a feedback loop.",
+        "a: [[1.0, 0.01], [0.0, 1.0]], b: [[0.0], [0.01]], c: [[1.0, 0.0]]",
+        |p, _| DiscreteStateSpace::new(p),
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::testutil::*;
+
+    #[test]
+    fn two_state_system_matches_hand_computation() {
+        // A = [[0.5, 1], [0, 0.8]], B = [[0], [1]], C = [[1, 0], [0, 2]], D = 0, x0 = [1, -1], u = 1, 2, 3, 4.
+        // k=0: y = [1, -2];  x1 = [0.5 - 1, -0.8 + 1]       = [-0.5, 0.2]
+        // k=1: y = [-0.5, 0.4]; x2 = [-0.25 + 0.2, 0.16 + 2]  = [-0.05, 2.16]
+        // k=2: y = [-0.05, 4.32]; x3 = [-0.025 + 2.16, 1.728 + 3] = [2.135, 4.728]
+        // k=3: y = [2.135, 9.456]
+        let p = "a: [[0.5, 1], [0, 0.8]], b: [[0], [1]], c: [[1, 0], [0, 2]], x0: [1, -1]";
+        let mut h = Harness::new("DiscreteStateSpace", p, &[v(1)]);
+        assert!(!h.feedthrough(0), "D = 0: no feedthrough");
+        let y = h.run(&[&[1.0, 2.0, 3.0, 4.0]], 4);
+        assert_close(&y[0], &[1.0, -2.0, -0.5, 0.4, -0.05, 4.32, 2.135, 9.456]);
+        h.reset();
+        assert_close(&h.run(&[&[1.0]], 1)[0], &[1.0, -2.0]);
+    }
+
+    #[test]
+    fn nonzero_d_feeds_through() {
+        // Same system with D = [[0], [3]]: y_k gains [0, 3 u_k].
+        let p = "a: [[0.5, 1], [0, 0.8]], b: [[0], [1]], c: [[1, 0], [0, 2]], d: [[0], [3]], x0: [1, -1]";
+        let mut h = Harness::new("DiscreteStateSpace", p, &[v(1)]);
+        assert!(h.feedthrough(0));
+        assert_close(&h.run(&[&[1.0, 2.0]], 2)[0], &[1.0, 1.0, -0.5, 6.4]);
+        // An explicit all-zero D is still strictly proper.
+        let p = "a: [[1]], b: [[1]], c: [[1]], d: [[0]]";
+        assert!(!Harness::new("DiscreteStateSpace", p, &[v(1)]).feedthrough(0));
+    }
+
+    #[test]
+    fn dimension_errors_are_explained() {
+        let e = build_err(
+            "DiscreteStateSpace",
+            "a: [[1, 0], [0, 1]], b: [[1]], c: [[1, 0, 0]], d: [[1, 1]], x0: [0]",
+        );
+        assert!(e.contains("b: `b` has 1 rows but `a` has 2"), "{e}");
+        assert!(e.contains("c: `c` has 3 columns but `a` has 2"), "{e}");
+        assert!(e.contains("d: `d` is 1×2 but must be 1×1"), "{e}");
+        assert!(
+            e.contains("x0: `x0` has 1 entries but there are 2 states"),
+            "{e}"
+        );
+        let e = build_err("DiscreteStateSpace", "a: [[1, 0]], b: [[1]], c: [[1, 0]]");
+        assert!(e.contains("`a` must be square (n×n) but is 1×2"), "{e}");
+    }
+}

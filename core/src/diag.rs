@@ -1,0 +1,171 @@
+//! Diagnostics: every problem found in a diagram, with the file, line and column it comes from, the `block.port`
+//! involved and a hint. Loading reports all problems at once, never only the first.
+
+use crate::source::{SourceFile, Span};
+use std::fmt;
+
+/// One problem in a diagram.
+#[derive(Clone, Debug)]
+pub struct Diagnostic {
+    /// Stable machine-readable kind (`unknown-kind`, `algebraic-loop`…); listed in `docs/diagram-language.md`.
+    pub code: &'static str,
+    /// What is wrong, naming the block, port or parameter.
+    pub message: String,
+    /// What to do about it.
+    pub hint: Option<String>,
+    /// The file and the span the problem is anchored at.
+    pub at: Option<(SourceFile, Span)>,
+}
+
+impl Diagnostic {
+    /// A diagnostic without a location yet.
+    pub fn new(code: &'static str, message: impl Into<String>) -> Self {
+        Diagnostic {
+            code,
+            message: message.into(),
+            hint: None,
+            at: None,
+        }
+    }
+    /// Adds a hint.
+    pub fn hint(mut self, hint: impl Into<String>) -> Self {
+        self.hint = Some(hint.into());
+        self
+    }
+    /// Anchors the diagnostic in a file.
+    pub fn at(mut self, file: &SourceFile, span: Option<Span>) -> Self {
+        self.at = Some((file.clone(), span.unwrap_or_default()));
+        self
+    }
+    /// `(line, column)`, 1-based, when located.
+    pub fn line_col(&self) -> Option<(usize, usize)> {
+        self.at.as_ref().map(|(f, s)| f.line_col(s.offset))
+    }
+    /// `file:line:col` when located.
+    pub fn location(&self) -> Option<String> {
+        self.at.as_ref().map(|(f, s)| {
+            let (l, c) = f.line_col(s.offset);
+            format!("{}:{l}:{c}", f.path.display())
+        })
+    }
+
+    /// Renders with a source snippet (miette's graphical handler, no colours when `color` is false).
+    pub fn render(&self, color: bool) -> String {
+        let theme = if color {
+            miette::GraphicalTheme::unicode()
+        } else {
+            miette::GraphicalTheme::unicode_nocolor()
+        };
+        let handler = miette::GraphicalReportHandler::new_themed(theme).with_context_lines(1);
+        let mut out = String::new();
+        if handler.render_report(&mut out, &Miette(self)).is_err() {
+            return self.to_string();
+        }
+        out
+    }
+}
+
+/// `file:line:col: error[code]: message` and an indented `hint:` line: the plain form tests assert on.
+impl fmt::Display for Diagnostic {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if let Some(loc) = self.location() {
+            write!(f, "{loc}: ")?;
+        }
+        write!(f, "error[{}]: {}", self.code, self.message)?;
+        if let Some(h) = &self.hint {
+            write!(f, "\n  hint: {h}")?;
+        }
+        Ok(())
+    }
+}
+
+struct Miette<'a>(&'a Diagnostic);
+
+impl fmt::Debug for Miette<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        fmt::Display::fmt(self, f)
+    }
+}
+impl fmt::Display for Miette<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.0.location() {
+            Some(loc) => write!(f, "{} ({loc})", self.0.message),
+            None => write!(f, "{}", self.0.message),
+        }
+    }
+}
+impl std::error::Error for Miette<'_> {}
+
+impl miette::Diagnostic for Miette<'_> {
+    fn code<'b>(&'b self) -> Option<Box<dyn fmt::Display + 'b>> {
+        Some(Box::new(self.0.code))
+    }
+    fn help<'b>(&'b self) -> Option<Box<dyn fmt::Display + 'b>> {
+        self.0
+            .hint
+            .as_ref()
+            .map(|h| Box::new(h) as Box<dyn fmt::Display>)
+    }
+    fn source_code(&self) -> Option<&dyn miette::SourceCode> {
+        self.0
+            .at
+            .as_ref()
+            .map(|(f, _)| &f.text as &dyn miette::SourceCode)
+    }
+    fn labels(&self) -> Option<Box<dyn Iterator<Item = miette::LabeledSpan> + '_>> {
+        let (_, s) = self.0.at.as_ref()?;
+        Some(Box::new(std::iter::once(miette::LabeledSpan::new(
+            Some("here".into()),
+            s.offset,
+            s.len.max(1),
+        ))))
+    }
+}
+
+/// A list of diagnostics, as returned when a diagram does not load.
+#[derive(Clone, Debug, Default)]
+pub struct Diagnostics(pub Vec<Diagnostic>);
+
+impl Diagnostics {
+    /// Renders every diagnostic with snippets, followed by a count.
+    pub fn render(&self, color: bool) -> String {
+        let mut s: String = self
+            .0
+            .iter()
+            .map(|d| d.render(color))
+            .collect::<Vec<_>>()
+            .join("\n");
+        s.push_str(&format!(
+            "\n{} problem{} found\n",
+            self.0.len(),
+            if self.0.len() == 1 { "" } else { "s" }
+        ));
+        s
+    }
+}
+
+impl fmt::Display for Diagnostics {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for d in &self.0 {
+            writeln!(f, "{d}")?;
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for Diagnostics {}
+
+/// Turning RON errors of other files (scenarios, experiments) into located diagnostics.
+pub trait SourceFileExt {
+    /// A `syntax` diagnostic at the error's position.
+    fn ron_error(&self, e: &ron::error::SpannedError, hint: &str) -> Diagnostic;
+}
+
+impl SourceFileExt for SourceFile {
+    fn ron_error(&self, e: &ron::error::SpannedError, hint: &str) -> Diagnostic {
+        let offset = self.offset_of(e.span.start.line, e.span.start.col);
+        Diagnostic::new("syntax", format!("{}", e.code))
+            .hint(hint.to_string())
+            .at(self, Some(Span { offset, len: 1 }))
+    }
+}

@@ -1,0 +1,300 @@
+//! The executor: ticks a [`Plan`]. Each tick runs every block's `output` in topological order of the feedthrough
+//! graph, then every block's `update`. A block with `every: N` runs on base ticks divisible by N and its outputs
+//! are held in between (zero-order hold). Nothing here allocates.
+
+use crate::block::{Inputs, Outputs, Slot, Tick};
+use crate::plan::{IoBinding, Plan, PlanWire, Probe};
+use crate::BlockSpec;
+
+/// A non-finite value found in the plan's signals.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NonFinite {
+    /// `block.port[i]`.
+    pub signal: String,
+    /// Value found (NaN or ±inf).
+    pub value: f64,
+    /// Base tick at which it was found.
+    pub tick: u64,
+    /// Time of that tick.
+    pub t: f64,
+}
+
+impl std::fmt::Display for NonFinite {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "signal `{}` became {} at tick {} (t = {:.4} s)",
+            self.signal, self.value, self.tick, self.t
+        )
+    }
+}
+
+impl Plan {
+    /// The output phase of the current tick.
+    #[inline]
+    pub fn output_phase(&mut self) {
+        let tick = self.tick;
+        let t = tick as f64 * self.base_period;
+        for k in 0..self.order.len() {
+            let b = self.order[k];
+            let every = self.every[b];
+            if tick % every != 0 {
+                continue;
+            }
+            let (s, e) = self.out_region[b];
+            let (head, rest) = self.buf.split_at_mut(s);
+            let (out, tail) = rest.split_at_mut(e - s);
+            let (i0, i1) = self.in_range[b];
+            let (o0, o1) = self.out_range[b];
+            let u = Inputs {
+                head,
+                tail,
+                tail_start: e,
+                slots: &self.in_slots[i0..i1],
+                zeros: &self.zeros,
+            };
+            let mut y = Outputs {
+                buf: out,
+                slots: &self.out_rel[o0..o1],
+            };
+            let ti = Tick {
+                index: tick,
+                t,
+                dt: self.base_period * every as f64,
+            };
+            self.blocks[b].output(&ti, &u, &mut y);
+        }
+    }
+
+    /// The update phase of the current tick; advances the tick counter.
+    #[inline]
+    pub fn update_phase(&mut self) {
+        let tick = self.tick;
+        let t = tick as f64 * self.base_period;
+        for b in 0..self.blocks.len() {
+            let every = self.every[b];
+            if tick % every != 0 {
+                continue;
+            }
+            let (i0, i1) = self.in_range[b];
+            let u = Inputs::new(&self.buf, &self.in_slots[i0..i1], &self.zeros);
+            let ti = Tick {
+                index: tick,
+                t,
+                dt: self.base_period * every as f64,
+            };
+            self.blocks[b].update(&ti, &u);
+        }
+        self.tick += 1;
+    }
+
+    /// One whole tick (outputs, then updates) for diagrams without an I/O adapter.
+    #[inline]
+    pub fn step(&mut self) {
+        self.output_phase();
+        self.update_phase();
+    }
+
+    /// Runs `n` ticks.
+    pub fn run(&mut self, n: u64) {
+        for _ in 0..n {
+            self.step();
+        }
+    }
+
+    /// Restores the initial state of every block and of the buffer, tick 0.
+    pub fn reset(&mut self) {
+        for b in &mut self.blocks {
+            b.reset();
+        }
+        self.buf.copy_from_slice(&self.initial_buf);
+        self.tick = 0;
+    }
+
+    /// The first non-finite value among the block outputs, naming `block.port[i]`.
+    pub fn check_finite(&self) -> Result<(), NonFinite> {
+        // Fast path: one pass over the whole buffer, without branching on block boundaries.
+        if self.buf.iter().all(|v| v.is_finite()) {
+            return Ok(());
+        }
+        for b in 0..self.blocks.len() {
+            let (o0, o1) = self.out_range[b];
+            for (k, slot) in self.out_abs[o0..o1].iter().enumerate() {
+                for i in 0..slot.len {
+                    let v = self.buf[slot.offset + i];
+                    if !v.is_finite() {
+                        return Err(NonFinite {
+                            signal: format!(
+                                "{}.{}[{i}]",
+                                self.ids[b], self.specs[b].outputs[k].name
+                            ),
+                            value: v,
+                            tick: self.tick,
+                            t: self.tick as f64 * self.base_period,
+                        });
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Current base tick index (ticks completed so far).
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    /// Time of the current tick in seconds.
+    pub fn time(&self) -> f64 {
+        self.tick as f64 * self.base_period
+    }
+
+    /// Base period in seconds.
+    pub fn period(&self) -> f64 {
+        self.base_period
+    }
+
+    /// Diagram name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The whole signal buffer.
+    pub fn buffer(&self) -> &[f64] {
+        &self.buf
+    }
+
+    /// Reads a slot.
+    #[inline]
+    pub fn read(&self, s: Slot) -> &[f64] {
+        &self.buf[s.offset..s.offset + s.len]
+    }
+
+    /// Writes a slot (adapters write `Io` outputs before the output phase).
+    #[inline]
+    pub fn write(&mut self, s: Slot, v: &[f64]) {
+        self.buf[s.offset..s.offset + s.len].copy_from_slice(v);
+    }
+
+    /// The slot of `block.port` (an output, or the driver of an input), with an optional `[i]`/`[a..b]` selection.
+    /// For set-up code, not for the hot path.
+    pub fn probe_slot(&self, name: &str) -> Result<Slot, String> {
+        let e = crate::flatten::Endpoint::parse(name)?;
+        let b = self
+            .ids
+            .iter()
+            .position(|i| *i == e.block)
+            .ok_or_else(|| format!("no block `{}` in the diagram", e.block))?;
+        let spec = &self.specs[b];
+        let base = if let Some(k) = spec.outputs.iter().position(|p| p.name == e.port) {
+            self.out_abs[self.out_range[b].0 + k]
+        } else if let Some(k) = spec.inputs.iter().position(|p| p.name == e.port) {
+            self.in_slots[self.in_range[b].0 + k]
+        } else {
+            return Err(format!(
+                "`{}` has no port `{}`; outputs: {}; inputs: {}",
+                e.block,
+                e.port,
+                spec.outputs
+                    .iter()
+                    .map(|p| p.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                spec.inputs
+                    .iter()
+                    .map(|p| p.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+        };
+        match e.sel {
+            Some((a, z)) if z <= base.len => Ok(Slot {
+                offset: base.offset + a,
+                len: z - a,
+            }),
+            Some(_) => Err(format!(
+                "`{name}` selects past the end of a signal of {} elements",
+                base.len
+            )),
+            None => Ok(base),
+        }
+    }
+
+    /// Current value of `block.port` (set-up and test code).
+    pub fn signal(&self, name: &str) -> Result<&[f64], String> {
+        Ok(self.read(self.probe_slot(name)?))
+    }
+
+    /// The diagram's probes.
+    pub fn probes(&self) -> &[Probe] {
+        &self.probes
+    }
+
+    /// Adds a probe after planning (e.g. from the command line).
+    pub fn add_probe(&mut self, name: &str) -> Result<(), String> {
+        let slot = self.probe_slot(name)?;
+        let e = crate::flatten::Endpoint::parse(name)?;
+        let first = e.sel.map_or(0, |s| s.0);
+        self.probes.push(Probe {
+            name: name.to_string(),
+            slot,
+            columns: (0..slot.len)
+                .map(|k| crate::plan::ProbeColumn {
+                    name: format!("{}.{}[{}]", e.block, e.port, first + k),
+                    offset: slot.offset + k,
+                })
+                .collect(),
+        });
+        Ok(())
+    }
+
+    /// Top-level `Io` blocks awaiting an adapter.
+    pub fn io(&self) -> &[IoBinding] {
+        &self.io
+    }
+
+    /// Block ids, in declaration order.
+    pub fn block_ids(&self) -> &[String] {
+        &self.ids
+    }
+
+    /// Block kinds, in declaration order.
+    pub fn block_kinds(&self) -> &[String] {
+        &self.kinds
+    }
+
+    /// Block port declarations, in declaration order.
+    pub fn block_specs(&self) -> &[BlockSpec] {
+        &self.specs
+    }
+
+    /// `every` of each block.
+    pub fn block_every(&self) -> &[u64] {
+        &self.every
+    }
+
+    /// The execution order of the output phase (indices into `block_ids`).
+    pub fn order(&self) -> &[usize] {
+        &self.order
+    }
+
+    /// Resolved wires.
+    pub fn wires(&self) -> &[PlanWire] {
+        &self.wires
+    }
+
+    /// Id prefixes of inlined subsystems.
+    pub fn subsystems(&self) -> &[String] {
+        &self.subsystems
+    }
+
+    /// Number of blocks.
+    pub fn len(&self) -> usize {
+        self.blocks.len()
+    }
+
+    /// True for a diagram without blocks.
+    pub fn is_empty(&self) -> bool {
+        self.blocks.is_empty()
+    }
+}

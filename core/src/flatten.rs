@@ -1,0 +1,845 @@
+//! Flattening: load a diagram file and every subsystem it uses, substitute `$const` references and command-line
+//! overrides, and inline subsystems into one flat list of blocks and wires with path ids (`dobc/kf`).
+//!
+//! A subsystem file exposes its boundary through its `Io` blocks: an `Io` output (a signal entering the subsystem)
+//! is an input port of the `Subsystem` block, an `Io` input (a signal leaving it) is an output port. Inlined, each
+//! such `Io` block becomes a pass-through, so shapes, units and algebraic loops are checked across the boundary.
+
+use crate::diag::Diagnostic;
+use crate::diagram::{Diagram, KindDecl};
+use crate::params::ParamMap;
+use crate::shape::Shape;
+use crate::source::{SourceFile, Span};
+use crate::suggest;
+use ron::Value;
+use std::path::{Path, PathBuf};
+
+/// A wire end: `block.port`, optionally with an element selection `[i]` or `[a..b]` (sources only).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Endpoint {
+    /// Full block id.
+    pub block: String,
+    /// Port name.
+    pub port: String,
+    /// Selected element range `start..end`, if any.
+    pub sel: Option<(usize, usize)>,
+}
+
+impl Endpoint {
+    /// Parses `block.port`, `block.port[i]` or `block.port[a..b]`.
+    pub fn parse(s: &str) -> Result<Endpoint, String> {
+        let (base, sel) = match s.find('[') {
+            Some(i) => {
+                let inner = s[i..]
+                    .strip_prefix('[')
+                    .and_then(|r| r.strip_suffix(']'))
+                    .ok_or_else(|| {
+                        format!("`{s}`: an element selection is written `[i]` or `[a..b]`")
+                    })?;
+                let sel = if let Some((a, b)) = inner.split_once("..") {
+                    let a: usize = a
+                        .trim()
+                        .parse()
+                        .map_err(|_| format!("`{s}`: bad start index `{a}`"))?;
+                    let b: usize = b
+                        .trim()
+                        .parse()
+                        .map_err(|_| format!("`{s}`: bad end index `{b}`"))?;
+                    if b <= a {
+                        return Err(format!(
+                            "`{s}`: the range `{a}..{b}` is empty (the end is exclusive)"
+                        ));
+                    }
+                    (a, b)
+                } else {
+                    let a: usize = inner
+                        .trim()
+                        .parse()
+                        .map_err(|_| format!("`{s}`: bad index `{inner}`"))?;
+                    (a, a + 1)
+                };
+                (&s[..i], Some(sel))
+            }
+            None => (s, None),
+        };
+        let (block, port) = base
+            .rsplit_once('.')
+            .ok_or_else(|| format!("`{s}` is not of the form `block.port`"))?;
+        if block.is_empty() || port.is_empty() {
+            return Err(format!("`{s}` is not of the form `block.port`"));
+        }
+        Ok(Endpoint {
+            block: block.to_string(),
+            port: port.to_string(),
+            sel,
+        })
+    }
+}
+
+impl std::fmt::Display for Endpoint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}.{}", self.block, self.port)?;
+        match self.sel {
+            Some((a, b)) if b == a + 1 => write!(f, "[{a}]"),
+            Some((a, b)) => write!(f, "[{a}..{b}]"),
+            None => Ok(()),
+        }
+    }
+}
+
+/// Where something was written: file index into [`Flat::files`] and span.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Origin {
+    /// Index into [`Flat::files`].
+    pub file: usize,
+    /// Span in that file.
+    pub span: Span,
+}
+
+/// Declared ports of an `Io` block.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IoDecl {
+    /// Ports the diagram writes (consumed by the world).
+    pub inputs: Vec<(String, Shape)>,
+    /// Ports the world writes (read by the diagram).
+    pub outputs: Vec<(String, Shape)>,
+    /// True for the boundary of an inlined subsystem (a pass-through), false for the top level (an adapter binding).
+    pub boundary: bool,
+}
+
+/// A block of the flattened diagram.
+#[derive(Clone, Debug)]
+pub struct FlatBlock {
+    /// Full id (`dobc/kf`).
+    pub id: String,
+    /// Kind name.
+    pub kind: String,
+    /// Parameters after substitution (without `every`).
+    pub params: ParamMap,
+    /// Runs every `every` base ticks.
+    pub every: u64,
+    /// Where its id was written.
+    pub origin: Origin,
+    /// Folder of the file that declared it.
+    pub dir: PathBuf,
+    /// For `Io` blocks, their ports.
+    pub io: Option<IoDecl>,
+}
+
+/// A wire of the flattened diagram.
+#[derive(Clone, Debug)]
+pub struct FlatWire {
+    /// Producer end.
+    pub src: Endpoint,
+    /// Consumer end.
+    pub dst: Endpoint,
+    /// Where the source string was written.
+    pub src_origin: Origin,
+    /// Where the destination string was written.
+    pub dst_origin: Origin,
+}
+
+/// A subsystem instance, for drawing clusters.
+#[derive(Clone, Debug)]
+pub struct SubsystemInfo {
+    /// Id prefix of its blocks (`dobc`).
+    pub prefix: String,
+    /// The inner diagram's name.
+    pub name: String,
+    /// Its file.
+    pub file: PathBuf,
+}
+
+/// The flattened diagram.
+#[derive(Clone, Debug)]
+pub struct Flat {
+    /// Top-level diagram name.
+    pub name: String,
+    /// Base period in seconds.
+    pub period: f64,
+    /// All blocks.
+    pub blocks: Vec<FlatBlock>,
+    /// All wires.
+    pub wires: Vec<FlatWire>,
+    /// Probes of the top-level diagram (and of subsystems, with their prefix).
+    pub probes: Vec<(String, Origin)>,
+    /// Metrics of the top-level diagram.
+    pub metrics: Vec<KindDecl>,
+    /// Every file read, the top level first.
+    pub files: Vec<SourceFile>,
+    /// Subsystem instances.
+    pub subsystems: Vec<SubsystemInfo>,
+}
+
+impl Flat {
+    /// Location as a file and span.
+    pub fn locate(&self, o: Origin) -> (&SourceFile, Span) {
+        (&self.files[o.file], o.span)
+    }
+    /// A diagnostic anchored at `o`.
+    pub fn diag_at(&self, d: Diagnostic, o: Origin) -> Diagnostic {
+        let f = &self.files[o.file];
+        d.at(f, Some(o.span))
+    }
+}
+
+/// Overrides from the command line (`--set id.param=value`, `--set const=value`).
+#[derive(Clone, Debug, Default)]
+pub struct Overrides {
+    /// `(target, value)` pairs in order.
+    pub entries: Vec<(String, Value)>,
+}
+
+impl Overrides {
+    /// Parses `key=value` strings; values are RON (`0.3`, `[1, 2]`, `"eq4"`); a bare word is taken as a string.
+    pub fn parse(items: &[String]) -> Result<Overrides, Diagnostic> {
+        let mut o = Overrides::default();
+        for it in items {
+            let (k, v) = it.split_once('=').ok_or_else(|| {
+                Diagnostic::new("bad-set", format!("`--set {it}` has no `=`"))
+                    .hint("write `--set block.param=value` or `--set const=value`")
+            })?;
+            let value = match ron::from_str::<Value>(v.trim()) {
+                Ok(v) => v,
+                Err(_) if v.trim().chars().all(|c| c.is_alphanumeric() || c == '_') => {
+                    Value::String(v.trim().into())
+                }
+                Err(e) => {
+                    return Err(Diagnostic::new(
+                        "bad-set",
+                        format!("`--set {it}`: the value is not valid RON: {e}"),
+                    )
+                    .hint("numbers as `0.3`, lists as `[1, 2]`, strings as `\"eq4\"`"))
+                }
+            };
+            o.entries.push((k.trim().to_string(), value));
+        }
+        Ok(o)
+    }
+}
+
+struct Ctx {
+    out: Flat,
+    diags: Vec<Diagnostic>,
+    stack: Vec<PathBuf>,
+}
+
+/// Loads `path` and every subsystem it uses into a flat diagram. Returns every problem found on the way.
+pub fn load(path: &Path, overrides: &Overrides) -> Result<Flat, Vec<Diagnostic>> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) => {
+            return Err(vec![Diagnostic::new(
+                "file-unreadable",
+                format!("cannot read diagram `{}`: {e}", path.display()),
+            )
+            .hint(
+                "check the path; diagrams are `.ron` files, e.g. graphs/standalone/rlqr.ron",
+            )])
+        }
+    };
+    load_str(path, &text, overrides)
+}
+
+/// Like [`load`], with the top-level text given (subsystem files are still read from disk, relative to `path`).
+pub fn load_str(path: &Path, text: &str, overrides: &Overrides) -> Result<Flat, Vec<Diagnostic>> {
+    let src = SourceFile::new(path, text);
+    let d = Diagram::parse(src).map_err(|e| vec![e])?;
+    let mut cx = Ctx {
+        out: Flat {
+            name: d.name.clone(),
+            period: d.period,
+            blocks: vec![],
+            wires: vec![],
+            probes: vec![],
+            metrics: d.metrics.clone(),
+            files: vec![],
+            subsystems: vec![],
+        },
+        diags: vec![],
+        stack: vec![canonical(path)],
+    };
+    if !(d.period.is_finite() && d.period > 0.0) {
+        cx.diags.push(
+            Diagnostic::new(
+                "bad-period",
+                format!(
+                    "`period` must be a positive number of seconds, got {}",
+                    d.period
+                ),
+            )
+            .hint("e.g. `period: 0.01` for 100 Hz")
+            .at(&d.source, Some(Span::default())),
+        );
+    }
+    // Top-level consts with --set overrides of names without a dot.
+    let mut consts = d.consts.clone();
+    for (k, v) in &overrides.entries {
+        if !k.contains('.') {
+            match consts.iter_mut().find(|(n, _)| n == k) {
+                Some(c) => c.1 = v.clone(),
+                None => cx.diags.push(
+                    Diagnostic::new(
+                        "bad-set",
+                        format!("`--set {k}=…`: the diagram has no constant `{k}`"),
+                    )
+                    .hint(const_hint(k, &consts)),
+                ),
+            }
+        }
+    }
+    inline(&mut cx, d, consts, "", 1);
+    // Block parameter overrides `id.param=value`, on full flat ids.
+    for (k, v) in &overrides.entries {
+        if let Some((id, param)) = k.rsplit_once('.') {
+            match cx.out.blocks.iter_mut().find(|b| b.id == id) {
+                Some(b) if param == "every" => match every_of(v) {
+                    Some(e) => b.every = e,
+                    None => cx.diags.push(Diagnostic::new(
+                        "bad-every",
+                        format!("`--set {k}`: `every` must be a positive integer"),
+                    )),
+                },
+                Some(b) => b.params.set(param, v.clone()),
+                None => {
+                    let ids: Vec<&str> = cx.out.blocks.iter().map(|b| b.id.as_str()).collect();
+                    let hint = match suggest::closest(id, ids.iter().copied()) {
+                        Some(s) => format!("did you mean `{s}.{param}`?"),
+                        None => "use a block id of the diagram (inner blocks as `sub/id`)".into(),
+                    };
+                    cx.diags.push(
+                        Diagnostic::new(
+                            "bad-set",
+                            format!("`--set {k}=…`: the diagram has no block `{id}`"),
+                        )
+                        .hint(hint),
+                    );
+                }
+            }
+        }
+    }
+    if cx.diags.is_empty() {
+        Ok(cx.out)
+    } else {
+        Err(cx.diags)
+    }
+}
+
+fn canonical(p: &Path) -> PathBuf {
+    std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf())
+}
+
+fn const_hint(name: &str, consts: &[(String, Value)]) -> String {
+    let names: Vec<&str> = consts.iter().map(|(n, _)| n.as_str()).collect();
+    match suggest::closest(name, names.iter().copied()) {
+        Some(s) => format!(
+            "did you mean `{s}`? declared constants: {}",
+            names.join(", ")
+        ),
+        None if names.is_empty() => "declare it in `consts: { \"name\": value }`".into(),
+        None => format!("declared constants: {}", names.join(", ")),
+    }
+}
+
+fn every_of(v: &Value) -> Option<u64> {
+    match v {
+        Value::Number(n) => {
+            let f = n.into_f64();
+            (f.fract() == 0.0 && f >= 1.0 && f < 1e9).then_some(f as u64)
+        }
+        _ => None,
+    }
+}
+
+fn join(prefix: &str, id: &str) -> String {
+    if prefix.is_empty() {
+        id.to_string()
+    } else {
+        format!("{prefix}/{id}")
+    }
+}
+
+/// Replaces `"$name"` strings by constants, reporting undefined ones; also reports non-finite numbers.
+fn substitute(
+    v: &mut Value,
+    consts: &[(String, Value)],
+    undefined: &mut Vec<String>,
+    nonfinite: &mut bool,
+) {
+    match v {
+        Value::String(s) if s.starts_with('$') => match consts.iter().find(|(n, _)| n == &s[1..]) {
+            Some((_, c)) => *v = c.clone(),
+            None => undefined.push(s.clone()),
+        },
+        Value::Number(n) if !n.into_f64().is_finite() => *nonfinite = true,
+        Value::Seq(items) => items
+            .iter_mut()
+            .for_each(|i| substitute(i, consts, undefined, nonfinite)),
+        Value::Map(m) => {
+            for (_, i) in m.iter_mut() {
+                substitute(i, consts, undefined, nonfinite);
+            }
+        }
+        Value::Option(Some(b)) => substitute(b, consts, undefined, nonfinite),
+        _ => {}
+    }
+}
+
+fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, every_mult: u64) {
+    let file = cx.out.files.len();
+    cx.out.files.push(d.source.clone());
+    let dir = d
+        .source
+        .path
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default();
+    let origin_of = |span: Option<Span>| Origin {
+        file,
+        span: span.unwrap_or_default(),
+    };
+    // Consts may themselves refer to earlier consts.
+    let mut resolved: Vec<(String, Value)> = Vec::new();
+    for (name, v) in consts {
+        let mut v = v;
+        let mut undef = vec![];
+        let mut nf = false;
+        substitute(&mut v, &resolved, &mut undef, &mut nf);
+        for u in undef {
+            cx.diags.push(
+                Diagnostic::new(
+                    "undefined-const",
+                    format!("constant `{name}` refers to undefined constant `{u}`"),
+                )
+                .hint(const_hint(&u[1..], &resolved))
+                .at(&d.source, d.locations.konst(&name)),
+            );
+        }
+        resolved.push((name, v));
+    }
+    let mut seen: Vec<&str> = Vec::new();
+    let mut subsystem_ids: Vec<String> = Vec::new();
+    for b in &d.blocks {
+        let span = d.block_span(&b.id);
+        if seen.contains(&b.id.as_str()) {
+            cx.diags.push(
+                Diagnostic::new(
+                    "duplicate-block",
+                    format!("block id `{}` is declared twice", b.id),
+                )
+                .hint("block ids must be unique within a diagram; rename one of them")
+                .at(&d.source, nth_block_span(&d, &b.id, 2)),
+            );
+            continue;
+        }
+        seen.push(&b.id);
+        if b.id.is_empty() || b.id.contains(['.', '/', '[', ']', ' ']) {
+            cx.diags.push(
+                Diagnostic::new(
+                    "bad-block-id",
+                    format!("block id `{}` is not usable in wires", b.id),
+                )
+                .hint("use letters, digits, `_` and `-` only (no `.`, `/`, `[`, spaces)")
+                .at(&d.source, span),
+            );
+            continue;
+        }
+        let mut params = b.decl.params.clone();
+        let mut undef = vec![];
+        let mut nonfinite = false;
+        for (_, v) in params.entries.iter_mut() {
+            substitute(v, &resolved, &mut undef, &mut nonfinite);
+        }
+        for u in &undef {
+            cx.diags.push(
+                Diagnostic::new(
+                    "undefined-const",
+                    format!("block `{}` uses undefined constant `{u}`", b.id),
+                )
+                .hint(const_hint(&u[1..], &resolved))
+                .at(&d.source, d.locations.string_in_block(&b.id, u).or(span)),
+            );
+        }
+        if nonfinite {
+            cx.diags.push(
+                Diagnostic::new(
+                    "non-finite-param",
+                    format!(
+                        "block `{}` has a NaN or infinite number in its parameters",
+                        b.id
+                    ),
+                )
+                .hint("parameters must be finite numbers")
+                .at(&d.source, d.locations.block(&b.id).map(|l| l.body).or(span)),
+            );
+        }
+        let every = match params.remove("every") {
+            None => 1,
+            Some(v) => match every_of(&v) {
+                Some(e) => e,
+                None => {
+                    cx.diags.push(
+                        Diagnostic::new(
+                            "bad-every",
+                            format!("block `{}`: `every` must be a positive integer, got `{}`", b.id, show(&v)),
+                        )
+                        .hint("`every: N` runs the block on every N-th base tick and holds its outputs in between")
+                        .at(&d.source, d.locations.param(&b.id, "every")),
+                    );
+                    1
+                }
+            },
+        } * every_mult;
+        let id = join(prefix, &b.id);
+        match b.decl.kind.as_str() {
+            "Subsystem" => {
+                subsystem_ids.push(b.id.clone());
+                inline_subsystem(cx, &d, &b.id, &id, params, every, file);
+            }
+            "Io" => match io_decl(&params, prefix.is_empty()) {
+                Ok(io) => cx.out.blocks.push(FlatBlock {
+                    id,
+                    kind: "Io".into(),
+                    params: ParamMap::default(),
+                    every: 1,
+                    origin: origin_of(span),
+                    dir: dir.clone(),
+                    io: Some(io),
+                }),
+                Err(e) => cx
+                    .diags
+                    .push(e.at(&d.source, d.locations.block(&b.id).map(|l| l.body).or(span))),
+            },
+            kind => cx.out.blocks.push(FlatBlock {
+                id,
+                kind: kind.to_string(),
+                params,
+                every,
+                origin: origin_of(span),
+                dir: dir.clone(),
+                io: None,
+            }),
+        }
+    }
+    for (k, (s, t)) in d.wires.iter().enumerate() {
+        let (ss, ts) = d.locations.wires.get(k).copied().unwrap_or_default();
+        let so = origin_of(Some(ss));
+        let to = origin_of(Some(ts));
+        let src = Endpoint::parse(s);
+        let dst = Endpoint::parse(t);
+        match (src, dst) {
+            (Ok(mut src), Ok(mut dst)) => {
+                if dst.sel.is_some() {
+                    cx.diags.push(
+                        Diagnostic::new(
+                            "bad-endpoint",
+                            format!("`{t}`: element selection is only allowed on the source"),
+                        )
+                        .hint("select on the producer (`a.y[0..2]`) and wire it to a whole input")
+                        .at(&d.source, Some(ts)),
+                    );
+                    continue;
+                }
+                resolve_subsystem_end(&mut src, &subsystem_ids, prefix, &cx.out);
+                resolve_subsystem_end(&mut dst, &subsystem_ids, prefix, &cx.out);
+                cx.out.wires.push(FlatWire {
+                    src,
+                    dst,
+                    src_origin: so,
+                    dst_origin: to,
+                });
+            }
+            (a, b) => {
+                for (e, sp) in [(a.err(), ss), (b.err(), ts)] {
+                    if let Some(e) = e {
+                        cx.diags.push(
+                            Diagnostic::new("bad-endpoint", e)
+                                .hint("wires are written `(\"source_block.output\", \"dest_block.input\")`")
+                                .at(&d.source, Some(sp)),
+                        );
+                    }
+                }
+            }
+        }
+    }
+    for (k, p) in d.probes.iter().enumerate() {
+        let sp = d.locations.probes.get(k).copied();
+        match Endpoint::parse(p) {
+            Ok(mut e) => {
+                resolve_subsystem_end(&mut e, &subsystem_ids, prefix, &cx.out);
+                cx.out.probes.push((e.to_string(), origin_of(sp)));
+            }
+            Err(e) => cx.diags.push(
+                Diagnostic::new("bad-endpoint", e)
+                    .hint("probes are written `\"block.port\"`, optionally with `[i]` or `[a..b]`")
+                    .at(&d.source, sp),
+            ),
+        }
+    }
+}
+
+/// Rewrites `sub.port` (a subsystem's exposed port) to the inlined boundary block `sub/io.port`, and prefixes ids.
+fn resolve_subsystem_end(e: &mut Endpoint, subsystems: &[String], prefix: &str, out: &Flat) {
+    if subsystems.contains(&e.block) {
+        let inner = join(prefix, &e.block);
+        let found = out.blocks.iter().find(|b| {
+            b.id.starts_with(&format!("{inner}/"))
+                && !b.id[inner.len() + 1..].contains('/')
+                && b.io.as_ref().is_some_and(|io| {
+                    io.inputs
+                        .iter()
+                        .chain(io.outputs.iter())
+                        .any(|(n, _)| n == &e.port)
+                })
+        });
+        e.block = match found {
+            Some(b) => b.id.clone(),
+            // Left pointing at the subsystem itself; the planner reports the unknown port with the exposed list.
+            None => inner,
+        };
+    } else {
+        e.block = join(prefix, &e.block);
+    }
+}
+
+fn nth_block_span(d: &Diagram, id: &str, n: usize) -> Option<Span> {
+    d.locations
+        .blocks
+        .iter()
+        .filter(|b| b.id == id)
+        .nth(n - 1)
+        .map(|b| b.id_span)
+}
+
+fn show(v: &Value) -> String {
+    ron::to_string(v).unwrap_or_else(|_| "?".into())
+}
+
+fn io_decl(p: &ParamMap, top: bool) -> Result<IoDecl, Diagnostic> {
+    let mut io = IoDecl {
+        inputs: vec![],
+        outputs: vec![],
+        boundary: !top,
+    };
+    for (k, v) in &p.entries {
+        let list = match k.as_str() {
+            "inputs" => &mut io.inputs,
+            "outputs" => &mut io.outputs,
+            other => {
+                return Err(Diagnostic::new(
+                    "unknown-param",
+                    format!("unknown parameter `{other}` of `Io`"),
+                )
+                .hint("`Io` takes `inputs: {\"name\": size}` and `outputs: {\"name\": size}`"))
+            }
+        };
+        let Value::Map(m) = v else {
+            return Err(Diagnostic::new(
+                "bad-param",
+                format!("`Io.{k}` must be a map `{{\"name\": size}}`"),
+            )
+            .hint("e.g. `outputs: {\"pose\": 4, \"vel\": 4}`"));
+        };
+        for (name, size) in m.iter() {
+            let Value::String(name) = name else {
+                return Err(Diagnostic::new(
+                    "bad-param",
+                    format!("`Io.{k}`: port names must be strings"),
+                ));
+            };
+            let shape = match size {
+                Value::Number(n)
+                    if n.into_f64() >= 1.0 && n.into_f64().fract() == 0.0 && n.into_f64() < 1e6 =>
+                {
+                    Shape::vector(n.into_f64() as usize)
+                }
+                Value::Seq(rc) if rc.len() == 2 => match (&rc[0], &rc[1]) {
+                    (Value::Number(r), Value::Number(c))
+                        if r.into_f64() >= 1.0 && c.into_f64() >= 1.0 =>
+                    {
+                        Shape::matrix(r.into_f64() as usize, c.into_f64() as usize)
+                    }
+                    _ => return Err(bad_size(k, name)),
+                },
+                _ => return Err(bad_size(k, name)),
+            };
+            list.push((name.clone(), shape));
+        }
+    }
+    Ok(io)
+}
+
+fn bad_size(k: &str, name: &str) -> Diagnostic {
+    Diagnostic::new(
+        "bad-param",
+        format!("`Io.{k}`: the size of `{name}` must be a positive integer or [rows, cols]"),
+    )
+    .hint("e.g. `\"pose\": 4`")
+}
+
+fn inline_subsystem(
+    cx: &mut Ctx,
+    d: &Diagram,
+    local_id: &str,
+    id: &str,
+    mut p: ParamMap,
+    every: u64,
+    file: usize,
+) {
+    let span = d.block_span(local_id);
+    let Some(Value::String(rel)) = p.remove("file") else {
+        cx.diags.push(
+            Diagnostic::new(
+                "bad-param",
+                format!("subsystem `{local_id}` needs `file: \"path/to/part.ron\"`"),
+            )
+            .hint("the path is relative to this diagram's folder")
+            .at(&d.source, span),
+        );
+        return;
+    };
+    let inner_params = match p.remove("params") {
+        None => vec![],
+        Some(Value::Map(m)) => m
+            .into_iter()
+            .filter_map(|(k, v)| match k {
+                Value::String(k) => Some((k, v)),
+                _ => None,
+            })
+            .collect(),
+        Some(_) => {
+            cx.diags.push(
+                Diagnostic::new(
+                    "bad-param",
+                    format!("subsystem `{local_id}`: `params` must be a map"),
+                )
+                .hint("e.g. `params: {\"alpha\": 0.25}` overrides the part's constants")
+                .at(&d.source, d.locations.param(local_id, "params")),
+            );
+            vec![]
+        }
+    };
+    for (k, _) in &p.entries {
+        cx.diags.push(
+            Diagnostic::new(
+                "unknown-param",
+                format!("unknown parameter `{k}` of subsystem `{local_id}`"),
+            )
+            .hint("`Subsystem` takes `file`, `params` and `every`")
+            .at(&d.source, d.locations.param(local_id, k)),
+        );
+    }
+    let dir = d
+        .source
+        .path
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_default();
+    let path = dir.join(&rel);
+    let canon = canonical(&path);
+    let file_span = d.locations.string_in_block(local_id, &rel).or(span);
+    if cx.stack.contains(&canon) {
+        let chain: Vec<String> = cx
+            .stack
+            .iter()
+            .chain(std::iter::once(&canon))
+            .map(|p| {
+                p.file_name()
+                    .map_or_else(|| p.display().to_string(), |f| f.to_string_lossy().into())
+            })
+            .collect();
+        cx.diags.push(
+            Diagnostic::new(
+                "subsystem-cycle",
+                format!(
+                    "subsystem `{local_id}` includes itself: {}",
+                    chain.join(" → ")
+                ),
+            )
+            .hint("a part cannot contain itself, directly or through other parts")
+            .at(&d.source, file_span),
+        );
+        return;
+    }
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) => {
+            cx.diags.push(
+                Diagnostic::new(
+                    "subsystem-file",
+                    format!(
+                        "subsystem `{local_id}`: cannot read `{}`: {e}",
+                        path.display()
+                    ),
+                )
+                .hint("the path is relative to the folder of the diagram that uses it")
+                .at(&d.source, file_span),
+            );
+            return;
+        }
+    };
+    let inner = match Diagram::parse(SourceFile::new(&path, text)) {
+        Ok(i) => i,
+        Err(e) => {
+            cx.diags.push(e);
+            return;
+        }
+    };
+    if (inner.period - cx.out.period).abs() > 1e-12 * cx.out.period.abs() {
+        cx.diags.push(
+            Diagnostic::new(
+                "period-mismatch",
+                format!(
+                    "subsystem `{local_id}` has period {} s but the diagram has {} s",
+                    inner.period, cx.out.period
+                ),
+            )
+            .hint("give the part the same base period; slow parts down with `every: N`")
+            .at(&d.source, span),
+        );
+    }
+    // Subsystem params override the part's consts; they may refer to the outer consts.
+    let mut consts = inner.consts.clone();
+    let outer: Vec<(String, Value)> = d.consts.clone();
+    for (k, mut v) in inner_params {
+        let mut undef = vec![];
+        let mut nf = false;
+        substitute(&mut v, &outer, &mut undef, &mut nf);
+        for u in undef {
+            cx.diags.push(
+                Diagnostic::new(
+                    "undefined-const",
+                    format!("subsystem `{local_id}` uses undefined constant `{u}`"),
+                )
+                .hint(const_hint(&u[1..], &outer))
+                .at(
+                    &d.source,
+                    d.locations.string_in_block(local_id, &u).or(span),
+                ),
+            );
+        }
+        match consts.iter_mut().find(|(n, _)| n == &k) {
+            Some(c) => c.1 = v,
+            None => cx.diags.push(
+                Diagnostic::new(
+                    "unknown-param",
+                    format!("subsystem `{local_id}`: part `{rel}` has no constant `{k}`"),
+                )
+                .hint(const_hint(&k, &inner.consts))
+                .at(
+                    &d.source,
+                    d.locations.string_in_block(local_id, &k).or(span),
+                ),
+            ),
+        }
+    }
+    cx.out.subsystems.push(SubsystemInfo {
+        prefix: id.to_string(),
+        name: inner.name.clone(),
+        file: path.clone(),
+    });
+    let _ = file;
+    cx.stack.push(canon);
+    inline(cx, inner, consts, id, every);
+    cx.stack.pop();
+}

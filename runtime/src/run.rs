@@ -1,0 +1,389 @@
+//! Running a diagram: load and check it, bind its `Io` block to a world, tick it, record the probes to
+//! `log.csv`, compute the metrics and write `summary.json`.
+
+use crate::adapter::{Adapter, SimBebop};
+use crate::metrics::Metrics;
+use crate::scenario::{self, Scenario};
+use ctrlgraph_core::flatten::{self, Flat};
+use ctrlgraph_core::{plan, Diagnostic, Diagnostics, Overrides, Plan};
+use serde_json::{json, Map, Value};
+use sha2::{Digest, Sha256};
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// What to run.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// Diagram file.
+    pub file: PathBuf,
+    /// Scenario name or path (default: `gusts_turbulence`) — only used when the diagram has an `Io` block.
+    pub scenario: Option<String>,
+    /// Seed of the first run.
+    pub seed: u64,
+    /// Number of runs (seeds `seed`, `seed+1`, …); metrics are aggregated as in spec S9.
+    pub runs: u32,
+    /// Run length in seconds (overrides the scenario's).
+    pub duration: Option<f64>,
+    /// `--set` overrides.
+    pub sets: Vec<String>,
+    /// Output folder (default `runs/<diagram name>`).
+    pub out: Option<PathBuf>,
+    /// Write `log.csv` (off for benchmarks).
+    pub record: bool,
+    /// Extra probes from the command line.
+    pub probes: Vec<String>,
+}
+
+/// Why a run failed.
+#[derive(Debug)]
+pub enum RunError {
+    /// The diagram (or scenario, or a metric) did not load.
+    Load(Diagnostics),
+    /// Writing the outputs failed.
+    Io(String),
+    /// A signal became NaN or infinite; the log up to that tick was written.
+    NonFinite {
+        /// What happened.
+        message: String,
+        /// Folder holding the partial log and the summary.
+        out_dir: PathBuf,
+    },
+}
+
+impl std::fmt::Display for RunError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RunError::Load(d) => write!(f, "{}", d.render(false)),
+            RunError::Io(e) => write!(f, "{e}"),
+            RunError::NonFinite { message, out_dir } => write!(
+                f,
+                "error[non-finite]: {message}\n  hint: the log up to that tick is in {}; look at the blocks feeding that signal (an unstable loop, a division by zero, a bad parameter)",
+                out_dir.display()
+            ),
+        }
+    }
+}
+
+/// The outcome of a run.
+#[derive(Debug)]
+pub struct RunResult {
+    /// `summary.json` content.
+    pub summary: Value,
+    /// Output folder.
+    pub out_dir: PathBuf,
+    /// The one-line result printed by the CLI.
+    pub line: String,
+}
+
+/// A loaded diagram: the flattened model (for metrics and drawing) and its plan.
+pub struct Loaded {
+    /// Flattened diagram.
+    pub flat: Flat,
+    /// Checked plan.
+    pub plan: Plan,
+    /// SHA-256 of every file the diagram is made of, in load order.
+    pub sha256: String,
+}
+
+/// Loads and checks a diagram file with the full block library.
+pub fn load(file: &Path, sets: &[String], seed: u64) -> Result<Loaded, Diagnostics> {
+    let overrides = Overrides::parse(sets).map_err(|d| Diagnostics(vec![d]))?;
+    let flat = flatten::load(file, &overrides).map_err(Diagnostics)?;
+    let reg = ctrlgraph_blocks::registry();
+    let plan = plan::build(&flat, &reg, seed).map_err(Diagnostics)?;
+    let mut h = Sha256::new();
+    for f in &flat.files {
+        h.update(f.text.as_bytes());
+    }
+    let sha256 = format!("{:x}", h.finalize());
+    Ok(Loaded { flat, plan, sha256 })
+}
+
+fn load_err(d: Diagnostic) -> RunError {
+    RunError::Load(Diagnostics(vec![d]))
+}
+
+/// Runs a diagram as described by `opts`.
+pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
+    let loaded = load(&opts.file, &opts.sets, opts.seed).map_err(RunError::Load)?;
+    let Loaded {
+        flat,
+        mut plan,
+        sha256,
+    } = loaded;
+    for p in &opts.probes {
+        plan.add_probe(p)
+            .map_err(|e| load_err(Diagnostic::new("unknown-port", format!("--probe {p}: {e}"))))?;
+    }
+    let uses_world = !plan.io().is_empty();
+    let scenario: Option<Scenario> = if uses_world {
+        let name = opts
+            .scenario
+            .as_deref()
+            .unwrap_or(scenario::DEFAULT_SCENARIO);
+        Some(scenario::load(name, &opts.file).map_err(load_err)?)
+    } else {
+        if let Some(s) = &opts.scenario {
+            return Err(load_err(
+                Diagnostic::new("io-binding", format!("`--scenario {s}`: the diagram has no `Io` block, so there is no world to configure"))
+                    .hint("scenarios configure the simulated Bebop bound to a diagram's `Io` block"),
+            ));
+        }
+        None
+    };
+    let duration = opts
+        .duration
+        .or(scenario.as_ref().map(|s| s.duration))
+        .unwrap_or(10.0);
+    if !(duration.is_finite() && duration > 0.0) {
+        return Err(load_err(Diagnostic::new(
+            "bad-duration",
+            format!("--duration must be positive, got {duration}"),
+        )));
+    }
+    let ticks = (duration / plan.period()).round() as usize;
+    let runs = opts.runs.max(1);
+    let mut metrics =
+        Metrics::new(&flat.metrics, &plan, ticks).map_err(|d| RunError::Load(Diagnostics(d)))?;
+    let out_dir = opts
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("runs").join(&flat.name));
+    std::fs::create_dir_all(&out_dir)
+        .map_err(|e| RunError::Io(format!("cannot create {}: {e}", out_dir.display())))?;
+    let fresh = plan.clone();
+    let mut per_run = vec![];
+    let mut tick_ns: Vec<f64> = Vec::with_capacity(ticks * runs as usize);
+    let wall = Instant::now();
+    let mut failure: Option<String> = None;
+    for r in 0..runs {
+        let seed = opts.seed + u64::from(r);
+        if r > 0 {
+            plan = fresh.clone();
+            // Blocks with their own random streams were seeded at load: reload for another seed.
+            if seed != opts.seed {
+                plan = load(&opts.file, &opts.sets, seed)
+                    .map_err(RunError::Load)?
+                    .plan;
+                for p in &opts.probes {
+                    let _ = plan.add_probe(p);
+                }
+            }
+        }
+        let mut adapter: Option<SimBebop> = match &scenario {
+            Some(s) => SimBebop::bind(&plan, s, seed).map_err(load_err)?,
+            None => None,
+        };
+        let log_name = if runs == 1 {
+            "log.csv".to_string()
+        } else {
+            format!("log-seed{seed}.csv")
+        };
+        let mut rec = if opts.record {
+            Some(Recorder::create(&out_dir.join(&log_name), &plan).map_err(RunError::Io)?)
+        } else {
+            None
+        };
+        for _ in 0..ticks {
+            let t0 = Instant::now();
+            if let Some(a) = adapter.as_mut() {
+                a.sense(&mut plan);
+            }
+            plan.output_phase();
+            if let Err(nf) = plan.check_finite() {
+                failure = Some(format!("{nf} (seed {seed})"));
+                if let Some(r) = rec.as_mut() {
+                    r.row(&plan).map_err(RunError::Io)?;
+                }
+                break;
+            }
+            metrics.record(&plan);
+            if let Some(r) = rec.as_mut() {
+                r.row(&plan).map_err(RunError::Io)?;
+            }
+            if let Some(a) = adapter.as_mut() {
+                a.act(&plan);
+            }
+            plan.update_phase();
+            tick_ns.push(t0.elapsed().as_nanos() as f64);
+        }
+        if let Some(r) = rec {
+            r.finish().map_err(RunError::Io)?;
+        }
+        let mut m = metrics.finish_run();
+        m.insert("seed".into(), json!(seed));
+        per_run.push(Value::Object(m));
+        if failure.is_some() {
+            break;
+        }
+    }
+    let wall_s = wall.elapsed().as_secs_f64();
+    let agg = metrics.aggregate();
+    tick_ns.sort_by(f64::total_cmp);
+    let pct = |p: f64| {
+        tick_ns
+            .get(((tick_ns.len() as f64 - 1.0) * p).round() as usize)
+            .copied()
+            .unwrap_or(0.0)
+            / 1e3
+    };
+    let mean_us = if tick_ns.is_empty() {
+        0.0
+    } else {
+        tick_ns.iter().sum::<f64>() / tick_ns.len() as f64 / 1e3
+    };
+    let mut summary = Map::new();
+    summary.insert("diagram".into(), json!(flat.name));
+    summary.insert("file".into(), json!(opts.file.display().to_string()));
+    summary.insert("diagram_sha256".into(), json!(sha256));
+    summary.insert(
+        "scenario".into(),
+        json!(scenario.as_ref().map(|s| s.name.clone())),
+    );
+    summary.insert("io".into(), json!(if uses_world { "sim" } else { "none" }));
+    summary.insert("seed".into(), json!(opts.seed));
+    summary.insert("runs".into(), json!(runs));
+    summary.insert("ticks".into(), json!(ticks));
+    summary.insert("period_s".into(), json!(plan.period()));
+    summary.insert("duration_s".into(), json!(ticks as f64 * plan.period()));
+    summary.insert("sets".into(), json!(opts.sets));
+    summary.insert("wall_s".into(), json!(wall_s));
+    summary.insert(
+        "tick_us".into(),
+        json!({"mean": mean_us, "p50": pct(0.5), "p99": pct(0.99), "max": pct(1.0)}),
+    );
+    summary.insert("metrics".into(), Value::Object(agg.clone()));
+    if runs > 1 {
+        summary.insert("per_run".into(), Value::Array(per_run));
+    }
+    if let Some(f) = &failure {
+        summary.insert("error".into(), json!(f));
+    }
+    let summary = Value::Object(summary);
+    let text = serde_json::to_string_pretty(&summary).expect("json") + "\n";
+    std::fs::write(out_dir.join("summary.json"), text)
+        .map_err(|e| RunError::Io(format!("cannot write summary.json: {e}")))?;
+    if let Some(message) = failure {
+        return Err(RunError::NonFinite { message, out_dir });
+    }
+    let line = one_line(
+        &flat.name,
+        scenario.as_ref(),
+        opts.seed,
+        runs,
+        ticks,
+        plan.period(),
+        wall_s,
+        &agg,
+        &out_dir,
+    );
+    Ok(RunResult {
+        summary,
+        out_dir,
+        line,
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn one_line(
+    name: &str,
+    scenario: Option<&Scenario>,
+    seed: u64,
+    runs: u32,
+    ticks: usize,
+    period: f64,
+    wall_s: f64,
+    m: &Map<String, Value>,
+    out: &Path,
+) -> String {
+    let mut s = format!("{name}");
+    if let Some(sc) = scenario {
+        if runs > 1 {
+            s.push_str(&format!(
+                " [{}, seeds {seed}..{}]",
+                sc.name,
+                seed + u64::from(runs) - 1
+            ));
+        } else {
+            s.push_str(&format!(" [{}, seed {seed}]", sc.name));
+        }
+    }
+    s.push_str(&format!(
+        ": {ticks} ticks ({:.2} s simulated) in {wall_s:.3} s",
+        ticks as f64 * period
+    ));
+    let get = |k: &str| m.get(k).and_then(Value::as_f64);
+    let mut parts = vec![];
+    if let Some(v) = get("mae_m") {
+        parts.push(format!("MAE {v:.4} m"));
+    }
+    if let Some(v) = get("peak_m") {
+        parts.push(format!("peak {v:.4} m"));
+    }
+    if let Some(v) = get("max_abs_cmd") {
+        parts.push(format!("max|ν| {v:.3}"));
+    }
+    for (k, v) in m {
+        if !["mae_m", "peak_m", "max_abs_cmd"].contains(&k.as_str()) {
+            if let Some(f) = v.as_f64() {
+                parts.push(format!("{k} {f:.4}"));
+            }
+        }
+    }
+    if !parts.is_empty() {
+        s.push_str(&format!(" — {}", parts.join(", ")));
+    }
+    s.push_str(&format!(" → {}", out.display()));
+    s
+}
+
+/// Writes `log.csv`: a `t` column and one column per probed element, one row per tick.
+pub struct Recorder {
+    w: BufWriter<std::fs::File>,
+    offsets: Vec<usize>,
+    path: PathBuf,
+}
+
+impl Recorder {
+    /// Creates the file and writes the header.
+    pub fn create(path: &Path, plan: &Plan) -> Result<Recorder, String> {
+        let f = std::fs::File::create(path)
+            .map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+        let mut w = BufWriter::with_capacity(1 << 16, f);
+        let mut header = String::from("t");
+        let mut offsets = vec![];
+        for p in plan.probes() {
+            for c in &p.columns {
+                header.push(',');
+                header.push_str(&c.name);
+                offsets.push(c.offset);
+            }
+        }
+        writeln!(w, "{header}").map_err(|e| e.to_string())?;
+        Ok(Recorder {
+            w,
+            offsets,
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// Appends the current tick.
+    #[inline]
+    pub fn row(&mut self, plan: &Plan) -> Result<(), String> {
+        let buf = plan.buffer();
+        let io = |e: std::io::Error| e.to_string();
+        write!(self.w, "{}", plan.time()).map_err(io)?;
+        for &o in &self.offsets {
+            write!(self.w, ",{}", buf[o]).map_err(io)?;
+        }
+        writeln!(self.w).map_err(io)
+    }
+
+    /// Flushes the file.
+    pub fn finish(mut self) -> Result<(), String> {
+        self.w
+            .flush()
+            .map_err(|e| format!("cannot write {}: {e}", self.path.display()))
+    }
+}
