@@ -301,8 +301,13 @@ impl Net {
 /// The S11.0 loop through blocks: CircleTrajectory → BebopPlant (outputs) → ErrorState → controller (→ InputMap)
 /// → log → controller.update, plant.update.
 fn block_loop(ctrl: Ctrl, gusts: bool) -> Metrics {
+    block_loop_with(ctrl, gusts, "", "")
+}
+
+/// [`block_loop`] with extra controller and trajectory parameters (RON text).
+fn block_loop_with(ctrl: Ctrl, gusts: bool, ctrl_params: &str, traj_params: &str) -> Metrics {
     let mut net = Net::new();
-    let (traj, t_out) = net.add("CircleTrajectory", "", vec![]);
+    let (traj, t_out) = net.add("CircleTrajectory", traj_params, vec![]);
     let (qd, dqd, ddqd, qd_exact) = (t_out[0], t_out[1], t_out[2], t_out[3]);
     // The command wire is allocated first because the plant reads it (without feedthrough) before it is written.
     let cmd = net.alloc(4);
@@ -326,7 +331,7 @@ fn block_loop(ctrl: Ctrl, gusts: bool) -> Metrics {
             } else {
                 "RecursiveLqr"
             };
-            let (c, c_out) = net.add(kind, "", vec![Some(x), Some(psi)]);
+            let (c, c_out) = net.add(kind, ctrl_params, vec![Some(x), Some(psi)]);
             let (m, m_out) = net.add(
                 "InputMap",
                 "",
@@ -409,4 +414,115 @@ fn blocks_reproduce_the_plain_loop() {
             assert!((a.peak - b.peak).abs() < 1e-12);
         }
     }
+}
+
+/// S3.5 / S11 sweeps through the blocks: the exact limit equals μ = 1e15 in closed loop; ZOH discretisation and a
+/// 50 Hz held reference change the no-wind MAE by < 1e-3 m (S2.3, S2.4); the fixed DARE gain removes the LQR
+/// warm-up (lower MAE).
+#[test]
+fn variants_through_blocks() {
+    let base = block_loop(Ctrl::Rlqr, true);
+    let lim = block_loop_with(Ctrl::Rlqr, true, "limit: true", "");
+    println!("RLQR limit {:.12} vs mu=1e15 {:.12}", lim.mae, base.mae);
+    assert!((lim.mae - base.mae).abs() < 1e-9 && (lim.peak - base.peak).abs() < 1e-9);
+    for c in [Ctrl::Rlqr, Ctrl::Lqr] {
+        let e = block_loop(c, false);
+        let z = block_loop_with(c, false, "disc: \"zoh\"", "");
+        let h = block_loop_with(c, false, "", "hold_steps: 2");
+        println!(
+            "{c:?} no wind: euler {:.6} zoh {:.6} held {:.6}",
+            e.mae, z.mae, h.mae
+        );
+        assert!((z.mae - e.mae).abs() < 1e-3 && (h.mae - e.mae).abs() < 1e-3);
+    }
+    let warm = block_loop(Ctrl::Lqr, false);
+    let fixed = block_loop_with(Ctrl::Lqr, false, "fixed_gain: true", "");
+    println!(
+        "LQR no wind: recursive {:.6} fixed DARE gain {:.6}",
+        warm.mae, fixed.mae
+    );
+    assert!(fixed.mae < warm.mae);
+}
+
+/// The S11 default scenario (gusts + turbulence, 5 seeds) on `BebopWorld`. numpy's random numbers cannot be
+/// reproduced (S10), so the spec's 5-run MAE/peak are matched statistically only: within 5 % (MAE) and 10 %
+/// (peak) of the spec, which is several standard errors of a 5-run mean of σ_w = 0.015 N turbulence here.
+#[test]
+fn default_scenario_with_turbulence() {
+    use ctrlgraph_blocks::quad::world::{BebopWorld, WorldConfig};
+    let g = model::GAMMA;
+    let circle = Circle::default();
+    let q_w = diag8(&model::Q_DIAG);
+    let r_w = diag4(&model::R_DIAG);
+    let (hht, hn) = h_choice("velocity").unwrap();
+    let ef = M48::from_fn(|i, j| model::EF_ROWS[i][j]);
+    let rl = RlqrData::new(
+        q_w,
+        r_w,
+        ef,
+        diag4(&model::EG_DIAG),
+        hht,
+        hn,
+        model::MU,
+        0.5,
+    );
+    let cases = [
+        (Ctrl::Rlqr, 0.0587, 0.1217),
+        (Ctrl::Lqr, 0.0547, 0.0860),
+        (Ctrl::PidDirect, 0.1026, 0.1627),
+        (Ctrl::Fl, 0.0850, 0.1980),
+    ];
+    let mut report = String::new();
+    for (c, mae_s, peak_s) in cases {
+        let n = ticks();
+        let mut e_avg = vec![0.0; n];
+        for seed in 0..5u64 {
+            let mut w = BebopWorld::new(&WorldConfig::default(), T, seed);
+            let mut p = M8::identity();
+            let mut integral = V4::zeros();
+            for (i, e) in e_avg.iter_mut().enumerate() {
+                let (qd, dqd, ddqd) = circle.eval(i as f64 * T);
+                let (q, dq) = (V4::from(w.pose()), V4::from(w.vel()));
+                let x = error_state(&q, &dq, &qd, &dqd);
+                let (f, gm) = discretise(q[3], &g, T, Disc::Euler);
+                let nu = match c {
+                    Ctrl::Rlqr => {
+                        let (_, k, pn) = rlqr_step(&p, &f, &gm, &rl);
+                        p = pn;
+                        eq4_nu(&(k * x), &ddqd, &dqd, q[3], &g)
+                    }
+                    Ctrl::Lqr => {
+                        let (k, pn) = lqr_step(&p, &f, &gm, &q_w, &r_w);
+                        p = pn;
+                        eq4_nu(&(k * x), &ddqd, &dqd, q[3], &g)
+                    }
+                    Ctrl::PidDirect => {
+                        integral = pid_integrate(&integral, &x, T);
+                        let kp = V4::from(model::PID_KP);
+                        pid_w(
+                            &x,
+                            &integral,
+                            &kp,
+                            &V4::from(model::PID_KI),
+                            &V4::from(model::PID_KD),
+                        )
+                    }
+                    _ => {
+                        let (kp, kd) = (V4::from(model::FL_KP), V4::from(model::FL_KD));
+                        fl_law(&q, &dq, &qd, &dqd, &ddqd, &kp, &kd, &V4::zeros(), &g).0
+                    }
+                };
+                *e += l1_xyz(&V4::from(w.true_pose()), &qd) / 5.0;
+                w.step(&clip_cmd(&nu).into());
+            }
+        }
+        let m = metrics(&e_avg, 0.0);
+        report.push_str(&format!(
+            "{c:?}: MAE {:.4} (spec {mae_s}) peak {:.4} (spec {peak_s})\n",
+            m.mae, m.peak
+        ));
+        assert!((m.mae - mae_s).abs() < 0.05 * mae_s, "{report}");
+        assert!((m.peak - peak_s).abs() < 0.10 * peak_s, "{report}");
+    }
+    println!("{report}");
 }

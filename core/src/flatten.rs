@@ -199,11 +199,14 @@ impl Overrides {
                 Diagnostic::new("bad-set", format!("`--set {it}` has no `=`"))
                     .hint("write `--set block.param=value` or `--set const=value`")
             })?;
-            let value = match ron::from_str::<Value>(v.trim()) {
+            let word = v.trim();
+            let bare = word.starts_with(|c: char| c.is_alphabetic())
+                && word.chars().all(|c| c.is_alphanumeric() || c == '_')
+                && !["true", "false", "inf", "NaN"].contains(&word);
+            let value = match ron::from_str::<Value>(word) {
+                // A bare word (`--set ctrl.mode=eq4`) is a string, not a RON unit struct.
+                _ if bare => Value::String(word.into()),
                 Ok(v) => v,
-                Err(_) if v.trim().chars().all(|c| c.is_alphanumeric() || c == '_') => {
-                    Value::String(v.trim().into())
-                }
                 Err(e) => {
                     return Err(Diagnostic::new(
                         "bad-set",

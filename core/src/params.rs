@@ -133,6 +133,17 @@ impl ParamMap {
         match self.get(name) {
             Some(v) => match v.clone().into_rust::<T>() {
                 Ok(t) => Some(t),
+                // An optional parameter written as a bare value (`lower: 1.0`, not `Some(1.0)`).
+                Err(_)
+                    if !matches!(v, Value::Option(_))
+                        && Value::Option(Some(Box::new(v.clone())))
+                            .into_rust::<T>()
+                            .is_ok() =>
+                {
+                    Value::Option(Some(Box::new(v.clone())))
+                        .into_rust::<T>()
+                        .ok()
+                }
                 Err(e) => {
                     errs.push(
                         ParamError::new(name, format!("parameter `{name}` is ill-typed: {e}"))

@@ -274,16 +274,14 @@ mod tests {
         assert_eq!(tot, 44);
         let lambda = 1.5 * mu * hn;
         let mut w = DMatrix::<f64>::zeros(tot, tot);
-        let mut put = |w: &mut DMatrix<f64>, r0: usize, c0: usize, blk: &DMatrix<f64>| {
+        let put = |w: &mut DMatrix<f64>, r0: usize, c0: usize, blk: &DMatrix<f64>| {
             for i in 0..blk.nrows() {
                 for j in 0..blk.ncols() {
                     w[(r0 + i, c0 + j)] += blk[(i, j)];
                 }
             }
         };
-        let dm = |x: &dyn Fn(usize, usize) -> f64, r: usize, c: usize| {
-            DMatrix::from_fn(r, c, |i, j| x(i, j))
-        };
+        let dm = |x: &dyn Fn(usize, usize) -> f64, r: usize, c: usize| DMatrix::from_fn(r, c, x);
         let pinv = p.try_inverse().unwrap();
         let qinv = d.q.try_inverse().unwrap();
         let eye = |k: usize| DMatrix::<f64>::identity(k, k);
@@ -432,6 +430,55 @@ mod tests {
         }
     }
 
+    /// S6: with eq 18 the tracking error obeys q̃̈ = −K_p q̃ − K_d q̃̇ + v_extra + Ξd exactly (1e-12), at any yaw.
+    #[test]
+    fn fl_error_dynamics() {
+        use crate::quad::model::{plant_accel, Circle, PlantParams, FL_KD, FL_KP};
+        let p = PlantParams::default();
+        let (kp, kd) = (V4::from(FL_KP), V4::from(FL_KD));
+        let (qd, dqd, ddqd) = Circle::default().eval(2.7);
+        for &psi in &[0.0, 0.4, -2.9] {
+            let q = V4::new(0.12, -0.3, 0.05, psi);
+            let dq = V4::new(0.2, 0.1, -0.05, 0.3);
+            let d = V4::new(0.1, -0.12, 0.0, 0.002);
+            let extra = V4::new(0.01, -0.02, 0.03, 0.0);
+            let (nu, v) = fl_law(&q, &dq, &qd, &dqd, &ddqd, &kp, &kd, &extra, &p.gamma);
+            let acc_err = plant_accel(&q, &dq, &nu, &d, &p) - ddqd;
+            let mut e = q - qd;
+            e[3] = wrap_angle(e[3]);
+            let want = -kp.component_mul(&e) - kd.component_mul(&(dq - dqd))
+                + extra
+                + p.xi.component_mul(&d);
+            assert!(
+                (acc_err - want).abs().max() < 1e-12,
+                "{}",
+                (acc_err - want).abs().max()
+            );
+            assert!(
+                (v - (ddqd - kp.component_mul(&e) - kd.component_mul(&(dq - dqd)) + extra))
+                    .abs()
+                    .max()
+                    < 1e-15
+            );
+        }
+    }
+
+    /// S5: the integral includes the current error before w is formed (S11.0 step 3).
+    #[test]
+    fn pid_integral_includes_current_error() {
+        let x = V8::from([0.0, 0.0, 0.0, 0.0, 1.0, 2.0, 3.0, 4.0]);
+        let i0 = pid_integrate(&V4::zeros(), &x, 0.01);
+        assert_eq!(i0, V4::new(0.01, 0.02, 0.03, 0.04));
+        let w = pid_w(
+            &x,
+            &i0,
+            &V4::from([1.0; 4]),
+            &V4::from([10.0; 4]),
+            &V4::from([0.0; 4]),
+        );
+        assert!((w - V4::new(-1.1, -2.2, -3.3, -4.4)).abs().max() < 1e-15);
+    }
+
     /// S4: the Riccati recursion converges to the DARE; the stationary P satisfies the DARE written in the
     /// other standard form `P = Q + FᵀPF − FᵀPG(R + GᵀPG)⁻¹GᵀPF`; steady gains match S4 to the digits printed.
     #[test]
@@ -482,7 +529,6 @@ mod tests {
             (200, 2.31),
             (300, 2.50),
         ];
-        let kx_dare = -k[(0, 4)];
         let mut settled = None;
         for n in 1..=1000usize {
             let (kn, pn) = lqr_step(&pp, &f, &g, &qm(), &rm());
@@ -502,11 +548,31 @@ mod tests {
                     );
                 }
             }
-            if settled.is_none() && (kp - kx_dare).abs() < 1e-3 * kx_dare {
+            if settled.is_none() && (kn - k).abs().max() < 1e-3 * k.abs().max() {
                 settled = Some(n);
             }
         }
-        // "within 0.1 % of the DARE gain after 3.98 s"
+        // "within 0.1 % of the DARE gain after 3.98 s": max |K_n − K| < 1e-3 max |K| from n = 398 on.
         assert_eq!(settled, Some(398));
+    }
+
+    /// S4 option `lqr_q_scale = 0.1`: steady k_p,x = 0.812, k_d,x = 1.182, 0.1 % warm-up after 6.6 s.
+    #[test]
+    fn lqr_q_scale_tenth() {
+        let (f, g) = discretise(0.0, &GAMMA, 0.01, Disc::Euler);
+        let q = qm() * 0.1;
+        let (k, _, _) = dare(&f, &g, &q, &rm(), 1e-15, 100_000);
+        assert!((-k[(0, 4)] - 0.812).abs() < 5e-4 && (-k[(0, 0)] - 1.182).abs() < 5e-4);
+        let mut p = M8::identity();
+        let mut settled = 0;
+        for n in 1..=2000usize {
+            let (kn, pn) = lqr_step(&p, &f, &g, &q, &rm());
+            p = pn;
+            if (kn - k).abs().max() < 1e-3 * k.abs().max() {
+                settled = n;
+                break;
+            }
+        }
+        assert!((settled as f64 * 0.01 - 6.6).abs() < 0.05, "{settled}");
     }
 }

@@ -56,10 +56,8 @@ impl RecursiveLqr {
         positive("q_scale", p.q_scale, &mut errs);
         positive("p0_scale", p.p0_scale, &mut errs);
         positive("period", period, &mut errs);
-        if p.r.len() == 4 || p.r.len() == 1 {
-            if r.iter().any(|&v| !(v > 0.0)) {
-                errs.push(ParamError::new("r", "`r` entries must be positive (R ≻ 0)"));
-            }
+        if (p.r.len() == 4 || p.r.len() == 1) && r.iter().any(|&v| v.is_nan() || v <= 0.0) {
+            errs.push(ParamError::new("r", "`r` entries must be positive (R ≻ 0)"));
         }
         if p.q.len() == 8 && q.iter().any(|&v| v < 0.0) {
             errs.push(ParamError::new(

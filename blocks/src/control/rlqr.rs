@@ -108,7 +108,7 @@ impl Rlqr {
                     .hint("use \"velocity\", \"group\" or \"identity\""),
             );
         }
-        if (p.r.len() == 4 || p.r.len() == 1) && r.iter().any(|&v| !(v > 0.0)) {
+        if (p.r.len() == 4 || p.r.len() == 1) && r.iter().any(|&v| v.is_nan() || v <= 0.0) {
             errs.push(ParamError::new("r", "`r` entries must be positive (R ≻ 0)"));
         }
         if p.limit && (p.eg.len() == 4 || p.eg.len() == 1) && eg.contains(&0.0) {

@@ -41,10 +41,12 @@ impl Gain {
     /// Checks the parameters.
     pub fn new(p: GainParams) -> Result<Self, Vec<ParamError>> {
         let d = p.k.dense("k", false).map_err(|e| vec![e])?;
-        let (mode, shapes) = match (&p.k, d.shape) {
-            (Array::Number(k), _) => (Mode::Scalar(*k), None),
-            (Array::List(_), Some(s)) => (Mode::Elementwise(d.data), Some((s, s))),
-            (_, Some(s)) => (
+        // `dense` gives a shape to every form but the bare number; `s` is only used for the other two.
+        let s = d.shape.unwrap_or(Shape::SCALAR);
+        let (mode, shapes) = match &p.k {
+            Array::Number(k) => (Mode::Scalar(*k), None),
+            Array::List(_) => (Mode::Elementwise(d.data), Some((s, s))),
+            Array::Rows(_) => (
                 Mode::Matrix {
                     rows: s.rows,
                     cols: s.cols,
@@ -52,7 +54,6 @@ impl Gain {
                 },
                 Some((Shape::vector(s.cols), Shape::vector(s.rows))),
             ),
-            (_, None) => unreachable!("only a bare number has no shape"),
         };
         Ok(Gain { mode, shapes })
     }
@@ -78,7 +79,7 @@ impl Block for Gain {
             None => self.shapes = Some((inputs[0], inputs[0])),
             Some((su, _)) if su != inputs[0] => {
                 return Err(format!(
-                    "Gain input `u` has shape {} but `k` needs {su}",
+                    "input `u` has shape {} but `k` needs {su}",
                     inputs[0]
                 ));
             }

@@ -145,7 +145,7 @@ impl Block for DiscreteIntegrator {
         }
     }
     fn infer(&mut self, inputs: &[Shape]) -> Result<(), String> {
-        let s = check_input_shape("DiscreteIntegrator", self.initial.shape, "u", inputs[0])?;
+        let s = check_input_shape(self.initial.shape, "u", inputs[0])?;
         if self.shape != Some(s) {
             self.resize(s);
         }

@@ -6,19 +6,14 @@ use ctrlgraph_core::{BlockSpec, PortSpec, Shape};
 /// `n` feedthrough inputs named `in0…` and one output `y`, all of one shape inferred from the inputs.
 #[derive(Clone, Debug)]
 pub struct SameShape {
-    kind: &'static str,
     n: usize,
     shape: Option<Shape>,
 }
 
 impl SameShape {
-    /// Ports for a block of `kind` with `n` inputs; the shape is unknown until [`SameShape::infer`].
-    pub fn new(kind: &'static str, n: usize) -> Self {
-        SameShape {
-            kind,
-            n,
-            shape: None,
-        }
+    /// Ports for a block with `n` inputs; the shape is unknown until [`SameShape::infer`].
+    pub fn new(n: usize) -> Self {
+        SameShape { n, shape: None }
     }
 
     /// The ports, inferred before [`SameShape::infer`] and fixed after it.
@@ -41,8 +36,7 @@ impl SameShape {
         let first = inputs[0];
         if let Some((i, s)) = inputs.iter().enumerate().find(|(_, s)| **s != first) {
             return Err(format!(
-                "{} inputs must all have the same shape: `in{i}` is {s} but `in0` is {first}",
-                self.kind
+                "inputs must all have the same shape: `in{i}` is {s} but `in0` is {first}"
             ));
         }
         self.shape = Some(first);

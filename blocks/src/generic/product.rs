@@ -27,7 +27,7 @@ impl Product {
         }
         Ok(Product {
             count: p.count,
-            shape: SameShape::new("Product", p.count),
+            shape: SameShape::new(p.count),
         })
     }
 }

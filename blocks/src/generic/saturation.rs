@@ -88,7 +88,7 @@ impl Block for Saturation {
         }
     }
     fn infer(&mut self, inputs: &[Shape]) -> Result<(), String> {
-        let s = check_input_shape("Saturation", self.shape, "u", inputs[0])?;
+        let s = check_input_shape(self.shape, "u", inputs[0])?;
         self.resize(s);
         Ok(())
     }

@@ -52,7 +52,7 @@ impl Block for Select {
         let s = inputs[0];
         if let Some(i) = self.indices.iter().find(|i| **i >= s.len()) {
             return Err(format!(
-                "Select `indices` picks element {i} but input `u` has shape {s} ({} elements, indices 0 to {})",
+                "`indices` picks element {i} but input `u` has shape {s} ({} elements, indices 0 to {})",
                 s.len(),
                 s.len().saturating_sub(1)
             ));
@@ -91,7 +91,10 @@ mod tests {
         assert_close(&h.run(&[&[10.0, 20.0, 30.0]], 1)[0], &[30.0, 10.0, 30.0]);
         let mut b = build("Select", "indices: [0, 3]").unwrap();
         let e = b.infer(&[v(3)]).unwrap_err();
-        assert_eq!(e, "Select `indices` picks element 3 but input `u` has shape [3] (3 elements, indices 0 to 2)");
+        assert_eq!(
+            e,
+            "`indices` picks element 3 but input `u` has shape [3] (3 elements, indices 0 to 2)"
+        );
         assert!(build_err("Select", "indices: []").contains("`indices` is empty"));
     }
 }

@@ -38,7 +38,7 @@ impl Sum {
             .map(|c| if c == '+' { 1.0 } else { -1.0 })
             .collect();
         Ok(Sum {
-            shape: SameShape::new("Sum", signs.len()),
+            shape: SameShape::new(signs.len()),
             signs,
         })
     }
@@ -96,7 +96,7 @@ mod tests {
             .unwrap();
         assert_eq!(
             e,
-            "Sum inputs must all have the same shape: `in1` is [2x2] but `in0` is [2]"
+            "inputs must all have the same shape: `in1` is [2x2] but `in0` is [2]"
         );
     }
 

@@ -58,7 +58,7 @@ impl Block for UnitDelay {
         }
     }
     fn infer(&mut self, inputs: &[Shape]) -> Result<(), String> {
-        let s = check_input_shape("UnitDelay", self.initial.shape, "u", inputs[0])?;
+        let s = check_input_shape(self.initial.shape, "u", inputs[0])?;
         // Only (re)size when the shape changes, so inferring twice does not reset a running delay.
         if self.shape != Some(s) {
             self.resize(s);

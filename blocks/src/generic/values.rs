@@ -226,15 +226,10 @@ impl<'de> Deserialize<'de> for Elem {
 
 /// The shape a block's ports take from a resolved parameter shape, or an error for an inferred input whose shape
 /// disagrees with one fixed by parameters. Shared by blocks whose input and output have the same shape.
-pub fn check_input_shape(
-    kind: &str,
-    fixed: Option<Shape>,
-    port: &str,
-    got: Shape,
-) -> Result<Shape, String> {
+pub fn check_input_shape(fixed: Option<Shape>, port: &str, got: Shape) -> Result<Shape, String> {
     match fixed {
         Some(s) if s != got => Err(format!(
-            "{kind} input `{port}` has shape {got} but the block's parameters fix its shape to {s}"
+            "input `{port}` has shape {got} but the block's parameters fix its shape to {s}"
         )),
         _ => Ok(got),
     }

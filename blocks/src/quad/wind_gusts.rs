@@ -39,7 +39,7 @@ impl WindGusts {
         non_negative("sigma_w", p.sigma_w, &mut errs);
         positive("tau_w", p.tau_w, &mut errs);
         for (k, g) in p.gusts.iter().enumerate() {
-            if !(g.tau > 0.0) {
+            if g.tau.is_nan() || g.tau <= 0.0 {
                 errs.push(ParamError::new(
                     "gusts",
                     format!("gust {} has a non-positive duration `tau`", k + 1),

@@ -1,0 +1,123 @@
+//! Catalog and construction checks for the `quad` and `control` families: every kind builds from its example,
+//! every parameter is documented, ports are fixed and tagged, and bad parameters come back as `ParamError`s.
+
+use ctrlgraph_core::registry::parse_param_text;
+use ctrlgraph_core::{BuildCtx, Inputs, Outputs, PortShape, Slot, Tick};
+
+const KINDS: [(&str, &str); 10] = [
+    ("CircleTrajectory", "quad"),
+    ("BebopPlant", "quad"),
+    ("WindGusts", "quad"),
+    ("ErrorState", "control"),
+    ("InputMap", "control"),
+    ("AppliedInput", "control"),
+    ("FeedbackLinearization", "control"),
+    ("Pid", "control"),
+    ("RecursiveLqr", "control"),
+    ("Rlqr", "control"),
+];
+
+#[test]
+fn examples_build_with_fixed_tagged_ports() {
+    let r = ctrlgraph_blocks::registry();
+    for (name, family) in KINDS {
+        let k = r
+            .get(name)
+            .unwrap_or_else(|| panic!("{name} not registered"));
+        assert_eq!(k.family, family);
+        assert!(!k.doc.is_empty());
+        for p in (k.params)() {
+            assert!(!p.doc.is_empty(), "{name}.{} undocumented", p.name);
+            assert!(p.default.is_some(), "{name}.{} has no default", p.name);
+        }
+        let spec = k.example_spec().unwrap_or_else(|e| panic!("{name}: {e}"));
+        for p in spec.inputs.iter().chain(&spec.outputs) {
+            assert!(matches!(p.shape, PortShape::Fixed(_)), "{name}.{}", p.name);
+            assert!(!p.doc.is_empty(), "{name}.{} undocumented", p.name);
+            assert!(
+                p.unit.is_some() || p.name == "k",
+                "{name}.{} untagged",
+                p.name
+            );
+        }
+    }
+}
+
+fn build_err(kind: &str, params: &str) -> Vec<ctrlgraph_core::ParamError> {
+    let r = ctrlgraph_blocks::registry();
+    match r.get(kind).unwrap().build(
+        &parse_param_text(params).unwrap(),
+        &BuildCtx::for_tests(0.01),
+    ) {
+        Ok(_) => panic!("{kind}({params}) was accepted"),
+        Err(e) => e,
+    }
+}
+
+#[test]
+fn bad_parameters_are_param_errors() {
+    let e = build_err("RecursiveLqr", "q: [1, 1, 1, 1, 1, 1, 1]");
+    assert_eq!(e[0].message, "`q` must have 8 entries, got 7");
+    let e = build_err("Rlqr", "h: \"diag\", disc: \"tustin\", ef: [[1.0]]");
+    assert_eq!(e.len(), 3, "{e:?}");
+    let e = build_err("Rlqr", "limit: true, eg: [0.0]");
+    assert_eq!(e[0].param.as_deref(), Some("eg"));
+    let e = build_err("Pid", "mode: \"eq5\"");
+    assert_eq!(e[0].hint.as_deref(), Some("use \"direct\" or \"eq4\""));
+    let e = build_err(
+        "BebopPlant",
+        "gamma_true: [1.0, 2.0], substeps: 0, mass: -1.0",
+    );
+    assert_eq!(e.len(), 3, "{e:?}");
+    let e = build_err(
+        "WindGusts",
+        "gusts: [(t0: 1.0, tau: 0.0, amp: 1.0, beta_deg: 0.0)]",
+    );
+    assert_eq!(e[0].param.as_deref(), Some("gusts"));
+    let e = build_err("InputMap", "gamma: [0, 1, 1, 1, 1, 1, 1, 1]");
+    assert_eq!(e[0].param.as_deref(), Some("gamma"));
+    let e = build_err("CircleTrajectory", "hold_steps: 0");
+    assert_eq!(e[0].param.as_deref(), Some("hold_steps"));
+}
+
+/// WindGusts block: output = S10 formula (σ_w = 0), and the same seed gives the same turbulence.
+#[test]
+fn wind_gusts_block() {
+    let r = ctrlgraph_blocks::registry();
+    let run = |params: &str, seed: u64| {
+        let mut ctx = BuildCtx::for_tests(0.01);
+        ctx.seed = seed;
+        let mut b = r
+            .get("WindGusts")
+            .unwrap()
+            .build(&parse_param_text(params).unwrap(), &ctx)
+            .unwrap();
+        let slots = [Slot { offset: 0, len: 4 }];
+        let mut out = Vec::new();
+        for i in 0..2000u64 {
+            let mut buf = [0.0; 4];
+            let tick = Tick {
+                index: i,
+                t: i as f64 * 0.01,
+                dt: 0.01,
+            };
+            b.output(
+                &tick,
+                &Inputs::new(&[], &[], &[0.0; 4]),
+                &mut Outputs::new(&mut buf, &slots),
+            );
+            out.push(buf);
+        }
+        out
+    };
+    let g = run("sigma_w: 0.0", 0);
+    let pi2 = 2.0 * std::f64::consts::PI;
+    assert!((g[500][1] - 0.12).abs() < 1e-12 && g[500][0].abs() < 1e-12); // gust 1 peak at 5 s
+    assert!((g[450][1] - 0.06 * (1.0 - (pi2 * 0.5 / 2.0).cos())).abs() < 1e-12);
+    assert!((g[925][0] - 0.10).abs() < 1e-12); // gust 2 peak at 9.25 s, along +x
+    assert_eq!(g[300], [0.0; 4]);
+    assert_eq!(run("", 3), run("", 3));
+    assert_ne!(run("", 3), run("", 4));
+    let t = run("", 3);
+    assert!(t.iter().all(|d| d[2] == 0.0 && d[3] == 0.0));
+}

@@ -1,0 +1,140 @@
+//! The command line as a user meets it: exit codes, the one-line result, files written, messages on stderr.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn ctrlgraph(args: &[&str]) -> (i32, String, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_ctrlgraph"))
+        .args(args)
+        .current_dir(root())
+        .env("NO_COLOR", "1")
+        .output()
+        .unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn validate_exit_codes() {
+    let (c, out, _) = ctrlgraph(&[
+        "validate",
+        "graphs/standalone/rlqr.ron",
+        "graphs/examples/mass_spring_pid.ron",
+    ]);
+    assert_eq!(c, 0);
+    assert!(out.contains("graphs/standalone/rlqr.ron: ok"));
+    let bad = std::env::temp_dir().join(format!("cg-bad-{}.ron", std::process::id()));
+    std::fs::write(
+        &bad,
+        "Diagram(name: \"x\", period: 0.01, blocks: { \"a\": Gian(k: 1.0) })",
+    )
+    .unwrap();
+    let (c, _, err) = ctrlgraph(&["validate", bad.to_str().unwrap()]);
+    assert_eq!(c, 1);
+    assert!(err.contains("unknown block kind `Gian`"), "{err}");
+    assert!(err.contains("did you mean `Gain`?"), "{err}");
+    assert!(err.contains(":1:42"), "line:col shown: {err}");
+    let (c, _, _) = ctrlgraph(&["validate"]);
+    assert_eq!(c, 2, "usage error");
+    let (c, _, err) = ctrlgraph(&["validate", "no/such/file.ron"]);
+    assert_eq!(c, 1);
+    assert!(
+        err.contains("cannot read diagram `no/such/file.ron`"),
+        "{err}"
+    );
+}
+
+#[test]
+fn run_writes_log_and_summary() {
+    let out = std::env::temp_dir().join(format!("cg-run-{}", std::process::id()));
+    let (c, stdout, err) = ctrlgraph(&[
+        "run",
+        "graphs/standalone/rlqr.ron",
+        "--scenario",
+        "gusts",
+        "--duration",
+        "5",
+        "--set",
+        "traj.radius=0.5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(c, 0, "{err}");
+    assert!(
+        stdout.contains("rlqr [gusts, seed 0]: 500 ticks"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("MAE"), "{stdout}");
+    let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
+    let header = log.lines().next().unwrap();
+    assert!(
+        header.starts_with("t,drone.pose[0],drone.pose[1],drone.pose[2],drone.pose[3],traj.qd[0]"),
+        "{header}"
+    );
+    assert_eq!(log.lines().count(), 501);
+    // The reference starts on the circle of the overridden radius.
+    let row1: Vec<f64> = log
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    assert_eq!(row1[5], 0.5);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["ticks"], 500);
+    assert_eq!(s["seed"], 0);
+    assert_eq!(s["scenario"], "gusts");
+    assert_eq!(s["diagram_sha256"].as_str().unwrap().len(), 64);
+    assert!(s["wall_s"].as_f64().unwrap() > 0.0);
+    assert!(s["metrics"]["mae_m"].as_f64().unwrap() > 0.0);
+    std::fs::remove_dir_all(&out).ok();
+}
+
+#[test]
+fn run_reports_bad_set_and_scenario() {
+    let (c, _, err) = ctrlgraph(&[
+        "run",
+        "graphs/standalone/rlqr.ron",
+        "--set",
+        "ctlr.mu=1",
+        "--no-log",
+    ]);
+    assert_eq!(c, 1);
+    assert!(
+        err.contains("no block `ctlr`") && err.contains("did you mean `ctrl.mu`?"),
+        "{err}"
+    );
+    let (c, _, err) = ctrlgraph(&[
+        "run",
+        "graphs/standalone/rlqr.ron",
+        "--scenario",
+        "gust",
+        "--no-log",
+    ]);
+    assert_eq!(c, 1);
+    assert!(err.contains("did you mean `gusts`?"), "{err}");
+}
+
+#[test]
+fn blocks_and_dot() {
+    let (c, md, _) = ctrlgraph(&["blocks", "--markdown"]);
+    assert_eq!(c, 0);
+    let doc = std::fs::read_to_string(root().join("docs/blocks.md")).unwrap();
+    assert!(
+        doc == md,
+        "docs/blocks.md is stale: run `cargo run --release -- blocks --markdown > docs/blocks.md`"
+    );
+    let (c, dot, _) = ctrlgraph(&["dot", "graphs/standalone/rlqr.ron"]);
+    assert_eq!(c, 0);
+    assert!(dot.starts_with("digraph \"rlqr\""));
+    assert!(dot.contains("\"ctrl\" -> \"map\""));
+}

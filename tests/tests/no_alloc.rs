@@ -1,0 +1,74 @@
+//! The hot path does not allocate: a counting global allocator sees zero allocations while the executor ticks every
+//! shipped standalone diagram against the simulated Bebop (recording off, metrics on).
+
+use ctrlgraph::adapter::{Adapter, SimBebop};
+use ctrlgraph::metrics::Metrics;
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+struct Counting;
+
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+static ARMED: AtomicBool = AtomicBool::new(false);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        if ARMED.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        if ARMED.load(Ordering::Relaxed) {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static A: Counting = Counting;
+
+#[test]
+fn ticking_allocates_nothing() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let mut files: Vec<_> = std::fs::read_dir(root.join("graphs/standalone"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.push(root.join("graphs/examples/mass_spring_pid.ron"));
+    files.sort();
+    for f in files {
+        let loaded = ctrlgraph::run::load(&f, &[], 3).unwrap();
+        let mut plan = loaded.plan;
+        let sc = ctrlgraph::scenario::load("gusts_turbulence", &f).unwrap();
+        let mut sim = SimBebop::bind(&plan, &sc, 3).unwrap();
+        let ticks = 3000;
+        let mut m = Metrics::new(&loaded.flat.metrics, &plan, ticks).unwrap();
+        ALLOCS.store(0, Ordering::Relaxed);
+        ARMED.store(true, Ordering::Relaxed);
+        for _ in 0..ticks {
+            if let Some(s) = sim.as_mut() {
+                s.sense(&mut plan);
+            }
+            plan.output_phase();
+            let ok = plan.check_finite().is_ok();
+            m.record(&plan);
+            if let Some(s) = sim.as_mut() {
+                s.act(&plan);
+            }
+            plan.update_phase();
+            assert!(ok);
+        }
+        ARMED.store(false, Ordering::Relaxed);
+        assert_eq!(
+            ALLOCS.load(Ordering::Relaxed),
+            0,
+            "{} allocated on the hot path",
+            f.display()
+        );
+    }
+}
