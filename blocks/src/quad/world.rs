@@ -502,6 +502,24 @@ mod tests {
         assert_eq!(b.force(0.0105), x1);
     }
 
+    /// `WorldConfig` reads from RON with defaults for everything left out and rejects unknown names.
+    #[test]
+    fn world_config_from_ron() {
+        let c: WorldConfig = ron::from_str(
+            "(plant: (latency_ticks: 2, q0: (0.0, 0.0, 1.0, 0.5)), wind: (sigma_w: 0.0))",
+        )
+        .unwrap();
+        assert_eq!(c.plant.latency_ticks, 2);
+        assert_eq!(c.plant.q0, [0.0, 0.0, 1.0, 0.5]);
+        assert_eq!(c.plant.gamma, model::GAMMA);
+        assert_eq!(c.wind.gusts, default_gusts());
+        assert_eq!(c.wind.sigma_w, 0.0);
+        assert_eq!(WorldConfig::default().wind.sigma_w, 0.015);
+        assert!(ron::from_str::<WorldConfig>("(plant: (mas: 1.0))").is_err());
+        let w = BebopWorld::new(&c, 0.01, 0);
+        assert_eq!(w.true_pose(), [0.0, 0.0, 1.0, 0.5]);
+    }
+
     /// The world: deterministic per seed; latency delays the command by whole periods; calm world at rest stays.
     #[test]
     fn world_latency_and_determinism() {
