@@ -58,7 +58,14 @@ impl Diagnostic {
         };
         let handler = miette::GraphicalReportHandler::new_themed(theme).with_context_lines(1);
         let mut out = String::new();
-        if handler.render_report(&mut out, &Miette(self)).is_err() {
+        let named = self
+            .at
+            .as_ref()
+            .map(|(f, _)| miette::NamedSource::new(f.path.display().to_string(), f.text.clone()));
+        if handler
+            .render_report(&mut out, &Miette(self, named))
+            .is_err()
+        {
             return self.to_string();
         }
         out
@@ -79,7 +86,10 @@ impl fmt::Display for Diagnostic {
     }
 }
 
-struct Miette<'a>(&'a Diagnostic);
+struct Miette<'a>(
+    &'a Diagnostic,
+    Option<miette::NamedSource<std::sync::Arc<str>>>,
+);
 
 impl fmt::Debug for Miette<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -98,7 +108,7 @@ impl std::error::Error for Miette<'_> {}
 
 impl miette::Diagnostic for Miette<'_> {
     fn code<'b>(&'b self) -> Option<Box<dyn fmt::Display + 'b>> {
-        Some(Box::new(self.0.code))
+        Some(Box::new(format!("error[{}]", self.0.code)))
     }
     fn help<'b>(&'b self) -> Option<Box<dyn fmt::Display + 'b>> {
         self.0
@@ -107,10 +117,7 @@ impl miette::Diagnostic for Miette<'_> {
             .map(|h| Box::new(h) as Box<dyn fmt::Display>)
     }
     fn source_code(&self) -> Option<&dyn miette::SourceCode> {
-        self.0
-            .at
-            .as_ref()
-            .map(|(f, _)| &f.text as &dyn miette::SourceCode)
+        self.1.as_ref().map(|n| n as &dyn miette::SourceCode)
     }
     fn labels(&self) -> Option<Box<dyn Iterator<Item = miette::LabeledSpan> + '_>> {
         let (_, s) = self.0.at.as_ref()?;

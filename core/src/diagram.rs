@@ -197,7 +197,10 @@ fn syntax_diagnostic(source: &SourceFile, e: &ron::error::SpannedError) -> Diagn
     let pos = e.span.start;
     let offset = source.offset_of(pos.line, pos.col);
     let msg = e.code.to_string();
-    let hint = if msg.contains("missing field") || msg.contains("Unexpected missing field") {
+    let at_end = offset >= source.text.trim_end().len();
+    let hint = if at_end {
+        "the file ends early: check for a missing `)`, `]` or `}` (or a truncated file)".to_string()
+    } else if msg.contains("missing field") || msg.contains("Unexpected missing field") {
         "a diagram needs at least `name`, `period` and `blocks`; see docs/diagram-language.md"
             .to_string()
     } else if msg.contains("unknown field") || msg.contains("Unexpected field") {

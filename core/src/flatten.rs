@@ -37,6 +37,9 @@ impl Endpoint {
                         format!("`{s}`: an element selection is written `[i]` or `[a..b]`")
                     })?;
                 let sel = if let Some((a, b)) = inner.split_once("..") {
+                    if b.trim().is_empty() || a.trim().is_empty() {
+                        return Err(format!("`{s}`: the range needs a start and an end, e.g. `[0..2]` (end exclusive)"));
+                    }
                     let a: usize = a
                         .trim()
                         .parse()
@@ -272,7 +275,7 @@ pub fn load_str(path: &Path, text: &str, overrides: &Overrides) -> Result<Flat, 
                 ),
             )
             .hint("e.g. `period: 0.01` for 100 Hz")
-            .at(&d.source, Some(Span::default())),
+            .at(&d.source, d.locations.field("period")),
         );
     }
     // Top-level consts with --set overrides of names without a dot.
@@ -348,11 +351,14 @@ fn every_of(v: &Value) -> Option<u64> {
     match v {
         Value::Number(n) => {
             let f = n.into_f64();
-            (f.fract() == 0.0 && f >= 1.0 && f < 1e9).then_some(f as u64)
+            (f.fract() == 0.0 && (1.0..1e9).contains(&f)).then_some(f as u64)
         }
         _ => None,
     }
 }
+
+/// Parameters where ±inf means "no limit" (saturation and integrator bounds); NaN is still caught by the block.
+const ALLOWS_INFINITE: &[&str] = &["lower", "upper"];
 
 fn join(prefix: &str, id: &str) -> String {
     if prefix.is_empty() {
@@ -422,6 +428,7 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
     }
     let mut seen: Vec<&str> = Vec::new();
     let mut subsystem_ids: Vec<String> = Vec::new();
+    let mut boundary_ids: Vec<String> = Vec::new();
     for b in &d.blocks {
         let span = d.block_span(&b.id);
         if seen.contains(&b.id.as_str()) {
@@ -436,7 +443,7 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
             continue;
         }
         seen.push(&b.id);
-        if b.id.is_empty() || b.id.contains(['.', '/', '[', ']', ' ']) {
+        if b.id.is_empty() || b.id.contains(['.', '/', '[', ']', ' ', ':']) {
             cx.diags.push(
                 Diagnostic::new(
                     "bad-block-id",
@@ -449,9 +456,13 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
         }
         let mut params = b.decl.params.clone();
         let mut undef = vec![];
-        let mut nonfinite = false;
-        for (_, v) in params.entries.iter_mut() {
+        let mut nonfinite_params = vec![];
+        for (k, v) in params.entries.iter_mut() {
+            let mut nonfinite = false;
             substitute(v, &resolved, &mut undef, &mut nonfinite);
+            if nonfinite {
+                nonfinite_params.push(k.clone());
+            }
         }
         for u in &undef {
             cx.diags.push(
@@ -463,17 +474,20 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
                 .at(&d.source, d.locations.string_in_block(&b.id, u).or(span)),
             );
         }
-        if nonfinite {
+        for k in nonfinite_params
+            .iter()
+            .filter(|k| !ALLOWS_INFINITE.contains(&k.as_str()))
+        {
             cx.diags.push(
                 Diagnostic::new(
                     "non-finite-param",
                     format!(
-                        "block `{}` has a NaN or infinite number in its parameters",
+                        "block `{}`: parameter `{k}` contains NaN or an infinite number",
                         b.id
                     ),
                 )
                 .hint("parameters must be finite numbers")
-                .at(&d.source, d.locations.block(&b.id).map(|l| l.body).or(span)),
+                .at(&d.source, d.locations.param(&b.id, k)),
             );
         }
         let every = match params.remove("every") {
@@ -499,6 +513,37 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
                 subsystem_ids.push(b.id.clone());
                 inline_subsystem(cx, &d, &b.id, &id, params, every, file);
             }
+            "Io" if !prefix.is_empty() => match io_decl(&params, false) {
+                // A part's boundary: one pass-through per port (`sub/io:u`), so that the algebraic-loop check sees
+                // each exposed signal on its own and no false loop closes through the boundary.
+                Ok(io) => {
+                    boundary_ids.push(id.clone());
+                    let ports = io
+                        .outputs
+                        .iter()
+                        .map(|p| (false, p))
+                        .chain(io.inputs.iter().map(|p| (true, p)));
+                    for (leaving, (name, shape)) in ports {
+                        let one = vec![(name.clone(), *shape)];
+                        cx.out.blocks.push(FlatBlock {
+                            id: format!("{id}:{name}"),
+                            kind: "Io".into(),
+                            params: ParamMap::default(),
+                            every: 1,
+                            origin: origin_of(span),
+                            dir: dir.clone(),
+                            io: Some(IoDecl {
+                                inputs: if leaving { one.clone() } else { vec![] },
+                                outputs: if leaving { vec![] } else { one },
+                                boundary: true,
+                            }),
+                        });
+                    }
+                }
+                Err(e) => cx
+                    .diags
+                    .push(e.at(&d.source, d.locations.block(&b.id).map(|l| l.body).or(span))),
+            },
             "Io" => match io_decl(&params, prefix.is_empty()) {
                 Ok(io) => cx.out.blocks.push(FlatBlock {
                     id,
@@ -545,6 +590,11 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
                 }
                 resolve_subsystem_end(&mut src, &subsystem_ids, prefix, &cx.out);
                 resolve_subsystem_end(&mut dst, &subsystem_ids, prefix, &cx.out);
+                for e in [&mut src, &mut dst] {
+                    if boundary_ids.contains(&e.block) {
+                        e.block = format!("{}:{}", e.block, e.port);
+                    }
+                }
                 cx.out.wires.push(FlatWire {
                     src,
                     dst,
@@ -570,6 +620,9 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
         match Endpoint::parse(p) {
             Ok(mut e) => {
                 resolve_subsystem_end(&mut e, &subsystem_ids, prefix, &cx.out);
+                if boundary_ids.contains(&e.block) {
+                    e.block = format!("{}:{}", e.block, e.port);
+                }
                 cx.out.probes.push((e.to_string(), origin_of(sp)));
             }
             Err(e) => cx.diags.push(

@@ -146,8 +146,14 @@ impl ParamMap {
                 }
                 Err(e) => {
                     errs.push(
-                        ParamError::new(name, format!("parameter `{name}` is ill-typed: {e}"))
-                            .hint(format!("`{name}` must be a {}", describe_type(ty))),
+                        ParamError::new(
+                            name,
+                            format!(
+                                "parameter `{name}` is ill-typed: {}",
+                                plain_serde(&e.to_string())
+                            ),
+                        )
+                        .hint(format!("`{name}` must be a {}", describe_type(ty))),
                     );
                     None
                 }
@@ -164,6 +170,32 @@ impl ParamMap {
             },
         }
     }
+}
+
+/// Serde's messages name Rust types (`Expected f64`); say it in a diagram author's words.
+fn plain_serde(msg: &str) -> String {
+    msg.replace("f64", "a number")
+        .replace("f32", "a number")
+        .replace("usize", "a non-negative integer")
+        .replace("u64", "a non-negative integer")
+        .replace("u32", "a non-negative integer")
+        .replace("i64", "an integer")
+        .replace("Expected a string", "Expected a string in double quotes")
+}
+
+/// Drops "missing parameter `x`" when an unknown parameter already suggests `x` (a typo is one mistake, not two).
+pub fn dedupe(errs: &mut Vec<ParamError>) {
+    let suggested: Vec<String> = errs
+        .iter()
+        .filter(|e| e.message.starts_with("unknown parameter"))
+        .filter_map(|e| e.hint.as_ref())
+        .filter_map(|h| h.strip_prefix("did you mean `"))
+        .filter_map(|h| h.split('`').next().map(str::to_string))
+        .collect();
+    errs.retain(|e| {
+        !(e.message.starts_with("missing parameter")
+            && e.param.as_ref().is_some_and(|p| suggested.contains(p)))
+    });
 }
 
 fn list(names: &[&str]) -> String {
@@ -183,6 +215,7 @@ pub fn describe_type(ty: &str) -> String {
         "Vec<Vec<f64>>" => "matrix as a list of rows, e.g. [[1.0, 0.0], [0.0, 1.0]]".into(),
         "Option<f64>" => "number (optional)".into(),
         "Option<Vec<f64>>" => "list of numbers (optional)".into(),
+        "Array" => "number, list of numbers, or matrix as a list of rows".into(),
         other => format!("`{other}`"),
     }
 }
@@ -252,6 +285,7 @@ macro_rules! params {
                     );
                 )*
                 if !errs.is_empty() {
+                    $crate::params::dedupe(&mut errs);
                     return Err(errs);
                 }
                 Ok($name { $( $field: $field.expect("checked above"), )* })
@@ -269,4 +303,32 @@ macro_rules! params {
             }
         }
     };
+}
+
+/// Reads a fixed-size array from a RON list `[a, b, …]` (serde's default wants a tuple `(a, b, …)`, which a diagram
+/// author would not guess). Use with `#[serde(deserialize_with = "ctrlgraph_core::params::array")]`.
+pub fn array<'de, D, const N: usize>(d: D) -> Result<[f64; N], D::Error>
+where
+    D: serde::Deserializer<'de>,
+{
+    struct V<const N: usize>;
+    impl<'de, const N: usize> serde::de::Visitor<'de> for V<N> {
+        type Value = [f64; N];
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            write!(f, "a list of {N} numbers")
+        }
+        fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut s: A) -> Result<[f64; N], A::Error> {
+            let mut a = [0.0; N];
+            for (i, slot) in a.iter_mut().enumerate() {
+                *slot = s
+                    .next_element()?
+                    .ok_or_else(|| serde::de::Error::invalid_length(i, &self))?;
+            }
+            if s.next_element::<f64>()?.is_some() {
+                return Err(serde::de::Error::invalid_length(N + 1, &self));
+            }
+            Ok(a)
+        }
+    }
+    d.deserialize_seq(V::<N>)
 }

@@ -205,13 +205,9 @@ pub fn build(flat: &Flat, reg: &Registry, seed: u64) -> Result<Plan, Vec<Diagnos
             continue;
         }
         let Some(kind) = reg.get(&b.kind) else {
-            let near = suggest::nearest(&b.kind, reg.names(), 3);
             let hint = match suggest::closest(&b.kind, reg.names()) {
                 Some(s) => format!("did you mean `{s}`? (`ctrlgraph blocks` lists every kind)"),
-                None => format!(
-                    "nearest kinds: {}; `ctrlgraph blocks` lists every kind",
-                    near.join(", ")
-                ),
+                None => "`ctrlgraph blocks` lists every kind".to_string(),
             };
             let o = {
                 let l = &ck.locs[b.origin.file];
@@ -287,9 +283,14 @@ pub fn build(flat: &Flat, reg: &Registry, seed: u64) -> Result<Plan, Vec<Diagnos
     }
     let mut ws: Vec<W> = vec![];
     let mut driver: HashMap<(usize, usize), usize> = HashMap::new();
+    // Inputs wired from a block that failed to build: not reported as unconnected, and not shape-checked.
+    let mut poisoned_inputs: std::collections::HashSet<(usize, usize)> = Default::default();
     for (k, w) in flat.wires.iter().enumerate() {
         let s = resolve(&mut ck, &index, &specs, &w.src, w.src_origin, true);
         let d = resolve(&mut ck, &index, &specs, &w.dst, w.dst_origin, false);
+        if let (None, Some(d)) = (s, d) {
+            poisoned_inputs.insert(d);
+        }
         if let (Some((sb, sp)), Some((db, dp))) = (s, d) {
             if let Some(&prev) = driver.get(&(db, dp)) {
                 let first = &flat.wires[ws[prev].wire];
@@ -323,7 +324,7 @@ pub fn build(flat: &Flat, reg: &Registry, seed: u64) -> Result<Plan, Vec<Diagnos
     for (b, spec) in specs.iter().enumerate() {
         let Some(spec) = spec else { continue };
         for (i, p) in spec.inputs.iter().enumerate() {
-            if !p.optional && !driver.contains_key(&(b, i)) {
+            if !p.optional && !driver.contains_key(&(b, i)) && !poisoned_inputs.contains(&(b, i)) {
                 let fb = &flat.blocks[b];
                 let hint = if fb.io.as_ref().is_some_and(|io| io.boundary) {
                     format!(
@@ -346,6 +347,43 @@ pub fn build(flat: &Flat, reg: &Registry, seed: u64) -> Result<Plan, Vec<Diagnos
                 );
             }
         }
+    }
+    // 6. Algebraic loops: cycles of direct-feedthrough edges.
+    let mut g: DiGraph<usize, usize> = DiGraph::new();
+    let nodes: Vec<NodeIndex> = (0..flat.blocks.len()).map(|i| g.add_node(i)).collect();
+    for (k, w) in ws.iter().enumerate() {
+        if let Some(ds) = &specs[w.dst] {
+            if ds.inputs[w.dp].feedthrough {
+                g.add_edge(nodes[w.src], nodes[w.dst], k);
+            }
+        }
+    }
+    let mut in_loop = vec![false; flat.blocks.len()];
+    for scc in petgraph::algo::tarjan_scc(&g) {
+        let self_loop = scc.len() == 1 && g.find_edge(scc[0], scc[0]).is_some();
+        if scc.len() < 2 && !self_loop {
+            continue;
+        }
+        for n in &scc {
+            in_loop[g[*n]] = true;
+        }
+        let path = cycle_in(&g, &scc);
+        let mut text = String::new();
+        for (n, &e) in path.iter().enumerate() {
+            let fw = &flat.wires[ws[g[e]].wire];
+            if n == 0 {
+                text.push_str(&format!("{}", fw.src));
+            } else {
+                text.push_str(&format!(" → {}", fw.src));
+            }
+            text.push_str(&format!(" → {}", fw.dst));
+        }
+        let first = &flat.wires[ws[g[path[0]]].wire];
+        ck.push(
+            Diagnostic::new("algebraic-loop", format!("algebraic loop: {text}"))
+                .hint("every block on this loop feeds its input straight through to its output; insert a `UnitDelay` (or a block with state) on one of the wires"),
+            first.dst_origin,
+        );
     }
     // 4. Shape inference: a block with inferred ports learns its input shapes from its drivers.
     let sel_shape = |s: Shape, sel: Option<(usize, usize)>| match sel {
@@ -374,6 +412,22 @@ pub fn build(flat: &Flat, reg: &Registry, seed: u64) -> Result<Plan, Vec<Diagnos
                 continue;
             }
             let spec = specs[b].as_ref().expect("not done implies built");
+            // A block fed by a failed block, or missing a required input, is skipped silently: its cause is
+            // already reported and a follow-on shape error would only confuse.
+            let poisoned = spec
+                .inputs
+                .iter()
+                .enumerate()
+                .any(|(i, p)| match driver.get(&(b, i)) {
+                    Some(&w) => specs[ws[w].src].is_none() && done[ws[w].src],
+                    None => !p.optional || poisoned_inputs.contains(&(b, i)),
+                });
+            if poisoned || in_loop[b] {
+                specs[b] = None;
+                done[b] = true;
+                progress = true;
+                continue;
+            }
             let mut shapes = Vec::with_capacity(spec.inputs.len());
             let mut ready = true;
             for (i, p) in spec.inputs.iter().enumerate() {
@@ -483,44 +537,11 @@ pub fn build(flat: &Flat, reg: &Registry, seed: u64) -> Result<Plan, Vec<Diagnos
                         "unit-mismatch",
                         format!("wire `{}` → `{}`: unit mismatch, `{a}` into an input that expects `{b}`", fw.src, fw.dst),
                     )
-                    .hint("convert with a block (e.g. `InputMap` from accel to cmd) or wire the right signal"),
+                    .hint("wire a signal of the quantity the input expects, or convert it with a block (e.g. `InputMap` turns an accel into a cmd)"),
                     fw.dst_origin,
                 );
             }
         }
-    }
-    // 6. Algebraic loops: cycles of direct-feedthrough edges.
-    let mut g: DiGraph<usize, usize> = DiGraph::new();
-    let nodes: Vec<NodeIndex> = (0..flat.blocks.len()).map(|i| g.add_node(i)).collect();
-    for (k, w) in ws.iter().enumerate() {
-        if let Some(ds) = &specs[w.dst] {
-            if ds.inputs[w.dp].feedthrough {
-                g.add_edge(nodes[w.src], nodes[w.dst], k);
-            }
-        }
-    }
-    for scc in petgraph::algo::tarjan_scc(&g) {
-        let self_loop = scc.len() == 1 && g.find_edge(scc[0], scc[0]).is_some();
-        if scc.len() < 2 && !self_loop {
-            continue;
-        }
-        let path = cycle_in(&g, &scc);
-        let mut text = String::new();
-        for (n, &e) in path.iter().enumerate() {
-            let fw = &flat.wires[ws[g[e]].wire];
-            if n == 0 {
-                text.push_str(&format!("{}", fw.src));
-            } else {
-                text.push_str(&format!(" → {}", fw.src));
-            }
-            text.push_str(&format!(" → {}", fw.dst));
-        }
-        let first = &flat.wires[ws[g[path[0]]].wire];
-        ck.push(
-            Diagnostic::new("algebraic-loop", format!("algebraic loop: {text}"))
-                .hint("every block on this loop feeds its input straight through to its output; insert a `UnitDelay` (or a block with state) on one of the wires"),
-            first.dst_origin,
-        );
     }
     if !ck.diags.is_empty() {
         return Err(ck.diags);

@@ -166,6 +166,8 @@ pub struct Locations {
     pub probes: Vec<Span>,
     /// Const name → span.
     pub consts: Vec<(String, Span)>,
+    /// Top-level fields of the diagram (`name`, `period`, …) → span of the field name.
+    pub fields: Vec<(String, Span)>,
     /// Every string literal of the file (for `$const` references).
     strings: Vec<(String, Span)>,
 }
@@ -209,6 +211,7 @@ impl Locations {
                 Tok::Ident(name)
                     if depth == 1 && matches!(toks.get(i + 1), Some((Tok::Punct(':'), _))) =>
                 {
+                    loc.fields.push((name.clone(), toks[i].1));
                     let end = matching_end(&toks, i + 2);
                     let section = &toks[(i + 2).min(toks.len())..end];
                     match name.as_str() {
@@ -231,6 +234,11 @@ impl Locations {
             i += 1;
         }
         loc
+    }
+
+    /// Span of top-level field `name` (e.g. `period`).
+    pub fn field(&self, name: &str) -> Option<Span> {
+        self.fields.iter().find(|(k, _)| k == name).map(|(_, s)| *s)
     }
 
     /// Location of block `id`.

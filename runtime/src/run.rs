@@ -297,7 +297,7 @@ fn one_line(
     m: &Map<String, Value>,
     out: &Path,
 ) -> String {
-    let mut s = format!("{name}");
+    let mut s = name.to_string();
     if let Some(sc) = scenario {
         if runs > 1 {
             s.push_str(&format!(

@@ -213,6 +213,7 @@ impl Wind {
 #[serde(deny_unknown_fields, default)]
 pub struct PlantConfig {
     /// γ of the true plant (model mismatch studies change it).
+    #[serde(deserialize_with = "ctrlgraph_core::params::array")]
     pub gamma: [f64; 8],
     /// Mass in kg.
     pub mass: f64,
@@ -229,8 +230,10 @@ pub struct PlantConfig {
     /// Velocity measurement noise σ (m/s, rad/s).
     pub vel_noise: f64,
     /// Initial pose.
+    #[serde(deserialize_with = "ctrlgraph_core::params::array")]
     pub q0: [f64; 4],
     /// Initial velocity.
+    #[serde(deserialize_with = "ctrlgraph_core::params::array")]
     pub dq0: [f64; 4],
 }
 
