@@ -40,7 +40,7 @@ fn validate_exit_codes() {
     assert_eq!(c, 1);
     assert!(err.contains("unknown block kind `Gian`"), "{err}");
     assert!(err.contains("did you mean `Gain`?"), "{err}");
-    assert!(err.contains(":1:42"), "line:col shown: {err}");
+    assert!(err.contains(":1:49"), "line:col of the kind shown: {err}");
     let (c, _, _) = ctrlgraph(&["validate"]);
     assert_eq!(c, 2, "usage error");
     let (c, _, err) = ctrlgraph(&["validate", "no/such/file.ron"]);

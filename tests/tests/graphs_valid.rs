@@ -25,6 +25,12 @@ fn every_shipped_diagram_validates_and_runs() {
     files.sort();
     assert!(files.len() >= 5, "found only {files:?}");
     for f in &files {
+        // Parts are meant to be used as subsystems: their `Io` block is their boundary, not a vehicle.
+        if f.components().any(|c| c.as_os_str() == "parts") {
+            ctrlgraph::testing::load(f)
+                .unwrap_or_else(|d| panic!("{} does not validate:\n{}", f.display(), d.render(false)));
+            continue;
+        }
         let mut sim = ctrlgraph::testing::Sim::new(f, Some("gusts_turbulence"), 1)
             .unwrap_or_else(|d| panic!("{} does not validate:\n{}", f.display(), d.render(false)));
         sim.run(300)

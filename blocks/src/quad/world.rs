@@ -509,7 +509,7 @@ mod tests {
     #[test]
     fn world_config_from_ron() {
         let c: WorldConfig = ron::from_str(
-            "(plant: (latency_ticks: 2, q0: (0.0, 0.0, 1.0, 0.5)), wind: (sigma_w: 0.0))",
+            "(plant: (latency_ticks: 2, q0: [0.0, 0.0, 1.0, 0.5]), wind: (sigma_w: 0.0))",
         )
         .unwrap();
         assert_eq!(c.plant.latency_ticks, 2);
