@@ -5,6 +5,7 @@
 //! A new block is one file in its family folder plus one `register` line in the family's `mod.rs`.
 
 pub mod control;
+pub mod estimation;
 pub mod generic;
 pub mod quad;
 
@@ -15,6 +16,7 @@ pub fn registry() -> Registry {
     let mut r = Registry::new();
     generic::register(&mut r);
     control::register(&mut r);
+    estimation::register(&mut r);
     quad::register(&mut r);
     r
 }

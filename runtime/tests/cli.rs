@@ -138,3 +138,74 @@ fn blocks_and_dot() {
     assert!(dot.starts_with("digraph \"rlqr\""));
     assert!(dot.contains("\"ctrl\" -> \"map\""));
 }
+
+#[test]
+fn non_finite_signal_stops_the_run_naming_the_signal_and_keeps_the_log() {
+    let dir = std::env::temp_dir().join(format!("cg-nan-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("unstable.ron");
+    // x⁺ = 2x from x0 = 1 overflows to +inf after 1024 ticks.
+    std::fs::write(
+        &f,
+        r#"Diagram(name: "unstable", period: 0.01,
+            blocks: { "g": DiscreteStateSpace(a: [[2.0]], b: [[0.0]], c: [[1.0]], x0: [1.0]), "zero": Constant(value: 0.0) },
+            wires: [("zero.y", "g.u")], probes: ["g.y"])"#,
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let (c, _, err) = ctrlgraph(&[
+        "run",
+        f.to_str().unwrap(),
+        "--duration",
+        "20",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(c, 1);
+    assert!(
+        err.contains("signal `g.y[0]` became inf at tick 1024"),
+        "{err}"
+    );
+    let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
+    assert_eq!(
+        log.lines().count(),
+        1 + 1025,
+        "rows up to and including the bad tick"
+    );
+    assert!(log.lines().last().unwrap().ends_with(",inf"));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert!(s["error"].as_str().unwrap().contains("g.y[0]"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn io_block_the_world_cannot_serve_is_an_error() {
+    let dir = std::env::temp_dir().join(format!("cg-io-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("io.ron");
+    std::fs::write(
+        &f,
+        r#"Diagram(name: "io", period: 0.01,
+            blocks: { "drone": Io(inputs: { "cmd": 4 }, outputs: { "pose": 4, "battery": 1 }), "z": Constant(value: [0, 0, 0, 0]) },
+            wires: [("z.y", "drone.cmd")])"#,
+    )
+    .unwrap();
+    let (c, _, err) = ctrlgraph(&[
+        "run",
+        f.to_str().unwrap(),
+        "--no-log",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(c, 1);
+    assert!(
+        err.contains("declares output `battery`, which the simulated Bebop does not provide"),
+        "{err}"
+    );
+    assert!(
+        err.contains("provides outputs pose [4], vel [4], force [4]"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

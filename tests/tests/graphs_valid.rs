@@ -27,8 +27,9 @@ fn every_shipped_diagram_validates_and_runs() {
     for f in &files {
         // Parts are meant to be used as subsystems: their `Io` block is their boundary, not a vehicle.
         if f.components().any(|c| c.as_os_str() == "parts") {
-            ctrlgraph::testing::load(f)
-                .unwrap_or_else(|d| panic!("{} does not validate:\n{}", f.display(), d.render(false)));
+            ctrlgraph::testing::load(f).unwrap_or_else(|d| {
+                panic!("{} does not validate:\n{}", f.display(), d.render(false))
+            });
             continue;
         }
         let mut sim = ctrlgraph::testing::Sim::new(f, Some("gusts_turbulence"), 1)

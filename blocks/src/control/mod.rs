@@ -2,6 +2,7 @@
 //! and its inverse (S2.1), feedback linearisation (S6), PID (S5), recursive LQR (S4) and the robust RLQR (S3).
 
 pub mod applied_input;
+pub mod compensator;
 pub mod error_state;
 pub mod feedback_linearization;
 pub mod input_map;
@@ -22,6 +23,7 @@ pub fn register(r: &mut Registry) {
     pid::register(r);
     recursive_lqr::register(r);
     rlqr::register(r);
+    compensator::register(r);
 }
 
 /// Reads the `disc` parameter (S2.3).

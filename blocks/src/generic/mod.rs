@@ -19,6 +19,7 @@ pub mod clock;
 pub mod concat;
 pub mod constant;
 pub mod gain;
+pub mod gaussian_noise;
 pub mod integrator;
 mod nary;
 pub mod probe;
@@ -58,6 +59,7 @@ pub fn register(r: &mut Registry) {
     state_space::register(r);
     integrator::register(r);
     probe::register(r);
+    gaussian_noise::register(r);
 }
 
 #[cfg(test)]
