@@ -50,13 +50,30 @@ fn plan_of(text: &str, reg: &Registry) -> Plan {
     }
 }
 
+/// Stack of the thread that plans. Planning a 100 000-block chain recurses once per block in
+/// `petgraph::algo::tarjan_scc` (the algebraic-loop check in `core/src/plan.rs`, `build`, step 6) and overflows
+/// the 8 MiB main-thread stack; see `docs/performance.md`. Until that is iterative, plan on a big stack.
+const PLAN_STACK: usize = 1 << 30;
+
+/// [`plan_of`] on a thread with a [`PLAN_STACK`]-byte stack (spawning it costs microseconds, planning milliseconds).
+fn plan_big_stack(text: &str, reg: &Registry) -> Plan {
+    std::thread::scope(|s| {
+        std::thread::Builder::new()
+            .stack_size(PLAN_STACK)
+            .spawn_scoped(s, || plan_of(text, reg))
+            .expect("spawn planning thread")
+            .join()
+            .expect("planning thread panicked")
+    })
+}
+
 fn bench_step(c: &mut Criterion) {
     let reg = ctrlgraph_blocks::registry();
     let mut g = c.benchmark_group("executor/step");
     for n in [10usize, 1_000, 100_000] {
         let text = chain_text(n);
         let t0 = Instant::now();
-        let mut plan = plan_of(&text, &reg);
+        let mut plan = plan_big_stack(&text, &reg);
         let planned = t0.elapsed();
         assert_eq!(plan.len(), n + 1);
         // The chain really propagates: after one step the last gain outputs the constant.
@@ -96,7 +113,7 @@ fn bench_plan(c: &mut Criterion) {
     for n in [1_000usize, 100_000] {
         let text = chain_text(n);
         let t0 = Instant::now();
-        let p = plan_of(&text, &reg);
+        let p = plan_big_stack(&text, &reg);
         let once = t0.elapsed();
         println!(
             "executor/plan/{n}: validate+plan once in {:.1} ms ({:.0} ns per block; text {} KiB)",
@@ -115,7 +132,7 @@ fn bench_plan(c: &mut Criterion) {
             g.sample_size(30);
         }
         g.bench_with_input(BenchmarkId::from_parameter(n), &text, |b, text| {
-            b.iter(|| black_box(plan_of(text, &reg)).len())
+            b.iter(|| black_box(plan_big_stack(text, &reg)).len())
         });
     }
     g.finish();

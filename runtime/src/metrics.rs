@@ -35,6 +35,22 @@ ctrlgraph_core::params! {
     }
 }
 
+ctrlgraph_core::params! {
+    /// `ControlShare(part: "comp.u_dist", rest: "ctrl.u", name: "u_dist_share")`: the share of the control effort
+    /// taken by `part`, Σ|part|₁ / (Σ|part|₁ + Σ|rest|₁) over the run (spec S9, seed Table 5). Both signals must
+    /// be in the same units.
+    pub struct ShareParams {
+        /// The signal whose share is measured (e.g. the disturbance compensation).
+        part: String,
+        /// The rest of the control effort (e.g. the feedback law).
+        rest: String,
+        /// Name in summary.json.
+        name: String = "u_dist_share".to_string(),
+        /// `rest` already contains `part` (FL: v includes the compensation), so count |rest − part|.
+        rest_includes_part: bool = false,
+    }
+}
+
 enum Kind {
     Tracking {
         actual: Slot,
@@ -46,6 +62,12 @@ enum Kind {
     MaxAbs {
         slot: Slot,
         name: String,
+    },
+    Share {
+        part: Slot,
+        rest: Slot,
+        name: String,
+        minus_part: bool,
     },
 }
 
@@ -129,9 +151,35 @@ impl Metrics {
                         })),
                     }
                 }
+                "ControlShare" => match ShareParams::from_params(&d.params) {
+                    Ok(p) => {
+                        if let (Some(a), Some(b)) =
+                            (slot(&p.part, &mut diags), slot(&p.rest, &mut diags))
+                        {
+                            if a.len != b.len {
+                                diags.push(Diagnostic::new(
+                                    "bad-metric",
+                                    format!(
+                                        "ControlShare: `{}` and `{}` differ in size",
+                                        p.part, p.rest
+                                    ),
+                                ));
+                            }
+                            kinds.push(Kind::Share {
+                                part: a,
+                                rest: b,
+                                name: p.name,
+                                minus_part: p.rest_includes_part,
+                            });
+                        }
+                    }
+                    Err(es) => diags.extend(es.into_iter().map(|e| {
+                        Diagnostic::new("bad-metric", format!("ControlShare: {}", e.message))
+                    })),
+                },
                 other => diags.push(
                     Diagnostic::new("bad-metric", format!("unknown metric `{other}`"))
-                        .hint("metrics are TrackingError(...) and MaxAbs(...)"),
+                        .hint("metrics are TrackingError(...), MaxAbs(...) and ControlShare(...)"),
                 ),
             }
         }
@@ -142,7 +190,8 @@ impl Metrics {
             .iter()
             .filter(|k| matches!(k, Kind::Tracking { .. }))
             .count();
-        let nm = kinds.len() - nt;
+        // Two accumulators per non-tracking metric: the max (one used), or the two sums of a share.
+        let nm = 2 * (kinds.len() - nt);
         Ok(Metrics {
             kinds,
             err: vec![Vec::with_capacity(ticks); nt],
@@ -186,7 +235,22 @@ impl Metrics {
                         .iter()
                         .fold(0.0f64, |acc, x| acc.max(x.abs()));
                     self.max_abs[m] = self.max_abs[m].max(v);
-                    m += 1;
+                    m += 2;
+                }
+                Kind::Share {
+                    part,
+                    rest,
+                    minus_part,
+                    ..
+                } => {
+                    let (p, r) = (plan.read(*part), plan.read(*rest));
+                    self.max_abs[m] += p.iter().map(|x| x.abs()).sum::<f64>();
+                    self.max_abs[m + 1] += if *minus_part {
+                        r.iter().zip(p).map(|(r, p)| (r - p).abs()).sum::<f64>()
+                    } else {
+                        r.iter().map(|x| x.abs()).sum::<f64>()
+                    };
+                    m += 2;
                 }
             }
         }
@@ -208,10 +272,21 @@ impl Metrics {
             }
             e.clear();
         }
-        for (a, m) in self.max_abs_all.iter_mut().zip(self.max_abs.iter_mut()) {
-            *a = a.max(*m);
-            *m = 0.0;
+        let mut m = 0;
+        for k in &self.kinds {
+            match k {
+                Kind::Tracking { .. } => continue,
+                Kind::MaxAbs { .. } => {
+                    self.max_abs_all[m] = self.max_abs_all[m].max(self.max_abs[m])
+                }
+                Kind::Share { .. } => {
+                    self.max_abs_all[m] += self.max_abs[m];
+                    self.max_abs_all[m + 1] += self.max_abs[m + 1];
+                }
+            }
+            m += 2;
         }
+        self.max_abs.iter_mut().for_each(|v| *v = 0.0);
         self.runs += 1;
         out
     }
@@ -252,7 +327,13 @@ impl Metrics {
                 }
                 Kind::MaxAbs { name, .. } => {
                     out.insert(name.clone(), Value::from(max_abs[m]));
-                    m += 1;
+                    m += 2;
+                }
+                Kind::Share { name, .. } => {
+                    let total = max_abs[m] + max_abs[m + 1];
+                    let share = if total > 0.0 { max_abs[m] / total } else { 0.0 };
+                    out.insert(name.clone(), Value::from(share));
+                    m += 2;
                 }
             }
         }

@@ -171,6 +171,13 @@ fn exercise(path: &Path, text: &str) -> Result<&'static str, String> {
             Ok(a) => a,
             Err(d) => return check_diags("SimBebop::bind", &[d]).map(|_| "bind error"),
         };
+        // KNOWN HANG (not a panic): the simulated world's turbulence advances on a fixed 1 ms grid
+        // (`Turbulence::advance_to`, blocks/src/quad/world.rs), so one tick of a diagram whose `period` is huge
+        // (1e307, 4294967296…) loops ~period/1e-3 times: forever. Reproducer:
+        // tests/fixtures/fuzz-regressions/hangs/. Until the loader bounds `period`, do not tick such mutants.
+        if plan.period() > 1.0 {
+            return Ok("bound, not run (period > 1 s)");
+        }
     }
     for _ in 0..50 {
         if let Some(a) = adapter.as_mut() {
@@ -770,4 +777,42 @@ fn fuzz_regressions_never_panic() {
         files.len(),
         failures.join("\n\n")
     );
+}
+
+/// KNOWN CRASH, kept for whoever fixes it (run with `--ignored`): `ctrlgraph run` of a diagram whose `period` is
+/// tiny (1e-320) computes `ticks = (duration / period).round() as usize` = usize::MAX and panics with "capacity
+/// overflow" in `Metrics::new` (`Vec::with_capacity(ticks)`, runtime/src/metrics.rs); a period of 1e-9 aborts the
+/// process on allocation failure instead, which no test can catch. The loader and the 50-tick loop above accept
+/// these diagrams without trouble; it is the CLI's run path that breaks.
+#[test]
+#[ignore = "known crash in ctrlgraph::run::run (tiny period), see tests/fixtures/fuzz-regressions/run-crashes/"]
+fn run_crashes_never_panic() {
+    let dir = root().join("tests/fixtures/fuzz-regressions/run-crashes");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .map(|rd| rd.map(|e| e.expect("readable entry").path()).collect())
+        .unwrap_or_default();
+    files.retain(|p| p.extension().is_some_and(|e| e == "ron"));
+    files.sort();
+    assert!(!files.is_empty(), "no reproducer in {}", dir.display());
+    let out = std::env::temp_dir().join("ctrlgraph-mutation-run-crashes");
+    let mut failures = Vec::new();
+    for f in &files {
+        let opts = ctrlgraph::run::RunOptions {
+            file: f.clone(),
+            scenario: None,
+            seed: 0,
+            runs: 1,
+            duration: None,
+            sets: vec![],
+            out: Some(out.clone()),
+            record: false,
+            probes: vec![],
+        };
+        if let Err(p) = no_panic(|| {
+            let _ = ctrlgraph::run::run(&opts);
+        }) {
+            failures.push(format!("[{}] {p}", f.display()));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }

@@ -409,24 +409,32 @@ mod tests {
         assert!(o.iter().all(|v| v.is_finite()));
     }
 
-    /// The filter recovers a constant force that only shows in the state (DNN reading 0 is outweighed by a
-    /// consistent velocity drift): checks the sign of G_d in Φ.
+    /// With the DNN measurement switched off (r_dnn = 1e3 N), a constant force is still recovered from the state
+    /// alone, through G_d in Φ (sign and scale of Ξ); with the default r_dnn the pseudo-measurement "0" on the
+    /// z axis dominates (S7.1: the z, ψ entries are pinned near 0).
     #[test]
     fn force_seen_through_the_dynamics() {
         use crate::quad::model::GAMMA;
+        let mut pm = ParamMap::default();
+        pm.set("r_dnn", ron::Value::Number(1e3.into()));
+        let mut blind =
+            AugmentedKalman::new(&AugmentedKalmanParams::from_params(&pm).unwrap(), 0.01).unwrap();
         let mut kf = default_kf();
         let (f, g) = discretise(0.0, &GAMMA, 0.01, Disc::Euler);
         let gd = gd_matrix(&g, &xi_diag(0.5, 0.0078));
-        let d = V4::new(0.0, 0.0, 0.1, 0.0);
+        let d = V4::new(0.08, 0.0, 0.1, 0.0);
         let mut x = V8::zeros();
-        let mut o = [0.0; 16];
+        let (mut o, mut ob) = ([0.0; 16], [0.0; 16]);
         for _ in 0..1500 {
             o = step(&mut kf, &x.into(), &[0.0; 4], &[0.0; 4], 0.0);
+            ob = step(&mut blind, &x.into(), &[0.0; 4], &[0.0; 4], 0.0);
             x = f * x + gd * d;
         }
-        // z: no DNN pseudo-measurement conflict on x, y; on z the pseudo-measurement 0 pulls against the dynamics,
-        // but the precise velocity measurement dominates.
-        assert!(o[2] > 0.05, "{o:?}");
+        assert!(
+            (ob[0] - 0.08).abs() < 5e-3 && (ob[2] - 0.1).abs() < 5e-3,
+            "{ob:?}"
+        );
+        assert!(o[2].abs() < 0.01 && o[0].abs() < 0.01, "{o:?}");
     }
 
     #[test]

@@ -71,7 +71,7 @@ mod tests {
     #[test]
     fn every_example_builds_and_resolves() {
         let r = super::testutil::registry();
-        assert_eq!(r.kinds().count(), 16);
+        assert_eq!(r.kinds().count(), 17);
         for k in r.kinds() {
             assert_eq!(k.family, "generic");
             assert!(
