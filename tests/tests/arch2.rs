@@ -7,8 +7,10 @@ use std::path::PathBuf;
 
 fn metrics(file: &str, scenario: &str) -> serde_json::Value {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let n = N.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let out = std::env::temp_dir().join(format!(
-        "ctrlgraph-a2-{}-{scenario}-{}",
+        "ctrlgraph-a2-{}-{scenario}-{}-{n}",
         file.replace('/', "_"),
         std::process::id()
     ));
