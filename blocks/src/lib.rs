@@ -7,6 +7,7 @@
 pub mod control;
 pub mod estimation;
 pub mod generic;
+pub mod neural;
 pub mod quad;
 
 use ctrlgraph_core::Registry;
@@ -18,5 +19,6 @@ pub fn registry() -> Registry {
     control::register(&mut r);
     estimation::register(&mut r);
     quad::register(&mut r);
+    neural::register(&mut r);
     r
 }

@@ -38,7 +38,8 @@ impl Plan {
         for k in 0..self.order.len() {
             let b = self.order[k];
             let every = self.every[b];
-            if tick % every != 0 {
+            // Most blocks run every tick: skip the 64-bit division for them.
+            if every != 1 && tick % every != 0 {
                 continue;
             }
             let (s, e) = self.out_region[b];
@@ -73,7 +74,8 @@ impl Plan {
         let t = tick as f64 * self.base_period;
         for b in 0..self.blocks.len() {
             let every = self.every[b];
-            if tick % every != 0 {
+            // Most blocks run every tick: skip the 64-bit division for them.
+            if every != 1 && tick % every != 0 {
                 continue;
             }
             let (i0, i1) = self.in_range[b];

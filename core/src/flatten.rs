@@ -170,6 +170,8 @@ pub struct Flat {
     pub metrics: Vec<KindDecl>,
     /// Every file read, the top level first.
     pub files: Vec<SourceFile>,
+    /// Where names appear in each of `files` (scanned once, reused by the planner's diagnostics).
+    pub locations: Vec<crate::source::Locations>,
     /// Subsystem instances.
     pub subsystems: Vec<SubsystemInfo>,
 }
@@ -260,17 +262,18 @@ pub fn load_str(path: &Path, text: &str, overrides: &Overrides) -> Result<Flat, 
             probes: vec![],
             metrics: d.metrics.clone(),
             files: vec![],
+            locations: vec![],
             subsystems: vec![],
         },
         diags: vec![],
         stack: vec![canonical(path)],
     };
-    if !(d.period.is_finite() && d.period > 0.0) {
+    if !(d.period.is_finite() && (MIN_PERIOD..=MAX_PERIOD).contains(&d.period)) {
         cx.diags.push(
             Diagnostic::new(
                 "bad-period",
                 format!(
-                    "`period` must be a positive number of seconds, got {}",
+                    "`period` must be a positive number of seconds, got {} (accepted: {MIN_PERIOD} to {MAX_PERIOD} s)",
                     d.period
                 ),
             )
@@ -357,6 +360,11 @@ fn every_of(v: &Value) -> Option<u64> {
     }
 }
 
+/// Smallest accepted base period (1 µs): below it a run of any useful length has more ticks than memory.
+pub const MIN_PERIOD: f64 = 1e-6;
+/// Largest accepted base period (1 h): the simulated world integrates in 1 ms steps within a period.
+pub const MAX_PERIOD: f64 = 3600.0;
+
 /// Parameters where ±inf means "no limit" (saturation and integrator bounds); NaN is still caught by the block.
 const ALLOWS_INFINITE: &[&str] = &["lower", "upper"];
 
@@ -397,6 +405,7 @@ fn substitute(
 fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, every_mult: u64) {
     let file = cx.out.files.len();
     cx.out.files.push(d.source.clone());
+    cx.out.locations.push(d.locations.clone());
     let dir = d
         .source
         .path
@@ -426,7 +435,7 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
         }
         resolved.push((name, v));
     }
-    let mut seen: Vec<&str> = Vec::new();
+    let mut seen: std::collections::HashSet<&str> = std::collections::HashSet::new();
     let mut subsystem_ids: Vec<String> = Vec::new();
     let mut boundary_ids: Vec<String> = Vec::new();
     for b in &d.blocks {
@@ -442,7 +451,7 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
             );
             continue;
         }
-        seen.push(&b.id);
+        seen.insert(&b.id);
         if b.id.is_empty() || b.id.contains(['.', '/', '[', ']', ' ', ':']) {
             cx.diags.push(
                 Diagnostic::new(

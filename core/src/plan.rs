@@ -8,7 +8,7 @@ use crate::diag::Diagnostic;
 use crate::flatten::{Endpoint, Flat, FlatBlock, IoDecl, Origin};
 use crate::registry::{BuildCtx, Registry};
 use crate::shape::Shape;
-use crate::source::Locations;
+
 use crate::suggest;
 use petgraph::graph::{DiGraph, NodeIndex};
 use std::collections::HashMap;
@@ -168,7 +168,7 @@ fn local_id(id: &str) -> &str {
 
 struct Checker<'a> {
     flat: &'a Flat,
-    locs: Vec<Locations>,
+    locs: Vec<crate::source::Locations>,
     diags: Vec<Diagnostic>,
 }
 
@@ -190,11 +190,7 @@ impl Checker<'_> {
 pub fn build(flat: &Flat, reg: &Registry, seed: u64) -> Result<Plan, Vec<Diagnostic>> {
     let mut ck = Checker {
         flat,
-        locs: flat
-            .files
-            .iter()
-            .map(|f| Locations::scan(&f.text))
-            .collect(),
+        locs: flat.locations.clone(),
         diags: vec![],
     };
     // 1. Instantiate.
@@ -359,7 +355,8 @@ pub fn build(flat: &Flat, reg: &Registry, seed: u64) -> Result<Plan, Vec<Diagnos
         }
     }
     let mut in_loop = vec![false; flat.blocks.len()];
-    for scc in petgraph::algo::tarjan_scc(&g) {
+    // kosaraju_scc is iterative: tarjan_scc recurses once per block of a chain and overflows the stack at ~1e5.
+    for scc in petgraph::algo::kosaraju_scc(&g) {
         let self_loop = scc.len() == 1 && g.find_edge(scc[0], scc[0]).is_some();
         if scc.len() < 2 && !self_loop {
             continue;
@@ -405,9 +402,16 @@ pub fn build(flat: &Flat, reg: &Registry, seed: u64) -> Result<Plan, Vec<Diagnos
             })
         })
         .collect();
-    loop {
-        let mut progress = false;
-        for b in 0..specs.len() {
+    // Worklist: a block is (re)visited when one of its drivers gets resolved, so a chain declared against the signal
+    // flow costs O(N), not one pass over all blocks per link.
+    let mut consumers: Vec<Vec<usize>> = vec![Vec::new(); specs.len()];
+    for w in &ws {
+        consumers[w.src].push(w.dst);
+    }
+    let mut queue: std::collections::VecDeque<usize> =
+        (0..specs.len()).filter(|&b| !done[b]).collect();
+    while let Some(b) = queue.pop_front() {
+        {
             if done[b] {
                 continue;
             }
@@ -425,7 +429,7 @@ pub fn build(flat: &Flat, reg: &Registry, seed: u64) -> Result<Plan, Vec<Diagnos
             if poisoned || in_loop[b] {
                 specs[b] = None;
                 done[b] = true;
-                progress = true;
+                queue.extend(consumers[b].iter().copied().filter(|&c| !done[c]));
                 continue;
             }
             let mut shapes = Vec::with_capacity(spec.inputs.len());
@@ -468,10 +472,7 @@ pub fn build(flat: &Flat, reg: &Registry, seed: u64) -> Result<Plan, Vec<Diagnos
                 }
             }
             done[b] = true;
-            progress = true;
-        }
-        if !progress {
-            break;
+            queue.extend(consumers[b].iter().copied().filter(|&c| !done[c]));
         }
     }
     for (b, d) in done.iter().enumerate() {

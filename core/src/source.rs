@@ -170,6 +170,8 @@ pub struct Locations {
     pub fields: Vec<(String, Span)>,
     /// Every string literal of the file (for `$const` references).
     strings: Vec<(String, Span)>,
+    /// Block id → index into `blocks` (large diagrams look ids up once per block).
+    block_index: std::collections::HashMap<String, usize>,
 }
 
 /// Where one block was declared.
@@ -215,7 +217,12 @@ impl Locations {
                     let end = matching_end(&toks, i + 2);
                     let section = &toks[(i + 2).min(toks.len())..end];
                     match name.as_str() {
-                        "blocks" => loc.blocks = scan_blocks(section),
+                        "blocks" => {
+                            loc.blocks = scan_blocks(section);
+                            for (i, b) in loc.blocks.iter().enumerate() {
+                                loc.block_index.entry(b.id.clone()).or_insert(i);
+                            }
+                        }
                         "wires" => loc.wires = scan_wires(section),
                         "probes" => {
                             loc.probes = section
@@ -243,7 +250,8 @@ impl Locations {
 
     /// Location of block `id`.
     pub fn block(&self, id: &str) -> Option<&BlockLoc> {
-        self.blocks.iter().find(|b| b.id == id)
+        // First declaration wins (a duplicate is reported at its own position by `nth_block_span`).
+        self.block_index.get(id).map(|&i| &self.blocks[i])
     }
 
     /// Span of parameter `param` of block `id`, or of the block id when the parameter is not written.

@@ -165,3 +165,33 @@ proptest! {
         prop_assert!(d.hint.as_ref().unwrap().contains("UnitDelay"));
     }
 }
+
+/// A 100 000-block chain, declared against the signal flow, plans without deep recursion (test threads have small
+/// stacks) and in linear time; the timing itself is measured by the `executor` criterion bench.
+#[test]
+fn hundred_thousand_block_chain_plans() {
+    let n = 100_000;
+    let mut s = String::from("Diagram(name: \"chain\", period: 0.01, blocks: {\n");
+    for i in (0..n).rev() {
+        s.push_str(&format!(
+            "\"b{i}\": T(ft: [{}]),\n",
+            if i == 0 { "" } else { "true" }
+        ));
+    }
+    s.push_str("}, wires: [\n");
+    for i in 1..n {
+        s.push_str(&format!("(\"b{}.y\", \"b{i}.in0\"),\n", i - 1));
+    }
+    s.push_str("])\n");
+    let reg = registry();
+    let t0 = std::time::Instant::now();
+    let mut plan =
+        ctrlgraph_core::load_plan_str(Path::new("chain.ron"), &s, &reg, &Overrides::default(), 0)
+            .unwrap_or_else(|d| panic!("{d}"));
+    eprintln!(
+        "validate + plan of {n} blocks: {:.3} s",
+        t0.elapsed().as_secs_f64()
+    );
+    plan.output_phase();
+    assert_eq!(plan.signal(&format!("b{}.y", n - 1)).unwrap()[0], n as f64);
+}

@@ -9,6 +9,8 @@
 //!   linear in N.
 //! * `executor/plan/N` — text → `Plan` (parse, flatten, validate, schedule, lay out the buffer) through
 //!   `ctrlgraph_core::load_plan_str`, for N = 1 000 and 100 000. The target is under 1 s for 100 000 blocks.
+//!   The set-up also prints one plan each for N = 1 000 … 16 000 (`executor/plan-scaling/N`), which shows
+//!   whether planning is linear. A size whose single plan takes longer than 3 s is reported, not repeated.
 //!
 //! Run it with `cargo bench -p ctrlgraph --bench executor` (see `docs/performance.md`).
 
@@ -20,12 +22,13 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-/// RON text of a chain of `n` unit gains fed by a constant.
-fn chain_text(n: usize) -> String {
+/// RON text of a chain of `n` unit gains fed by a constant, declared in chain order (or in reverse order).
+fn chain_text_ordered(n: usize, reversed: bool) -> String {
     let mut s = String::with_capacity(64 * n + 256);
     s.push_str("Diagram(\n    name: \"gain_chain\",\n    period: 0.01,\n    blocks: {\n");
     s.push_str("        \"c\": Constant(value: 1.0),\n");
-    for i in 0..n {
+    for k in 0..n {
+        let i = if reversed { n - 1 - k } else { k };
         let _ = writeln!(s, "        \"g{i}\": Gain(k: 1.0),");
     }
     s.push_str("    },\n    wires: [\n        (\"c.y\", \"g0.u\"),\n");
@@ -34,6 +37,11 @@ fn chain_text(n: usize) -> String {
     }
     s.push_str("    ],\n)\n");
     s
+}
+
+/// RON text of a chain of `n` unit gains fed by a constant, declared in chain order.
+fn chain_text(n: usize) -> String {
+    chain_text_ordered(n, false)
 }
 
 /// Text → checked plan (the registry is built once, outside the timed part).
@@ -67,15 +75,37 @@ fn plan_big_stack(text: &str, reg: &Registry) -> Plan {
     })
 }
 
-fn bench_step(c: &mut Criterion) {
-    let reg = ctrlgraph_blocks::registry();
+/// Planning slower than this (once) is reported and not repeated by criterion, so that `cargo bench` stays quick
+/// while planning is far off its 1 s target.
+const PLAN_REPEAT_LIMIT: Duration = Duration::from_secs(3);
+
+/// One diagram of the benchmark: its text, its plan and how long planning it once took.
+struct Chain {
+    n: usize,
+    text: String,
+    plan: Plan,
+    planned: Duration,
+}
+
+fn chain(n: usize, reg: &Registry) -> Chain {
+    let text = chain_text(n);
+    let t0 = Instant::now();
+    let plan = plan_big_stack(&text, reg);
+    let planned = t0.elapsed();
+    assert_eq!(plan.len(), n + 1);
+    Chain {
+        n,
+        text,
+        plan,
+        planned,
+    }
+}
+
+fn bench_step(c: &mut Criterion, chains: &mut [Chain]) {
     let mut g = c.benchmark_group("executor/step");
-    for n in [10usize, 1_000, 100_000] {
-        let text = chain_text(n);
-        let t0 = Instant::now();
-        let mut plan = plan_big_stack(&text, &reg);
-        let planned = t0.elapsed();
-        assert_eq!(plan.len(), n + 1);
+    for ch in chains.iter_mut() {
+        let n = ch.n;
+        let plan = &mut ch.plan;
         // The chain really propagates: after one step the last gain outputs the constant.
         plan.step();
         let last = plan.signal(&format!("g{}.y", n - 1)).unwrap()[0];
@@ -87,16 +117,9 @@ fn bench_step(c: &mut Criterion) {
             plan.step();
         }
         let ns = t.elapsed().as_nanos() as f64 / (steps * n) as f64;
-        println!(
-            "executor/step/{n}: {ns:.2} ns per block-step ({steps} steps; planned in {:.1} ms)",
-            planned.as_secs_f64() * 1e3
-        );
+        println!("executor/step/{n}: {ns:.2} ns per block-step ({steps} steps)");
         g.throughput(Throughput::Elements(n as u64));
-        if n >= 100_000 {
-            g.sample_size(20);
-        } else {
-            g.sample_size(100);
-        }
+        g.sample_size(if n >= 100_000 { 20 } else { 100 });
         g.bench_with_input(BenchmarkId::from_parameter(n), &n, |b, _| {
             b.iter(|| {
                 plan.step();
@@ -107,21 +130,25 @@ fn bench_step(c: &mut Criterion) {
     g.finish();
 }
 
-fn bench_plan(c: &mut Criterion) {
-    let reg = ctrlgraph_blocks::registry();
+fn bench_plan(c: &mut Criterion, chains: &[Chain], reg: &Registry) {
     let mut g = c.benchmark_group("executor/plan");
-    for n in [1_000usize, 100_000] {
-        let text = chain_text(n);
-        let t0 = Instant::now();
-        let p = plan_big_stack(&text, &reg);
-        let once = t0.elapsed();
+    for ch in chains.iter().filter(|ch| ch.n >= 1_000) {
+        let n = ch.n;
+        let once = ch.planned;
         println!(
             "executor/plan/{n}: validate+plan once in {:.1} ms ({:.0} ns per block; text {} KiB)",
             once.as_secs_f64() * 1e3,
             once.as_nanos() as f64 / n as f64,
-            text.len() / 1024
+            ch.text.len() / 1024
         );
-        drop(p);
+        if once > PLAN_REPEAT_LIMIT {
+            println!(
+                "executor/plan/{n}: NOT REPEATED: one plan took {:.1} s (target < 1 s, limit for repeating {} s)",
+                once.as_secs_f64(),
+                PLAN_REPEAT_LIMIT.as_secs()
+            );
+            continue;
+        }
         g.throughput(Throughput::Elements(n as u64));
         if n >= 100_000 {
             // Ten plans of a 100 000-block diagram, one per sample.
@@ -131,12 +158,47 @@ fn bench_plan(c: &mut Criterion) {
         } else {
             g.sample_size(30);
         }
-        g.bench_with_input(BenchmarkId::from_parameter(n), &text, |b, text| {
-            b.iter(|| black_box(plan_big_stack(text, &reg)).len())
+        g.bench_with_input(BenchmarkId::from_parameter(n), &ch.text, |b, text| {
+            b.iter(|| black_box(plan_big_stack(text, reg)).len())
         });
     }
     g.finish();
 }
 
-criterion_group!(benches, bench_step, bench_plan);
-criterion_main!(benches);
+/// How planning time grows with N (one plan each): linear means constant ns per block. The chain declared in
+/// reverse order checks that planning does not depend on the order blocks are written in.
+fn plan_scaling(reg: &Registry) {
+    for n in [1_000usize, 2_000, 4_000, 8_000, 16_000] {
+        let ch = chain(n, reg);
+        print!(
+            "executor/plan-scaling/{n}: {:.1} ms once ({:.0} ns per block)",
+            ch.planned.as_secs_f64() * 1e3,
+            ch.planned.as_nanos() as f64 / n as f64
+        );
+        // Kept small: a planner that resolves one block per pass is quadratic here.
+        if n <= 4_000 {
+            let rev = chain_text_ordered(n, true);
+            let t0 = Instant::now();
+            let p = plan_big_stack(&rev, reg);
+            let t_rev = t0.elapsed();
+            assert_eq!(p.len(), n + 1);
+            print!("; declared in reverse: {:.1} ms", t_rev.as_secs_f64() * 1e3);
+        }
+        println!();
+    }
+}
+
+fn benches(c: &mut Criterion) {
+    let reg = ctrlgraph_blocks::registry();
+    plan_scaling(&reg);
+    // Each diagram is planned once and shared by both groups (the 100 000-block plan is the slow part).
+    let mut chains: Vec<Chain> = [10usize, 1_000, 100_000]
+        .into_iter()
+        .map(|n| chain(n, &reg))
+        .collect();
+    bench_step(c, &mut chains);
+    bench_plan(c, &chains, &reg);
+}
+
+criterion_group!(executor, benches);
+criterion_main!(executor);

@@ -12,14 +12,16 @@
 //!
 //! Both include the simulated world (10 RK4 sub-steps with wind per tick), which is most of the work. Each
 //! iteration starts from a fresh clone of the plan / world made outside the timed part. Criterion reports
-//! throughput in ticks per second (`Throughput::Elements(2513)`); the set-up prints µs per tick of both loops and
-//! the framework-overhead ratio (framework ÷ hand, target ≤ 1.25×) from interleaved episodes.
+//! throughput in ticks per second (`Throughput::Elements(2513)`); the set-up also prints µs per tick of both loops
+//! and the framework-overhead ratio (framework ÷ hand, target ≤ 1.25×), best of 21 interleaved episodes.
 //!
 //! Before timing, the set-up checks that both loops give the same tracking MAE over the episode (to 1e-9 m), so
 //! the comparison is of the same work. Run it with `cargo bench -p ctrlgraph --bench standalone` (see
 //! `docs/performance.md`).
 
-use criterion::{black_box, criterion_group, criterion_main, BatchSize, Criterion, Throughput};
+use criterion::{
+    black_box, criterion_group, criterion_main, BatchSize, Criterion, SamplingMode, Throughput,
+};
 use ctrlgraph::adapter::{Adapter, SimBebop};
 use ctrlgraph::scenario::{self, Scenario};
 use ctrlgraph_blocks::control::laws::{
@@ -262,10 +264,15 @@ impl Hand {
 
 // ---------------------------------------------------------------------------------------------------------
 
-/// Median µs per tick of both loops over `reps` interleaved episodes (interleaving shares any machine noise).
+/// Best (minimum) µs per tick of both loops over `reps` interleaved episodes. Interleaving shares slow drifts of
+/// the machine between the two; the minimum discards episodes slowed by other processes (noise only adds time).
 fn quick_ratio(fw: &Framework, hand0: &Hand, reps: usize) -> (f64, f64) {
     let mut f_us = Vec::with_capacity(reps);
     let mut h_us = Vec::with_capacity(reps);
+    // Warm both up (caches, branch predictors, page faults of the fresh clones).
+    let (mut plan, mut a) = fw.fresh();
+    framework_episode(&mut plan, &mut a, fw.ticks);
+    hand0.clone().episode(fw.ticks);
     for _ in 0..reps {
         let (mut plan, mut a) = fw.fresh();
         let t = Instant::now();
@@ -278,11 +285,8 @@ fn quick_ratio(fw: &Framework, hand0: &Hand, reps: usize) -> (f64, f64) {
         h_us.push(t.elapsed().as_secs_f64() * 1e6 / fw.ticks as f64);
         black_box(h.world.pose());
     }
-    let med = |v: &mut Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
-    (med(&mut f_us), med(&mut h_us))
+    let best = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
+    (best(&f_us), best(&h_us))
 }
 
 fn bench_standalone(c: &mut Criterion) {
@@ -298,16 +302,18 @@ fn bench_standalone(c: &mut Criterion) {
             (mae_fw - mae_hand).abs() < 1e-9,
             "{name}: framework MAE {mae_fw} vs hand-written {mae_hand}"
         );
-        let (f_us, h_us) = quick_ratio(&fw, &hand0, 15);
+        let (f_us, h_us) = quick_ratio(&fw, &hand0, 21);
         println!(
             "standalone/{name}: MAE {mae_fw:.6} m (framework) = {mae_hand:.6} m (hand) | \
-             framework {f_us:.3} µs/tick, hand {h_us:.3} µs/tick, overhead ratio {:.3}×",
+             best of 21: framework {f_us:.3} µs/tick, hand {h_us:.3} µs/tick, overhead ratio {:.3}×",
             f_us / h_us
         );
 
         let mut g = c.benchmark_group(format!("standalone/{name}"));
         g.throughput(Throughput::Elements(fw.ticks as u64));
-        g.sample_size(30);
+        // One episode (10–20 ms) per iteration; flat sampling keeps the run short.
+        g.sample_size(20);
+        g.sampling_mode(SamplingMode::Flat);
         g.bench_function("framework", |b| {
             b.iter_batched_ref(
                 || fw.fresh(),

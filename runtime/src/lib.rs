@@ -4,8 +4,10 @@
 
 pub mod adapter;
 pub mod catalog;
+pub mod dataset;
 pub mod dot;
 pub mod metrics;
+pub mod nn;
 pub mod run;
 pub mod scenario;
 pub mod testing;

@@ -73,6 +73,50 @@ enum Cmd {
         #[arg(required = true)]
         runs: Vec<PathBuf>,
     },
+    /// Check or evaluate an ONNX network for the `Onnx` block: `nn info MODEL`, `nn eval MODEL --input FILE.csv`.
+    Nn {
+        #[command(subcommand)]
+        cmd: ctrlgraph::nn::NnCmd,
+    },
+    /// Generate a training data set from the simulator (CSV + meta.json; docs/training.md).
+    Dataset {
+        #[command(subcommand)]
+        which: DatasetCmd,
+    },
+}
+
+#[derive(Subcommand)]
+enum DatasetCmd {
+    /// Architecture 1 (paper §6.4.1): circle flights, (q̄_i, q̄_{i+1}) → q̄ᵈ_i.
+    Arch1 {
+        /// Standalone controller (graphs/standalone/NAME.ron).
+        #[arg(long, value_parser = ctrlgraph::dataset::CONTROLLERS)]
+        controller: String,
+        /// Number of samples.
+        #[arg(long, default_value_t = 10_000)]
+        samples: usize,
+        /// Seed (flight k uses seed + k; the split uses seed).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Scenario of the flights.
+        #[arg(long, default_value = "gusts_turbulence")]
+        scenario: String,
+        /// Output folder (arch1_<controller>.csv, arch1_<controller>.meta.json).
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Architecture 2 (paper §6.4.2): RLQR hover under constant forces, (x̃, ỹ) → (F_x, F_y).
+    Arch2 {
+        /// Number of samples.
+        #[arg(long, default_value_t = 2000)]
+        samples: usize,
+        /// Seed of the split.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output folder (arch2.csv, arch2.meta.json).
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 fn color() -> bool {
@@ -175,6 +219,44 @@ fn main() -> ExitCode {
             }
             ExitCode::SUCCESS
         }
+        Cmd::Dataset { which } => {
+            use ctrlgraph::dataset::{arch1, arch2, Arch1Config, Arch2Config};
+            let (data, out) = match which {
+                DatasetCmd::Arch1 {
+                    controller,
+                    samples,
+                    seed,
+                    scenario,
+                    out,
+                } => {
+                    let mut c = Arch1Config::paper(&controller);
+                    (c.samples, c.seed, c.scenario) = (samples, seed, scenario);
+                    (arch1(&c), out)
+                }
+                DatasetCmd::Arch2 { samples, seed, out } => {
+                    let mut c = Arch2Config::paper();
+                    (c.samples, c.seed) = (samples, seed);
+                    (arch2(&c), out)
+                }
+            };
+            match data.and_then(|d| d.write(&out).map(|p| (d, p))) {
+                Ok((d, p)) => {
+                    println!(
+                        "{}: {} samples → {} (sha256 {})",
+                        d.name,
+                        d.len(),
+                        p.display(),
+                        d.sha256()
+                    );
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(1)
+                }
+            }
+        }
+        Cmd::Nn { cmd } => ctrlgraph::nn::main(cmd),
         Cmd::Compare { reference, runs } => {
             let read = |p: &PathBuf| -> Result<(String, f64), String> {
                 let f = if p.is_dir() {

@@ -12,6 +12,9 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+/// Longest run accepted, in ticks (the metrics keep one number per tick).
+pub const MAX_TICKS: f64 = 1e9;
+
 /// What to run.
 #[derive(Clone, Debug, Default)]
 pub struct RunOptions {
@@ -142,7 +145,17 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
             format!("--duration must be positive, got {duration}"),
         )));
     }
-    let ticks = (duration / plan.period()).round() as usize;
+    let ticks_f = (duration / plan.period()).round();
+    if ticks_f > MAX_TICKS {
+        return Err(load_err(
+            Diagnostic::new(
+                "bad-duration",
+                format!("{duration} s at a period of {} s is {ticks_f:e} ticks, more than the limit of {MAX_TICKS:e}", plan.period()),
+            )
+            .hint("shorten --duration or lengthen the diagram's period"),
+        ));
+    }
+    let ticks = ticks_f as usize;
     let runs = opts.runs.max(1);
     let mut metrics =
         Metrics::new(&flat.metrics, &plan, ticks).map_err(|d| RunError::Load(Diagnostics(d)))?;

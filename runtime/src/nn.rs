@@ -1,0 +1,253 @@
+//! `ctrlgraph nn`: check an ONNX network before putting it in a diagram (`nn info MODEL`) and evaluate it on samples
+//! from a CSV file (`nn eval MODEL --input FILE.csv`), with the same loader, checks and normalisation as the `Onnx`
+//! block (docs/neural.md).
+
+use clap::Subcommand;
+use ctrlgraph_blocks::neural::export::{KEY_IN_MEAN, KEY_IN_STD, KEY_OUT_MEAN, KEY_OUT_STD};
+use ctrlgraph_blocks::neural::onnx::{OnnxModel, Runner};
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// `ctrlgraph nn …`.
+#[derive(Subcommand, Debug)]
+pub enum NnCmd {
+    /// Inputs, outputs, shapes, dtype, operators, normalisation and metadata of an ONNX model.
+    Info {
+        /// The .onnx file.
+        model: PathBuf,
+    },
+    /// Evaluate the model on each row of a CSV file (one sample per row, no header); prints one output row per
+    /// input row as CSV on stdout.
+    Eval {
+        /// The .onnx file.
+        model: PathBuf,
+        /// CSV file, one sample per row, as many columns as the model has inputs.
+        #[arg(long)]
+        input: PathBuf,
+        /// Do not apply the normalisation stored in the model (the `Onnx` block's `normalize: false`).
+        #[arg(long)]
+        raw: bool,
+    },
+}
+
+/// Runs a `nn` subcommand: output on stdout, errors on stderr, exit 1 on error.
+pub fn main(cmd: NnCmd) -> ExitCode {
+    let r = match cmd {
+        NnCmd::Info { model } => info(&model).map(|s| print!("{s}")),
+        NnCmd::Eval { model, input, raw } => eval(&model, &input, raw).map(|s| {
+            let _ = std::io::stdout().lock().write_all(s.as_bytes());
+        }),
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn list(v: &[f64]) -> String {
+    let s: Vec<String> = v.iter().map(|x| x.to_string()).collect();
+    format!("[{}]", s.join(", "))
+}
+
+/// The `nn info` report. Fails when the model cannot be read, or when tract cannot plan it for input `[1, inputs]`.
+pub fn info(path: &Path) -> Result<String, String> {
+    let m = OnnxModel::load(path)?;
+    let mut s = String::new();
+    let _ = writeln!(s, "model:   {}", path.display());
+    let _ = writeln!(
+        s,
+        "format:  ONNX opset {}{}",
+        m.opset,
+        if m.producer.is_empty() {
+            String::new()
+        } else {
+            format!(", producer {}", m.producer)
+        }
+    );
+    let _ = writeln!(s, "dtype:   {}", m.dtype);
+    let _ = writeln!(
+        s,
+        "input:   `{}` {} {}",
+        m.input.name,
+        m.input.elem,
+        m.input.shape_text()
+    );
+    let _ = writeln!(
+        s,
+        "output:  `{}` {} {}",
+        m.output.name,
+        m.output.elem,
+        m.output.shape_text()
+    );
+    let mut counts: Vec<(String, usize)> = Vec::new();
+    for op in &m.ops {
+        match counts.iter_mut().find(|(o, _)| o == op) {
+            Some(c) => c.1 += 1,
+            None => counts.push((op.clone(), 1)),
+        }
+    }
+    let summary: Vec<String> = counts.iter().map(|(o, n)| format!("{o} ×{n}")).collect();
+    let _ = writeln!(
+        s,
+        "ops:     {} nodes: {}  ({})",
+        m.ops.len(),
+        m.ops.join(" → "),
+        summary.join(", ")
+    );
+    match &m.norm {
+        Some(n) => {
+            let _ = writeln!(
+                s,
+                "normalisation (applied by the Onnx block unless `normalize: false`):"
+            );
+            let _ = writeln!(s, "  in_mean  {}", list(&n.in_mean));
+            let _ = writeln!(s, "  in_std   {}", list(&n.in_std));
+            let _ = writeln!(s, "  out_mean {}", list(&n.out_mean));
+            let _ = writeln!(s, "  out_std  {}", list(&n.out_std));
+        }
+        None => {
+            let _ = writeln!(s, "normalisation: none");
+        }
+    }
+    let norm_keys = [KEY_IN_MEAN, KEY_IN_STD, KEY_OUT_MEAN, KEY_OUT_STD];
+    let other: Vec<&(String, String)> = m
+        .metadata
+        .iter()
+        .filter(|(k, _)| !norm_keys.contains(&k.as_str()))
+        .collect();
+    if other.is_empty() {
+        let _ = writeln!(s, "metadata: none");
+    } else {
+        let _ = writeln!(s, "metadata:");
+        for (k, v) in other {
+            let _ = writeln!(s, "  {k} = {v}");
+        }
+    }
+    match m.inputs() {
+        Some(n) => {
+            let r = m.runner(n)?;
+            let _ = writeln!(
+                s,
+                "check:   tract plans it for input [1, {n}] → output [1, {}]; in a diagram: \
+                 Onnx(model: \"…\", inputs: {n}, outputs: {})",
+                r.outputs(),
+                r.outputs()
+            );
+        }
+        None => {
+            let _ = writeln!(
+                s,
+                "check:   the input width is dynamic; the Onnx block fixes it from `inputs`"
+            );
+        }
+    }
+    Ok(s)
+}
+
+/// Parses the CSV samples (one per row, no header, `width` columns; blank lines skipped).
+pub fn read_samples(path: &Path, width: Option<usize>) -> Result<Vec<Vec<f64>>, String> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let mut rows = Vec::new();
+    let mut want = width;
+    for (i, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() {
+            continue;
+        }
+        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+        let n = *want.get_or_insert(cells.len());
+        if cells.len() != n {
+            return Err(format!(
+                "{}:{}: expected {n} columns (the model's inputs), got {}",
+                path.display(),
+                i + 1,
+                cells.len()
+            ));
+        }
+        let mut row = Vec::with_capacity(n);
+        for (j, c) in cells.iter().enumerate() {
+            let v: f64 = c.parse().map_err(|_| {
+                format!(
+                    "{}:{}: column {}: `{c}` is not a number",
+                    path.display(),
+                    i + 1,
+                    j + 1
+                )
+            })?;
+            row.push(v);
+        }
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
+/// The `nn eval` output: one CSV row per input row (`{}` formatting, shortest round trip).
+pub fn eval(model: &Path, input: &Path, raw: bool) -> Result<String, String> {
+    let m = OnnxModel::load(model)?;
+    let rows = read_samples(input, m.inputs())?;
+    let Some(first) = rows.first() else {
+        return Ok(String::new());
+    };
+    let mut r: Runner = m.runner(first.len())?;
+    let mut y = vec![0.0; r.outputs()];
+    let mut out = String::new();
+    for row in &rows {
+        r.run(row, &mut y, !raw)?;
+        let cells: Vec<String> = y.iter().map(|v| v.to_string()).collect();
+        out.push_str(&cells.join(","));
+        out.push('\n');
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn root() -> PathBuf {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+    }
+
+    fn tmp(name: &str, text: &str) -> PathBuf {
+        let p = std::env::temp_dir().join(format!("cg-nn-{}-{name}", std::process::id()));
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    #[test]
+    fn info_describes_the_fixture() {
+        let s = info(&root().join("tests/fixtures/models/mlp_2_5_3_norm.onnx")).unwrap();
+        assert!(s.contains("input:   `input` FLOAT [N, 2]"), "{s}");
+        assert!(s.contains("output:  `output` FLOAT [N, 3]"), "{s}");
+        assert!(s.contains("Gemm → Relu → Gemm"), "{s}");
+        assert!(s.contains("in_mean  [0.5, -1]"), "{s}");
+        assert!(s.contains("inputs: 2, outputs: 3"), "{s}");
+    }
+
+    #[test]
+    fn eval_rows_and_bad_rows() {
+        let m = root().join("tests/fixtures/models/mlp_2_5_3.onnx");
+        let ok = tmp("ok.csv", "0.1, 0.2\n\n-1,3\n");
+        let out = eval(&m, &ok, false).unwrap();
+        assert_eq!(out.lines().count(), 2);
+        assert!(out.lines().all(|l| l.split(',').count() == 3), "{out}");
+        let bad = tmp("bad.csv", "0.1,0.2\n1,2,3\n");
+        let e = eval(&m, &bad, false).unwrap_err();
+        assert!(
+            e.ends_with(":2: expected 2 columns (the model's inputs), got 3"),
+            "{e}"
+        );
+        let nan = tmp("nan.csv", "0.1,zz\n");
+        let e = eval(&m, &nan, false).unwrap_err();
+        assert!(e.ends_with(":1: column 2: `zz` is not a number"), "{e}");
+        for p in [ok, bad, nan] {
+            let _ = std::fs::remove_file(p);
+        }
+    }
+}
