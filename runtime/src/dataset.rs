@@ -355,8 +355,11 @@ impl Arch2Config {
     }
 }
 
-/// The directions of the Arch-2 flights: (name, β in degrees, unit x, unit y).
-const ARCH2_DIRECTIONS: [(&str, f64, f64, f64); 4] = [
+/// One Arch-2 push direction: (name, β in degrees, unit x, unit y).
+type Direction = (&'static str, f64, f64, f64);
+
+/// The directions of the Arch-2 flights.
+const ARCH2_DIRECTIONS: [Direction; 4] = [
     ("+x", 0.0, 1.0, 0.0),
     ("-x", 180.0, -1.0, 0.0),
     ("+y", 90.0, 0.0, 1.0),
@@ -387,7 +390,7 @@ pub fn constant_force_world(f: f64, beta_deg: f64) -> WorldConfig {
 /// `(x̃, ỹ) = err.x[4..6] → (F_x, F_y)` from the settled part of each flight, spread evenly over it.
 pub fn arch2(cfg: &Arch2Config) -> Result<Dataset, String> {
     let diagram = cfg.graphs.join("standalone/rlqr.ron");
-    let flights: Vec<(f64, (&str, f64, f64, f64))> = ARCH2_DIRECTIONS
+    let flights: Vec<(f64, Direction)> = ARCH2_DIRECTIONS
         .chunks(2)
         .flat_map(|axis| {
             axis.iter()

@@ -50,7 +50,10 @@ fn ron_files(dir: &Path, skip: &[&str], out: &mut Vec<PathBuf>) {
 }
 
 /// The seeds: every diagram under `graphs/` except scenarios (`.0`), and every must-fail fixture (`.1`).
-fn seed_sets() -> (Vec<(PathBuf, Vec<u8>)>, Vec<(PathBuf, Vec<u8>)>) {
+/// `(file, bytes)` pairs: diagrams that load, and must-fail fixtures.
+type SeedSets = (Vec<(PathBuf, Vec<u8>)>, Vec<(PathBuf, Vec<u8>)>);
+
+fn seed_sets() -> SeedSets {
     let r = root();
     let read = |files: Vec<PathBuf>| -> Vec<(PathBuf, Vec<u8>)> {
         files
@@ -543,7 +546,7 @@ proptest! {
         muts in proptest::collection::vec(mutation(), 1..4),
     ) {
         thread_local! {
-            static SEEDS: (Vec<(PathBuf, Vec<u8>)>, Vec<(PathBuf, Vec<u8>)>) = seed_sets();
+            static SEEDS: SeedSets = seed_sets();
         }
         let (path, mut bytes) = SEEDS.with(|(g, i)| {
             let set = if from_graphs { g } else { i };
@@ -756,7 +759,7 @@ fn fuzz_regressions_never_panic() {
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
         .map(|rd| rd.map(|e| e.expect("readable entry").path()).collect())
         .unwrap_or_default();
-    files.retain(|p| p.is_file() && !p.file_name().is_some_and(|n| n == "README.md"));
+    files.retain(|p| p.is_file() && p.file_name().is_none_or(|n| n != "README.md"));
     files.sort();
     let mut failures = Vec::new();
     for f in &files {

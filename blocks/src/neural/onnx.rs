@@ -633,7 +633,7 @@ pub fn register(r: &mut Registry) {
          estimator (2 → 2): y = net(u), run with tract (pure Rust) once per tick. With `normalize` and the \
          model's `ctrlgraph.*` metadata, y = net((u − in_mean)/in_std)·out_std + out_mean. The model is loaded and \
          checked when the diagram is validated; f32 and f64 models. Check a model with `ctrlgraph nn info`.",
-        "model: \"../../tests/fixtures/models/mlp_2_5_3.onnx\", inputs: 2, outputs: 3",
+        "model: \"tests/fixtures/models/mlp_2_5_3.onnx\", inputs: 2, outputs: 3",
         |p, ctx| Onnx::new(&p, ctx),
     );
 }
