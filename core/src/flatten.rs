@@ -9,7 +9,7 @@ use crate::diag::Diagnostic;
 use crate::diagram::{Diagram, KindDecl};
 use crate::params::ParamMap;
 use crate::shape::Shape;
-use crate::source::{SourceFile, Span};
+use crate::source::{Locations, SourceFile, Span};
 use crate::suggest;
 use ron::Value;
 use std::path::{Path, PathBuf};
@@ -405,7 +405,8 @@ fn substitute(
 fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, every_mult: u64) {
     let file = cx.out.files.len();
     cx.out.files.push(d.source.clone());
-    cx.out.locations.push(d.locations.clone());
+    // Filled at the end (moved, not cloned): subsystems inlined meanwhile take the next indices.
+    cx.out.locations.push(Locations::default());
     let dir = d
         .source
         .path
@@ -641,6 +642,7 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
             ),
         }
     }
+    cx.out.locations[file] = d.locations;
 }
 
 /// Rewrites `sub.port` (a subsystem's exposed port) to the inlined boundary block `sub/io.port`, and prefixes ids.

@@ -168,7 +168,7 @@ fn local_id(id: &str) -> &str {
 
 struct Checker<'a> {
     flat: &'a Flat,
-    locs: Vec<crate::source::Locations>,
+    locs: &'a [crate::source::Locations],
     diags: Vec<Diagnostic>,
 }
 
@@ -190,7 +190,7 @@ impl Checker<'_> {
 pub fn build(flat: &Flat, reg: &Registry, seed: u64) -> Result<Plan, Vec<Diagnostic>> {
     let mut ck = Checker {
         flat,
-        locs: flat.locations.clone(),
+        locs: &flat.locations,
         diags: vec![],
     };
     // 1. Instantiate.
