@@ -36,3 +36,25 @@ pub(crate) fn disc_param(s: &str, errs: &mut Vec<ParamError>) -> Disc {
         Disc::Euler
     })
 }
+
+/// Ports shared by the online gain recursions (`Rlqr`, `RecursiveLqr`): error state and yaw in, u = K_i x_i and
+/// the gain out.
+fn gain_recursion_spec() -> ctrlgraph_core::BlockSpec {
+    use ctrlgraph_core::{BlockSpec, PortSpec, Shape};
+    BlockSpec {
+        inputs: vec![
+            PortSpec::input("x", Shape::vector(8))
+                .unit("state")
+                .doc("error state"),
+            PortSpec::input("psi", Shape::vector(1))
+                .unit("rad")
+                .doc("measured yaw (F_i = F(ψ_i))"),
+        ],
+        outputs: vec![
+            PortSpec::output("u", Shape::vector(4))
+                .unit("accel")
+                .doc("virtual input u = K_i x_i"),
+            PortSpec::output("k", Shape::matrix(4, 8)).doc("gain K_i (4×8, column-major)"),
+        ],
+    }
+}

@@ -2,12 +2,11 @@
 //! `F_i = F(ψ_i)`, `u_i = K_i x_i`, then P ← P_i; P₀ = p0_scale·I₈.
 
 use super::disc_param;
+use super::gain_recursion_spec;
 use super::laws::{dare, lqr_step};
 use crate::quad::model::{discretise, v8, Disc, M4, M48, M8, V4, V8};
 use crate::quad::{finish, fixed, fixed_or_scalar, gamma_param, positive};
-use ctrlgraph_core::{
-    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
-};
+use ctrlgraph_core::{Block, BlockSpec, Inputs, Outputs, ParamError, Registry, Tick};
 
 ctrlgraph_core::params! {
     /// Parameters of `RecursiveLqr`.
@@ -90,22 +89,7 @@ impl RecursiveLqr {
 
 impl Block for RecursiveLqr {
     fn spec(&self) -> BlockSpec {
-        BlockSpec {
-            inputs: vec![
-                PortSpec::input("x", Shape::vector(8))
-                    .unit("state")
-                    .doc("error state"),
-                PortSpec::input("psi", Shape::vector(1))
-                    .unit("rad")
-                    .doc("measured yaw (F_i = F(ψ_i))"),
-            ],
-            outputs: vec![
-                PortSpec::output("u", Shape::vector(4))
-                    .unit("accel")
-                    .doc("virtual input u = K_i x_i"),
-                PortSpec::output("k", Shape::matrix(4, 8)).doc("gain K_i (4×8, column-major)"),
-            ],
-        }
+        gain_recursion_spec()
     }
 
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
