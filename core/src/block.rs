@@ -18,6 +18,16 @@ pub enum PortShape {
     Inferred,
 }
 
+/// Largest number of elements one signal may have (2²⁰, 8 MiB of f64). A diagram asking for more is almost
+/// certainly a typo (an extra digit in a size) and would otherwise exhaust memory before any message is shown.
+pub const MAX_WIDTH: usize = 1 << 20;
+
+/// Largest number of input or output ports of one block (a `count`, a `sizes` list).
+pub const MAX_PORTS: usize = 1024;
+
+/// Largest signal buffer of a whole plan, in elements (2²⁶, 512 MiB of f64).
+pub const MAX_BUFFER: usize = 1 << 26;
+
 /// Declaration of one input or output port.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PortSpec {

@@ -234,7 +234,7 @@ struct Ctx {
 
 /// Loads `path` and every subsystem it uses into a flat diagram. Returns every problem found on the way.
 pub fn load(path: &Path, overrides: &Overrides) -> Result<Flat, Vec<Diagnostic>> {
-    let text = match std::fs::read_to_string(path) {
+    let text = match crate::files::read_text(path) {
         Ok(t) => t,
         Err(e) => {
             return Err(vec![Diagnostic::new(
@@ -716,13 +716,19 @@ fn io_decl(p: &ParamMap, top: bool) -> Result<IoDecl, Diagnostic> {
             };
             let shape = match size {
                 Value::Number(n)
-                    if n.into_f64() >= 1.0 && n.into_f64().fract() == 0.0 && n.into_f64() < 1e6 =>
+                    if n.into_f64() >= 1.0
+                        && n.into_f64().fract() == 0.0
+                        && n.into_f64() <= crate::block::MAX_WIDTH as f64 =>
                 {
                     Shape::vector(n.into_f64() as usize)
                 }
                 Value::Seq(rc) if rc.len() == 2 => match (&rc[0], &rc[1]) {
                     (Value::Number(r), Value::Number(c))
-                        if r.into_f64() >= 1.0 && c.into_f64() >= 1.0 =>
+                        if r.into_f64() >= 1.0
+                            && c.into_f64() >= 1.0
+                            && r.into_f64().fract() == 0.0
+                            && c.into_f64().fract() == 0.0
+                            && r.into_f64() * c.into_f64() <= crate::block::MAX_WIDTH as f64 =>
                     {
                         Shape::matrix(r.into_f64() as usize, c.into_f64() as usize)
                     }
@@ -739,7 +745,10 @@ fn io_decl(p: &ParamMap, top: bool) -> Result<IoDecl, Diagnostic> {
 fn bad_size(k: &str, name: &str) -> Diagnostic {
     Diagnostic::new(
         "bad-param",
-        format!("`Io.{k}`: the size of `{name}` must be a positive integer or [rows, cols]"),
+        format!(
+            "`Io.{k}`: the size of `{name}` must be a positive integer or [rows, cols], at most {} elements",
+            crate::block::MAX_WIDTH
+        ),
     )
     .hint("e.g. `\"pose\": 4`")
 }
@@ -828,7 +837,7 @@ fn inline_subsystem(
         );
         return;
     }
-    let text = match std::fs::read_to_string(&path) {
+    let text = match crate::files::read_text(&path) {
         Ok(t) => t,
         Err(e) => {
             cx.diags.push(

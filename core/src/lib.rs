@@ -8,6 +8,7 @@ pub mod block;
 pub mod diag;
 pub mod diagram;
 pub mod exec;
+pub mod files;
 pub mod flatten;
 pub mod params;
 pub mod plan;
@@ -16,7 +17,10 @@ pub mod shape;
 pub mod source;
 pub mod suggest;
 
-pub use block::{Block, BlockSpec, Inputs, Outputs, PortShape, PortSpec, Slot, Tick};
+pub use block::{
+    Block, BlockSpec, Inputs, Outputs, PortShape, PortSpec, Slot, Tick, MAX_BUFFER, MAX_PORTS,
+    MAX_WIDTH,
+};
 pub use diag::{Diagnostic, Diagnostics, SourceFileExt};
 pub use exec::NonFinite;
 pub use flatten::Overrides;

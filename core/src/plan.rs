@@ -544,6 +544,47 @@ pub fn build(flat: &Flat, reg: &Registry, seed: u64) -> Result<Plan, Vec<Diagnos
             }
         }
     }
+    // 5b. Sizes: a signal or a plan too large to allocate is a diagnostic, not an out-of-memory abort.
+    let mut total = 0usize;
+    for (b, s) in specs.iter().enumerate() {
+        let Some(s) = s else { continue };
+        for p in s.inputs.iter().chain(s.outputs.iter()) {
+            let Some(len) = fixed(p).map(|s| s.rows.saturating_mul(s.cols)) else {
+                continue;
+            };
+            if len > crate::block::MAX_WIDTH {
+                let fb = &flat.blocks[b];
+                ck.push(
+                    Diagnostic::new(
+                        "signal-too-large",
+                        format!(
+                            "`{}.{}` has {len} elements; a signal has at most {}",
+                            fb.id,
+                            p.name,
+                            crate::block::MAX_WIDTH
+                        ),
+                    )
+                    .hint("check the sizes given to this block and to the blocks feeding it"),
+                    fb.origin,
+                );
+            }
+        }
+        total = s.outputs.iter().fold(total, |t, p| {
+            t.saturating_add(fixed(p).map_or(0, |s| s.rows.saturating_mul(s.cols)))
+        });
+    }
+    if total > crate::block::MAX_BUFFER {
+        ck.diags.push(
+            Diagnostic::new(
+                "plan-too-large",
+                format!(
+                    "the diagram's signals add up to {total} elements, more than the limit of {}",
+                    crate::block::MAX_BUFFER
+                ),
+            )
+            .hint("split the diagram, or check for a block size with extra digits"),
+        );
+    }
     if !ck.diags.is_empty() {
         return Err(ck.diags);
     }

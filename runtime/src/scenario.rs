@@ -79,7 +79,7 @@ pub fn load(name_or_path: &str, diagram: &Path) -> Result<Scenario, Diagnostic> 
             }
         }
     };
-    let text = std::fs::read_to_string(&path).map_err(|e| {
+    let text = ctrlgraph_core::files::read_text(&path).map_err(|e| {
         Diagnostic::new(
             "file-unreadable",
             format!("cannot read scenario `{}`: {e}", path.display()),

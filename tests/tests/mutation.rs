@@ -19,7 +19,7 @@ use ctrlgraph::scenario;
 use ctrlgraph_core::flatten::{self, Overrides};
 use ctrlgraph_core::{plan, Diagnostic};
 use proptest::prelude::*;
-use proptest::test_runner::Config;
+use proptest::test_runner::{Config, RngSeed};
 use std::cell::{Cell, RefCell};
 use std::panic::{self, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
@@ -174,10 +174,8 @@ fn exercise(path: &Path, text: &str) -> Result<&'static str, String> {
             Ok(a) => a,
             Err(d) => return check_diags("SimBebop::bind", &[d]).map(|_| "bind error"),
         };
-        // KNOWN HANG (not a panic): the simulated world's turbulence advances on a fixed 1 ms grid
-        // (`Turbulence::advance_to`, blocks/src/quad/world.rs), so one tick of a diagram whose `period` is huge
-        // (1e307, 4294967296…) loops ~period/1e-3 times: forever. Reproducer:
-        // tests/fixtures/fuzz-regressions/hangs/. Until the loader bounds `period`, do not tick such mutants.
+        // The simulated world's turbulence advances on a fixed 1 ms grid, so one tick at the largest accepted
+        // period (3600 s) costs millions of draws: slow, not wrong. See tests/fixtures/fuzz-regressions/hangs/.
         if plan.period() > 1.0 {
             return Ok("bound, not run (period > 1 s)");
         }
@@ -311,6 +309,10 @@ const STRINGS: &[&str] = &[
     "+-+-+-+-+-+-+-+-+-+-+-+-+-+-+-+-+-+-+-+-+-+-",
     "++++++++++++++++++++++++++++++++++++++++++++++++++++++++++++++++++++++++",
 ];
+
+fn env_u64(name: &str) -> Option<u64> {
+    std::env::var(name).ok().and_then(|v| v.parse().ok())
+}
 
 /// One mutation, with raw random parameters interpreted by `apply`.
 #[derive(Clone, Debug)]
@@ -530,8 +532,11 @@ fn apply(t: &mut Vec<u8>, m: &Mutation) {
 }
 
 proptest! {
+    // A fixed seed: CI must see the same 500 cases every run (a random seed once found a mutant that exhausted
+    // memory on CI only). `CTRLGRAPH_MUTATION_SEED` and `CTRLGRAPH_MUTATION_CASES` explore further by hand.
     #![proptest_config(Config {
-        cases: 500,
+        cases: env_u64("CTRLGRAPH_MUTATION_CASES").map_or(500, |n| n as u32),
+        rng_seed: RngSeed::Fixed(env_u64("CTRLGRAPH_MUTATION_SEED").unwrap_or(0x6374_726c)),
         failure_persistence: None,
         max_shrink_iters: 2000,
         .. Config::default()
@@ -707,6 +712,27 @@ fn nasty_inputs() -> Vec<(String, String)> {
                 "\"err\": ErrorState(every: 18446744073709551615)",
             ),
         ),
+        // Each of these once reached an allocation of gigabytes (the process was killed, no message).
+        (
+            "Product count 1e9".into(),
+            "Diagram(name: \"x\", period: 0.01, blocks: {\"p\": Product(count: 1000000000)}, wires: [])".into(),
+        ),
+        (
+            "Concat sizes huge".into(),
+            "Diagram(name: \"x\", period: 0.01, blocks: {\"c\": Concat(sizes: [4294967296, 4294967296])}, wires: [])".into(),
+        ),
+        (
+            "Io matrix huge".into(),
+            rlqr.replace("\"cmd\": 4", "\"cmd\": [4294967296, 4294967296]"),
+        ),
+        (
+            "subsystem /dev/zero".into(),
+            "Diagram(name: \"x\", period: 0.01, blocks: {\"s\": Subsystem(file: \"/dev/zero\")}, wires: [])".into(),
+        ),
+        (
+            "model /dev/zero".into(),
+            "Diagram(name: \"x\", period: 0.01, blocks: {\"n\": Onnx(model: \"/dev/zero\", inputs: 2, outputs: 2)}, wires: [])".into(),
+        ),
         (
             "const self reference".into(),
             rlqr.replace("radius: 0.3", "radius: \"$r\"")
@@ -782,13 +808,9 @@ fn fuzz_regressions_never_panic() {
     );
 }
 
-/// KNOWN CRASH, kept for whoever fixes it (run with `--ignored`): `ctrlgraph run` of a diagram whose `period` is
-/// tiny (1e-320) computes `ticks = (duration / period).round() as usize` = usize::MAX and panics with "capacity
-/// overflow" in `Metrics::new` (`Vec::with_capacity(ticks)`, runtime/src/metrics.rs); a period of 1e-9 aborts the
-/// process on allocation failure instead, which no test can catch. The loader and the 50-tick loop above accept
-/// these diagrams without trouble; it is the CLI's run path that breaks.
+/// Diagrams that once crashed `ctrlgraph run` (not the loader): a `period` of 1e-320 made `ticks` usize::MAX and
+/// `Vec::with_capacity` panicked. The loader now refuses periods outside 1 µs–1 h; this keeps the run path honest.
 #[test]
-#[ignore = "known crash in ctrlgraph::run::run (tiny period), see tests/fixtures/fuzz-regressions/run-crashes/"]
 fn run_crashes_never_panic() {
     let dir = root().join("tests/fixtures/fuzz-regressions/run-crashes");
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)

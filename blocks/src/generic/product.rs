@@ -21,9 +21,16 @@ pub struct Product {
 impl Product {
     /// Checks the parameters.
     pub fn new(p: ProductParams) -> Result<Self, Vec<ParamError>> {
-        if p.count == 0 {
-            return Err(vec![ParamError::new("count", "`count` is 0")
-                .hint("a product needs at least one input, e.g. count: 2")]);
+        if p.count == 0 || p.count > ctrlgraph_core::MAX_PORTS {
+            return Err(vec![ParamError::new(
+                "count",
+                format!(
+                    "`count` is {}; it must be 1 to {}",
+                    p.count,
+                    ctrlgraph_core::MAX_PORTS
+                ),
+            )
+            .hint("a product needs at least one input, e.g. count: 2")]);
         }
         Ok(Product {
             count: p.count,

@@ -8,6 +8,28 @@ pub fn check_sizes(sizes: &[usize]) -> Result<(), ParamError> {
     if sizes.is_empty() {
         return Err(ParamError::new("sizes", "`sizes` is empty").hint(hint));
     }
+    if sizes.len() > ctrlgraph_core::MAX_PORTS {
+        return Err(ParamError::new(
+            "sizes",
+            format!(
+                "`sizes` has {} entries; a block has at most {} ports",
+                sizes.len(),
+                ctrlgraph_core::MAX_PORTS
+            ),
+        )
+        .hint(hint));
+    }
+    let total = sizes.iter().fold(0usize, |a, n| a.saturating_add(*n));
+    if total > ctrlgraph_core::MAX_WIDTH {
+        return Err(ParamError::new(
+            "sizes",
+            format!(
+                "`sizes` add up to {total} elements; a signal has at most {}",
+                ctrlgraph_core::MAX_WIDTH
+            ),
+        )
+        .hint(hint));
+    }
     if let Some(i) = sizes.iter().position(|n| *n == 0) {
         return Err(
             ParamError::new("sizes", format!("`sizes` has a 0 at position {i}")).hint(hint),

@@ -25,6 +25,17 @@ impl Sum {
         if p.signs.is_empty() {
             return Err(vec![ParamError::new("signs", "`signs` is empty").hint(hint)]);
         }
+        if p.signs.len() > ctrlgraph_core::MAX_PORTS {
+            return Err(vec![ParamError::new(
+                "signs",
+                format!(
+                    "`signs` has {} characters; a block has at most {} inputs",
+                    p.signs.len(),
+                    ctrlgraph_core::MAX_PORTS
+                ),
+            )
+            .hint(hint)]);
+        }
         if let Some(c) = p.signs.chars().find(|c| *c != '+' && *c != '-') {
             return Err(vec![ParamError::new(
                 "signs",

@@ -185,12 +185,16 @@ fn decl(v: &pb::ValueInfoProto) -> TensorDecl {
     }
 }
 
+/// Largest model file read (1 GiB): the paper's networks are a few kB.
+pub const MAX_MODEL_BYTES: u64 = 1 << 30;
+
 impl OnnxModel {
     /// Reads `path` and checks that it is an ONNX model with one f32 or f64 input of rank 2 (`[batch, inputs]`) and
     /// one output of rank 2. Every error names the file.
     pub fn load(path: &Path) -> Result<OnnxModel, String> {
         let p = path.display();
-        let bytes = std::fs::read(path).map_err(|e| format!("cannot read model {p}: {e}"))?;
+        let bytes = ctrlgraph_core::files::read_bounded(path, MAX_MODEL_BYTES)
+            .map_err(|e| format!("cannot read model {p}: {e}"))?;
         let proto = pb::ModelProto::decode(bytes.as_slice()).map_err(|e| {
             format!("{p} is not an ONNX model (cannot decode it as an ONNX protobuf: {e})")
         })?;

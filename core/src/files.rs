@@ -1,0 +1,65 @@
+//! Reading the files a diagram names (subsystems, models, scenarios) without trusting them: a path that names a
+//! device (`/dev/zero`), a FIFO or a directory, or a file larger than the caller's limit, is an error instead of an
+//! endless read that exhausts memory.
+
+use std::io::{self, Read};
+use std::path::Path;
+
+/// Largest diagram or scenario file read (16 MiB): far beyond any hand-written diagram.
+pub const MAX_TEXT_BYTES: u64 = 16 << 20;
+
+/// Reads a regular file of at most `max` bytes.
+pub fn read_bounded(path: &Path, max: u64) -> io::Result<Vec<u8>> {
+    let meta = std::fs::metadata(path)?;
+    if !meta.is_file() {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            "not a regular file (a directory, device or pipe)",
+        ));
+    }
+    let mut bytes = Vec::with_capacity(meta.len().min(max) as usize);
+    // `take` guards against a file that grows while it is read.
+    std::fs::File::open(path)?
+        .take(max + 1)
+        .read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > max {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!("larger than the limit of {max} bytes"),
+        ));
+    }
+    Ok(bytes)
+}
+
+/// Reads a UTF-8 text file of at most [`MAX_TEXT_BYTES`].
+pub fn read_text(path: &Path) -> io::Result<String> {
+    let bytes = read_bounded(path, MAX_TEXT_BYTES)?;
+    String::from_utf8(bytes).map_err(|_| {
+        io::Error::new(
+            io::ErrorKind::InvalidData,
+            "stream did not contain valid UTF-8",
+        )
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn devices_and_oversized_files_are_refused() {
+        if Path::new("/dev/zero").exists() {
+            let e = read_bounded(Path::new("/dev/zero"), 1 << 20).unwrap_err();
+            assert!(e.to_string().contains("not a regular file"), "{e}");
+        }
+        let dir = std::env::temp_dir().join(format!("ctrlgraph-files-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("big.txt");
+        std::fs::write(&f, vec![b'x'; 100]).unwrap();
+        assert_eq!(read_bounded(&f, 100).unwrap().len(), 100);
+        let e = read_bounded(&f, 99).unwrap_err();
+        assert!(e.to_string().contains("limit of 99 bytes"), "{e}");
+        assert!(read_bounded(&dir, 100).is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
