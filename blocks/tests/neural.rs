@@ -511,7 +511,8 @@ fn bad_models_are_param_errors() {
     );
 }
 
-/// What one tick costs in allocations: measured and pinned, so a change is noticed (docs/neural.md quotes it).
+/// What one tick costs in allocations: none on the dense path (the default for this model); tract's count is
+/// pinned so a change is noticed (docs/neural.md quotes it).
 #[test]
 fn allocations_per_tick_are_counted() {
     let layers = mlp(&[8, 80, 50, 30, 4], 3);
@@ -521,76 +522,237 @@ fn allocations_per_tick_are_counted() {
         mlp_to_onnx(&layers, None, &[]).unwrap(),
     )
     .unwrap();
-    let mut blk = build("model: \"a1.onnx\", inputs: 8, outputs: 4", &dir).unwrap();
-    let u = [0.1, -0.2, 0.3, 0.05, 0.0, 0.2, -0.1, 0.04];
-    for _ in 0..3 {
-        tick(&mut *blk, &u, 4);
-    }
-    // `tick` itself allocates its buffers: count the block's output() alone.
-    let slots_in = [Slot { offset: 0, len: 8 }];
-    let zeros = [0.0; 8];
-    let inputs = Inputs::new(&u, &slots_in, &zeros);
-    let mut buf = [0.0; 4];
-    let slots_out = [Slot { offset: 0, len: 4 }];
-    let t = Tick {
-        index: 0,
-        t: 0.0,
-        dt: 0.01,
-    };
-    let ticks = 100;
-    let n = count_allocs(|| {
-        for _ in 0..ticks {
-            let mut y = Outputs::new(&mut buf, &slots_out);
-            blk.output(&t, &inputs, &mut y);
+    let mut per_engine = Vec::new();
+    for engine in ["auto", "tract"] {
+        let mut blk = build(
+            &format!("model: \"a1.onnx\", inputs: 8, outputs: 4, engine: \"{engine}\""),
+            &dir,
+        )
+        .unwrap();
+        let u = [0.1, -0.2, 0.3, 0.05, 0.0, 0.2, -0.1, 0.04];
+        for _ in 0..3 {
+            tick(&mut *blk, &u, 4);
         }
-    });
-    let per_tick = n as f64 / ticks as f64;
-    eprintln!("Onnx 8→80→50→30→4: {per_tick} allocations per tick");
-    assert!(buf.iter().all(|v| v.is_finite()));
+        // `tick` itself allocates its buffers: count the block's output() alone.
+        let slots_in = [Slot { offset: 0, len: 8 }];
+        let zeros = [0.0; 8];
+        let inputs = Inputs::new(&u, &slots_in, &zeros);
+        let mut buf = [0.0; 4];
+        let slots_out = [Slot { offset: 0, len: 4 }];
+        let t = Tick {
+            index: 0,
+            t: 0.0,
+            dt: 0.01,
+        };
+        let ticks = 100;
+        let n = count_allocs(|| {
+            for _ in 0..ticks {
+                let mut y = Outputs::new(&mut buf, &slots_out);
+                blk.output(&t, &inputs, &mut y);
+            }
+        });
+        assert!(buf.iter().all(|v| v.is_finite()));
+        let per_tick = n as f64 / ticks as f64;
+        eprintln!("Onnx 8→80→50→30→4, engine {engine}: {per_tick} allocations per tick");
+        per_engine.push(per_tick);
+    }
+    assert_eq!(per_engine[0], 0.0, "the dense path must not allocate");
     // 13 with tract 0.23.10 (docs/neural.md); a rise means a regression in the block or in tract.
-    assert!(per_tick <= 16.0, "{per_tick} allocations per tick");
+    assert!(
+        per_engine[1] <= 16.0,
+        "{} allocations per tick through tract",
+        per_engine[1]
+    );
 }
 
-/// Time per tick of the 8→80→50→30→4 network through the block (run in release:
-/// `cargo test --release -p ctrlgraph-blocks --test neural time_per_tick -- --ignored --nocapture`).
-#[test]
-#[ignore]
-fn time_per_tick() {
-    let layers = mlp(&[8, 80, 50, 30, 4], 3);
-    let dir = tmp_dir("time");
-    std::fs::write(
-        dir.join("a1.onnx"),
-        mlp_to_onnx(&layers, None, &[]).unwrap(),
-    )
-    .unwrap();
-    let mut blk = build("model: \"a1.onnx\", inputs: 8, outputs: 4", &dir).unwrap();
-    let mut u = [0.1, -0.2, 0.3, 0.05, 0.0, 0.2, -0.1, 0.04];
-    let slots_in = [Slot { offset: 0, len: 8 }];
-    let zeros = [0.0; 8];
-    let mut buf = [0.0; 4];
-    let slots_out = [Slot { offset: 0, len: 4 }];
-    let t = Tick {
-        index: 0,
-        t: 0.0,
-        dt: 0.01,
-    };
-    let mut sum = 0.0;
-    let mut run = |n: usize, u: &mut [f64; 8]| {
-        for k in 0..n {
-            u[0] = (k % 100) as f64 * 0.01;
-            let inputs = Inputs::new(u, &slots_in, &zeros);
-            let mut y = Outputs::new(&mut buf, &slots_out);
-            blk.output(&t, &inputs, &mut y);
-            sum += buf[0];
+/// Every `.onnx` under `dir`, recursively, sorted.
+fn onnx_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    let mut entries: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    entries.sort();
+    for p in entries {
+        if p.is_dir() {
+            onnx_files(&p, out);
+        } else if p.extension().is_some_and(|e| e == "onnx") {
+            out.push(p);
         }
-    };
-    run(1000, &mut u);
-    let n = 10_000;
-    let t0 = std::time::Instant::now();
-    run(n, &mut u);
-    let dt = t0.elapsed();
-    eprintln!(
-        "Onnx 8→80→50→30→4: {:.2} µs per tick over {n} ticks (checksum {sum})",
-        dt.as_secs_f64() * 1e6 / n as f64
+    }
+}
+
+/// The dense fast path computes what tract computes on every shipped model, to 1e-6 on the block's output (what a
+/// diagram sees: metres and m/s for Arch 1, newtons for Arch 2), normalised as the block does by default and raw;
+/// and on the fixture models, whose made-up weights and normalisations are far from unit scale, to 2e-6 relative
+/// on the network's own output (17 f32 spacings). 2000 seeded inputs per model, spread over ±3 standard deviations of the training inputs
+/// where the model stores them. tract computes in f32 (spacing 9.5e-7 at 8.0), the dense path in f64: the
+/// difference is tract's rounding.
+#[test]
+fn dense_path_equals_tract_on_every_shipped_model() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let mut shipped = Vec::new();
+    onnx_files(&root.join("graphs/models"), &mut shipped);
+    assert!(
+        shipped.len() >= 5,
+        "expected the shipped models, found {shipped:?}"
     );
+    let mut all = shipped.clone();
+    onnx_files(&fixtures(), &mut all);
+    let mut seed = 0x5eed_u64;
+    let mut dense_count = 0;
+    for path in &all {
+        let model = OnnxModel::load(path).unwrap();
+        let n_in = model.inputs().unwrap();
+        let mut r = model.runner(n_in).unwrap();
+        let is_shipped = shipped.contains(path);
+        if is_shipped {
+            assert_eq!(
+                r.engine(),
+                "dense",
+                "{} should take the dense path",
+                path.display()
+            );
+        }
+        if r.engine() != "dense" {
+            continue;
+        }
+        dense_count += 1;
+        let n_out = r.outputs();
+        let (mean, std) = match r.norm() {
+            Some(n) => (n.in_mean.clone(), n.in_std.clone()),
+            None => (vec![0.0; n_in], vec![1.0; n_in]),
+        };
+        let (mut abs_out, mut rel_net): (f64, f64) = (0.0, 0.0);
+        for _ in 0..2000 {
+            let u: Vec<f64> = (0..n_in)
+                .map(|i| mean[i] + 3.0 * std[i] * f64::from(lcg(&mut seed)))
+                .collect();
+            for normalize in [false, true] {
+                let (mut a, mut b) = (vec![0.0; n_out], vec![0.0; n_out]);
+                r.run(&u, &mut a, normalize).unwrap();
+                r.run_tract(&u, &mut b, normalize).unwrap();
+                for (j, (x, y)) in a.iter().zip(&b).enumerate() {
+                    abs_out = abs_out.max((x - y).abs());
+                    // The network's own output: undo the (shared, exact-in-f64) denormalisation.
+                    let (xn, yn) = match (normalize, r.norm()) {
+                        (true, Some(n)) => (
+                            (x - n.out_mean[j]) / n.out_std[j],
+                            (y - n.out_mean[j]) / n.out_std[j],
+                        ),
+                        _ => (*x, *y),
+                    };
+                    rel_net = rel_net.max((xn - yn).abs() / yn.abs().max(1.0));
+                }
+            }
+        }
+        eprintln!(
+            "{}: dense vs tract: block output max |Δ| = {abs_out:.2e}; network output max |Δ|/max(1, |y|) = {rel_net:.2e}",
+            path.display()
+        );
+        if is_shipped {
+            assert!(
+                abs_out <= 1e-6,
+                "{}: dense and tract outputs differ by {abs_out:e}",
+                path.display()
+            );
+        } else {
+            assert!(
+                rel_net <= 2e-6,
+                "{}: dense and tract differ by {rel_net:e} (relative)",
+                path.display()
+            );
+        }
+    }
+    assert!(
+        dense_count > shipped.len(),
+        "the fixtures too should exercise the dense path"
+    );
+}
+
+/// A model that is not a plain dense chain (here a Sigmoid between the layers) stays on tract, and tract computes it.
+#[test]
+fn other_models_stay_on_tract() {
+    let mut layers = mlp_2_5_3();
+    layers[0].relu = false;
+    let mut proto = mlp_model(&layers, None, &[]).unwrap();
+    let g = proto.graph.as_mut().unwrap();
+    // Put a Sigmoid after the first Gemm.
+    let first_out = g.node[0].output[0].clone();
+    g.node[0].output[0] = "pre_sigmoid".into();
+    g.node.insert(
+        1,
+        pb::NodeProto {
+            input: vec!["pre_sigmoid".into()],
+            output: vec![first_out],
+            op_type: "Sigmoid".into(),
+            name: "sigmoid".into(),
+            ..Default::default()
+        },
+    );
+    let dir = tmp_dir("sigmoid");
+    let f = dir.join("sigmoid.onnx");
+    std::fs::write(&f, proto.encode_to_vec()).unwrap();
+    let mut r = OnnxModel::load(&f).unwrap().runner(2).unwrap();
+    assert_eq!(r.engine(), "tract");
+    let x = [0.4, -1.3];
+    let mut y = [0.0; 3];
+    r.run(&x, &mut y, false).unwrap();
+    // Independent: the same layers in plain f64, with the sigmoid.
+    let l0 = &layers[0];
+    let h: Vec<f64> = (0..l0.outputs)
+        .map(|o| {
+            let z = f64::from(l0.bias[o])
+                + (0..l0.inputs)
+                    .map(|i| f64::from(l0.weights[o * l0.inputs + i]) * x[i])
+                    .sum::<f64>();
+            1.0 / (1.0 + (-z).exp())
+        })
+        .collect();
+    let want = reference(&layers[1..], &h);
+    for (a, b) in y.iter().zip(&want) {
+        assert!((a - b).abs() < 1e-5, "{y:?} vs {want:?}");
+    }
+}
+
+/// A model written by the Python `onnx` package (tests/fixtures/models/python/make_fixture.py: MatMul + Add + Relu,
+/// then Gemm with transB), against the outputs numpy computed when it wrote the file, through the `Onnx` block in
+/// both engines.
+#[test]
+fn python_onnx_fixture_matches_its_expected_outputs() {
+    let dir = fixtures().join("python");
+    let csv = |name: &str| -> Vec<Vec<f64>> {
+        std::fs::read_to_string(dir.join(name))
+            .unwrap()
+            .lines()
+            .filter(|l| !l.trim().is_empty())
+            .map(|l| l.split(',').map(|v| v.trim().parse().unwrap()).collect())
+            .collect()
+    };
+    let (inputs, expected) = (csv("mlp_3_6_2.inputs.csv"), csv("mlp_3_6_2.expected.csv"));
+    assert_eq!(inputs.len(), 6);
+    assert_eq!(expected.len(), 6);
+    let model = OnnxModel::load(&dir.join("mlp_3_6_2.onnx")).unwrap();
+    assert_eq!(model.ops, ["MatMul", "Add", "Relu", "Gemm"]);
+    assert!(
+        model.producer.starts_with("onnx-python"),
+        "{}",
+        model.producer
+    );
+    for engine in ["auto", "tract"] {
+        let mut blk = build(
+            &format!("model: \"mlp_3_6_2.onnx\", inputs: 3, outputs: 2, engine: \"{engine}\""),
+            &dir,
+        )
+        .unwrap();
+        for (u, want) in inputs.iter().zip(&expected) {
+            let y = tick(&mut *blk, u, 2);
+            for (a, b) in y.iter().zip(want) {
+                assert!(
+                    (a - b).abs() <= 1e-5,
+                    "engine {engine}, input {u:?}: {y:?} vs {want:?}"
+                );
+            }
+        }
+    }
+    assert_eq!(model.runner(3).unwrap().dense_widths(), Some(vec![3, 6, 2]));
 }

@@ -6,6 +6,7 @@ pub mod adapter;
 pub mod catalog;
 pub mod dataset;
 pub mod dot;
+pub mod figures;
 pub mod metrics;
 pub mod nn;
 pub mod run;

@@ -138,6 +138,14 @@ pub fn info(path: &Path) -> Result<String, String> {
                 r.outputs(),
                 r.outputs()
             );
+            let engine = match r.dense_widths() {
+                Some(w) => format!(
+                    "dense fast path ({}, a plain Gemm/MatMul+Add+Relu chain); `engine: \"tract\"` forces tract",
+                    w.iter().map(usize::to_string).collect::<Vec<_>>().join(" → ")
+                ),
+                None => "tract (not a plain dense chain)".to_string(),
+            };
+            let _ = writeln!(s, "engine:  {engine}");
         }
         None => {
             let _ = writeln!(

@@ -1,5 +1,6 @@
 //! The hot path does not allocate: a counting global allocator sees zero allocations while the executor ticks every
-//! shipped standalone diagram against the simulated Bebop (recording off, metrics on).
+//! shipped flight diagram (standalone, Arch 1, Arch 2, Arch 1+2) against the simulated Bebop (recording off,
+//! metrics on).
 
 use ctrlgraph::adapter::{Adapter, SimBebop};
 use ctrlgraph::metrics::Metrics;
@@ -35,9 +36,13 @@ static A: Counting = Counting;
 #[test]
 fn ticking_allocates_nothing() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let mut files: Vec<_> = std::fs::read_dir(root.join("graphs/standalone"))
-        .unwrap()
+    // Every shipped flight diagram: the standalone controllers and all three architectures (the DNN diagrams run
+    // their networks on the Onnx block's dense path, which allocates nothing either).
+    let mut files: Vec<_> = ["standalone", "arch1", "arch2", "arch12"]
+        .iter()
+        .flat_map(|d| std::fs::read_dir(root.join("graphs").join(d)).unwrap())
         .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "ron"))
         .collect();
     files.push(root.join("graphs/examples/mass_spring_pid.ron"));
     files.sort();

@@ -5,6 +5,7 @@
 //! state created once, and copies the output back. [`OnnxModel`] and [`Runner`] are the same machinery without the
 //! block around it (used by `ctrlgraph nn`).
 
+use super::dense::DenseChain;
 use super::export::{parse_list, KEY_IN_MEAN, KEY_IN_STD, KEY_OUT_MEAN, KEY_OUT_STD};
 use ctrlgraph_core::{
     Block, BlockSpec, BuildCtx, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
@@ -31,6 +32,9 @@ ctrlgraph_core::params! {
         dtype: Option<String> = None,
         /// Apply the normalisation stored in the model's metadata (`ctrlgraph.in_mean`…), when it has one.
         normalize: bool = true,
+        /// `"auto"`: a plain chain of dense layers (Gemm or MatMul+Add, Relu) runs on ctrlgraph's direct
+        /// evaluator, anything else on tract; `"tract"`: always tract.
+        engine: String = "auto".to_string(),
     }
 }
 
@@ -366,9 +370,13 @@ impl OnnxModel {
             Dtype::F64 => Tensor::zero::<f64>(&[1, inputs]),
         }
         .map_err(|e| format!("{e:#}"))?;
+        // The dense fast path only where it computes exactly this model for this input width.
+        let fast = DenseChain::from_proto(&self.proto, self.dtype)
+            .filter(|c| c.inputs() == inputs && c.widths().last() == Some(&outputs));
         Ok(Runner {
             plan,
             state,
+            fast,
             input: Arc::new(input),
             dtype: self.dtype,
             inputs,
@@ -413,6 +421,7 @@ fn read_norm(meta: &[(String, String)]) -> Result<Option<Norm>, String> {
 pub struct Runner {
     plan: Arc<TypedRunnableModel>,
     state: TypedSimpleState,
+    fast: Option<DenseChain>,
     input: Arc<Tensor>,
     dtype: Dtype,
     inputs: usize,
@@ -427,6 +436,7 @@ impl Clone for Runner {
             plan: Arc::clone(&self.plan),
             // A fresh session on the shared plan (tract gives a clone its own session id).
             state: self.state.clone(),
+            fast: self.fast.clone(),
             // Own input tensor: sharing it would make the first write of either copy allocate.
             input: Arc::new((*self.input).clone()),
             dtype: self.dtype,
@@ -452,9 +462,46 @@ impl Runner {
         self.norm.as_ref()
     }
 
+    /// Which engine [`Runner::run`] uses: `"dense"` (the model is a plain dense chain, see
+    /// [`dense`](super::dense)) or `"tract"`.
+    pub fn engine(&self) -> &'static str {
+        if self.fast.is_some() {
+            "dense"
+        } else {
+            "tract"
+        }
+    }
+
+    /// Layer widths when the dense path recognised the model, e.g. `[8, 80, 50, 30, 4]`.
+    pub fn dense_widths(&self) -> Option<Vec<usize>> {
+        self.fast.as_ref().map(DenseChain::widths)
+    }
+
+    /// Drops the dense path: every call goes through tract.
+    pub fn tract_only(mut self) -> Self {
+        self.fast = None;
+        self
+    }
+
     /// Evaluates the model on one sample: `y = net(u)`, or with `normalize` (and a stored normalisation)
-    /// `y = net((u − in_mean)/in_std)·out_std + out_mean`. `u` has `inputs` and `y` `outputs` elements.
+    /// `y = net((u − in_mean)/in_std)·out_std + out_mean`. `u` has `inputs` and `y` `outputs` elements. Uses the
+    /// dense path when the model is a dense chain, tract otherwise.
     pub fn run(&mut self, u: &[f64], y: &mut [f64], normalize: bool) -> Result<(), String> {
+        self.run_with(u, y, normalize, false)
+    }
+
+    /// [`Runner::run`] through tract, whatever the model (what the dense path is tested against).
+    pub fn run_tract(&mut self, u: &[f64], y: &mut [f64], normalize: bool) -> Result<(), String> {
+        self.run_with(u, y, normalize, true)
+    }
+
+    fn run_with(
+        &mut self,
+        u: &[f64],
+        y: &mut [f64],
+        normalize: bool,
+        tract: bool,
+    ) -> Result<(), String> {
         assert_eq!(u.len(), self.inputs, "input width");
         assert_eq!(y.len(), self.outputs, "output width");
         let norm = if normalize { self.norm.as_ref() } else { None };
@@ -463,6 +510,11 @@ impl Runner {
             for ((x, m), s) in self.scratch.iter_mut().zip(&n.in_mean).zip(&n.in_std) {
                 *x = (*x - m) / s;
             }
+        }
+        if let Some(f) = self.fast.as_mut().filter(|_| !tract) {
+            f.run(&self.scratch, y);
+            self.denormalize(y, normalize);
+            return Ok(());
         }
         // Unique again since the last `reset_turn`: no copy, no allocation.
         let t = Arc::make_mut(&mut self.input);
@@ -483,12 +535,16 @@ impl Runner {
         // Drop every value of the turn (the input's second reference included), whatever happened.
         let _ = self.state.reset_turn();
         r?;
+        self.denormalize(y, normalize);
+        Ok(())
+    }
+
+    fn denormalize(&self, y: &mut [f64], normalize: bool) {
         if let Some(n) = self.norm.as_ref().filter(|_| normalize) {
             for ((v, m), s) in y.iter_mut().zip(&n.out_mean).zip(&n.out_std) {
                 *v = *v * s + m;
             }
         }
-        Ok(())
     }
 
     fn exec(&mut self, y: &mut [f64]) -> Result<(), String> {
@@ -539,6 +595,17 @@ impl Onnx {
             }
             None => None,
         };
+        let tract_only = match p.engine.as_str() {
+            "auto" => false,
+            "tract" => true,
+            other => {
+                errs.push(
+                    ParamError::new("engine", format!("unknown engine `{other}`"))
+                        .hint("use \"auto\" (dense fast path when the model allows) or \"tract\""),
+                );
+                false
+            }
+        };
         if !errs.is_empty() {
             return Err(errs);
         }
@@ -581,9 +648,12 @@ impl Onnx {
         if !errs.is_empty() {
             return Err(errs);
         }
-        let runner = model
+        let mut runner = model
             .runner(p.inputs)
             .map_err(|e| vec![ParamError::new("model", e)])?;
+        if tract_only {
+            runner = runner.tract_only();
+        }
         if runner.outputs() != p.outputs {
             return Err(vec![ParamError::new(
                 "outputs",
