@@ -53,6 +53,10 @@ enum Cmd {
         /// Do not write log.csv.
         #[arg(long)]
         no_log: bool,
+        /// The world: `sim` (the simulated Bebop of the scenario, default) or `replay:DIR` (open loop, fed from the
+        /// pose stream of a recorded run's DIR/log.csv; writes the new commands beside the recorded ones).
+        #[arg(long, default_value = "sim", value_name = "sim|replay:DIR")]
+        io: String,
     },
     /// Print the diagram as Graphviz DOT (subsystems as clusters): `ctrlgraph dot f.ron | dot -Tsvg > f.svg`.
     Dot {
@@ -77,6 +81,46 @@ enum Cmd {
     Nn {
         #[command(subcommand)]
         cmd: ctrlgraph::nn::NnCmd,
+    },
+    /// Regenerate the paper's evaluation: run an experiment file (default graphs/experiments/paper.ron) and write
+    /// report.md, one CSV per table and the figures (PNG + SVG); docs/experiments.md.
+    Reproduce {
+        /// Output folder.
+        #[arg(long, default_value = "runs/reproduce")]
+        out: PathBuf,
+        /// The experiment's `quick` campaign (fewer seeds, one scenario; under a minute).
+        #[arg(long)]
+        quick: bool,
+        /// Experiment file.
+        #[arg(long, default_value = "graphs/experiments/paper.ron")]
+        experiment: PathBuf,
+        /// Worker threads (0: one per core). Results do not depend on it.
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+    },
+    /// Run a parameter sweep / Monte Carlo file (grid and seeded random samples × scenarios × seeds), or one
+    /// deterministic shard of it; writes results.csv + sweep.json (docs/scaling.md).
+    Sweep {
+        /// Sweep file (.ron).
+        file: PathBuf,
+        /// Run only the jobs whose index is K mod N (0 ≤ K < N), e.g. `--shard $SLURM_ARRAY_TASK_ID/8`.
+        #[arg(long, value_name = "K/N")]
+        shard: Option<String>,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Worker threads (0: one per core). Results do not depend on it.
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+    },
+    /// Join the output folders of `sweep --shard` runs into one results.csv, identical to an unsharded run.
+    Merge {
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Shard output folders.
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
     },
     /// Generate a training data set from the simulator (CSV + meta.json; docs/training.md).
     Dataset {
@@ -173,6 +217,7 @@ fn main() -> ExitCode {
             probes,
             out,
             no_log,
+            io,
         } => {
             let opts = RunOptions {
                 file,
@@ -185,6 +230,22 @@ fn main() -> ExitCode {
                 record: !no_log,
                 probes,
             };
+            if let Some(dir) = io.strip_prefix("replay:") {
+                return match ctrlgraph::replay::run(&opts, std::path::Path::new(dir)) {
+                    Ok(r) => {
+                        println!("{}", r.line);
+                        ExitCode::SUCCESS
+                    }
+                    Err(e) => {
+                        eprintln!("{e}");
+                        ExitCode::from(1)
+                    }
+                };
+            }
+            if io != "sim" {
+                eprintln!("error: unknown --io `{io}`\n  hint: use `sim` (default) or `replay:DIR` (a folder holding a recorded log.csv)");
+                return ExitCode::from(2);
+            }
             match ctrlgraph::run::run(&opts) {
                 Ok(r) => {
                     println!("{}", r.line);
@@ -257,6 +318,93 @@ fn main() -> ExitCode {
             }
         }
         Cmd::Nn { cmd } => ctrlgraph::nn::main(cmd),
+        Cmd::Sweep {
+            file,
+            shard,
+            out,
+            threads,
+        } => {
+            let shard = match shard
+                .as_deref()
+                .map(ctrlgraph::sweep::Shard::parse)
+                .transpose()
+            {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            let plan = match ctrlgraph::sweep::load(&file) {
+                Ok(p) => p,
+                Err(d) => {
+                    eprint!("{}", d.render(color()));
+                    return ExitCode::from(1);
+                }
+            };
+            match ctrlgraph::sweep::run(&plan, shard, threads, &out) {
+                Ok(n) => {
+                    println!(
+                        "{}: {n} of {} jobs ({} points × {} scenarios × {} seeds) → {}",
+                        plan.sweep.name,
+                        plan.jobs(),
+                        plan.points.len(),
+                        plan.sweep.scenarios.len(),
+                        plan.sweep.seeds,
+                        out.join("results.csv").display()
+                    );
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(1)
+                }
+            }
+        }
+        Cmd::Merge { out, shards } => match ctrlgraph::sweep::merge(&out, &shards) {
+            Ok(n) => {
+                println!(
+                    "merged {n} jobs from {} shards → {}",
+                    shards.len(),
+                    out.join("results.csv").display()
+                );
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(1)
+            }
+        },
+        Cmd::Reproduce {
+            out,
+            quick,
+            experiment,
+            threads,
+        } => {
+            let mut command = format!(
+                "ctrlgraph reproduce --experiment {} --out {}",
+                experiment.display(),
+                out.display()
+            );
+            if quick {
+                command.push_str(" --quick");
+            }
+            match ctrlgraph::report::reproduce(&experiment, &out, quick, threads, &command) {
+                Ok(w) => {
+                    println!(
+                        "wrote {} ({} tables as CSV, {} figure files) — open it in a Markdown viewer",
+                        w.report.display(),
+                        w.csv.len(),
+                        w.figures.len()
+                    );
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("{e}");
+                    ExitCode::from(1)
+                }
+            }
+        }
         Cmd::Compare { reference, runs } => {
             let read = |p: &PathBuf| -> Result<(String, f64), String> {
                 let f = if p.is_dir() {

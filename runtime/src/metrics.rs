@@ -51,6 +51,7 @@ ctrlgraph_core::params! {
     }
 }
 
+#[derive(Clone)]
 enum Kind {
     Tracking {
         actual: Slot,
@@ -71,7 +72,10 @@ enum Kind {
     },
 }
 
-/// The metrics of one diagram, with per-tick storage.
+/// The metrics of one diagram, with per-tick storage. Cloning a `Metrics` gives an independent accumulator for the
+/// same plan layout: runs made in parallel each fill their own, and [`Metrics::absorb`] joins them (in a fixed order,
+/// so the result does not depend on the thread count).
+#[derive(Clone)]
 pub struct Metrics {
     kinds: Vec<Kind>,
     /// Per tracking metric: per-tick error of the current run.
@@ -289,6 +293,52 @@ impl Metrics {
         self.max_abs.iter_mut().for_each(|v| *v = 0.0);
         self.runs += 1;
         out
+    }
+
+    /// The current run's per-tick error of the `k`-th `TrackingError` metric (before [`Metrics::finish_run`]).
+    pub fn error_series(&self, k: usize) -> &[f64] {
+        self.err.get(k).map_or(&[], Vec::as_slice)
+    }
+
+    /// Adds the finished runs of `other` (same diagram, made with [`Clone`] of this one) to this accumulator, as if
+    /// they had been run here.
+    pub fn absorb(&mut self, other: &Metrics) {
+        for (s, o) in self.err_sum.iter_mut().zip(&other.err_sum) {
+            if s.len() < o.len() {
+                s.resize(o.len(), 0.0);
+            }
+            for (a, b) in s.iter_mut().zip(o) {
+                *a += b;
+            }
+        }
+        let mut m = 0;
+        for k in &self.kinds {
+            match k {
+                Kind::Tracking { .. } => continue,
+                Kind::MaxAbs { .. } => {
+                    self.max_abs_all[m] = self.max_abs_all[m].max(other.max_abs_all[m])
+                }
+                Kind::Share { .. } => {
+                    self.max_abs_all[m] += other.max_abs_all[m];
+                    self.max_abs_all[m + 1] += other.max_abs_all[m + 1];
+                }
+            }
+            m += 2;
+        }
+        self.runs += other.runs;
+    }
+
+    /// A copy with no runs recorded (what [`Metrics::absorb`] starts from).
+    pub fn empty_like(&self) -> Metrics {
+        let mut m = self.clone();
+        m.err.iter_mut().for_each(Vec::clear);
+        m.err_sum
+            .iter_mut()
+            .for_each(|s| s.iter_mut().for_each(|v| *v = 0.0));
+        m.max_abs.iter_mut().for_each(|v| *v = 0.0);
+        m.max_abs_all.iter_mut().for_each(|v| *v = 0.0);
+        m.runs = 0;
+        m
     }
 
     /// Metrics over all finished runs (S9: E(i) averaged over runs first).

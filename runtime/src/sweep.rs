@@ -1,0 +1,450 @@
+//! Parameter sweeps and Monte Carlo campaigns (`ctrlgraph sweep FILE`, `ctrlgraph merge`): one diagram, a grid of
+//! `--set`-style parameter values and/or seeded random samples, × scenarios × seeds. Every job has a fixed index;
+//! `--shard K/N` runs the jobs whose index is K mod N, so N machines (a Slurm job array, a Kubernetes Indexed Job)
+//! each run a deterministic slice, and `merge` joins the slices into exactly the file one machine would have
+//! written (docs/scaling.md).
+
+use crate::experiment::{run_job, Job, Trace};
+use crate::scenario::{self, Scenario};
+use ctrlgraph_core::source::SourceFile;
+use ctrlgraph_core::{Diagnostic, Diagnostics, SourceFileExt};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use serde::Deserialize;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// How one parameter is drawn in the random part of a sweep.
+#[derive(Clone, Debug, Deserialize)]
+pub enum Dist {
+    /// Uniform on [low, high].
+    Uniform(f64, f64),
+    /// Log-uniform on [low, high] (both > 0): uniform exponent.
+    LogUniform(f64, f64),
+    /// One of the listed values, equally likely.
+    Choice(Vec<ron::Value>),
+}
+
+/// Seeded random samples.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Random {
+    /// Number of samples.
+    pub samples: u32,
+    /// Seed of the sampler (independent of the simulation seeds).
+    pub seed: u64,
+    /// Parameter → distribution.
+    pub params: BTreeMap<String, Dist>,
+}
+
+/// A sweep file (docs/scaling.md).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sweep {
+    /// Name.
+    pub name: String,
+    /// Diagram file, relative to the sweep file.
+    pub diagram: String,
+    /// Scenarios (names or paths).
+    pub scenarios: Vec<String>,
+    /// Seeds per point and scenario.
+    #[serde(default = "one")]
+    pub seeds: u32,
+    /// First seed.
+    #[serde(default)]
+    pub first_seed: u64,
+    /// Parameter (`id.param` or a constant) → values; every combination is a point.
+    #[serde(default)]
+    pub grid: BTreeMap<String, Vec<ron::Value>>,
+    /// Random samples, combined with every grid point.
+    #[serde(default)]
+    pub random: Option<Random>,
+    /// `--set` overrides applied to every job.
+    #[serde(default)]
+    pub sets: Vec<String>,
+}
+
+fn one() -> u32 {
+    1
+}
+
+/// A deterministic slice: jobs with `index % n == k`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    /// This slice, 0-based.
+    pub k: usize,
+    /// Number of slices.
+    pub n: usize,
+}
+
+impl Shard {
+    /// Parses `K/N` (0 ≤ K < N).
+    pub fn parse(s: &str) -> Result<Shard, String> {
+        let bad = || {
+            format!("--shard `{s}`: expected K/N with 0 ≤ K < N, e.g. --shard 0/4 (Slurm: --shard $SLURM_ARRAY_TASK_ID/N)")
+        };
+        let (k, n) = s.split_once('/').ok_or_else(bad)?;
+        let (k, n): (usize, usize) = (
+            k.trim().parse().map_err(|_| bad())?,
+            n.trim().parse().map_err(|_| bad())?,
+        );
+        if n == 0 || k >= n {
+            return Err(bad());
+        }
+        Ok(Shard { k, n })
+    }
+}
+
+/// A sweep file read and expanded.
+pub struct Plan {
+    /// The file.
+    pub path: PathBuf,
+    /// Its content.
+    pub sweep: Sweep,
+    /// Parameter names, in column order.
+    pub params: Vec<String>,
+    /// Every point: one RON value text per parameter.
+    pub points: Vec<Vec<String>>,
+}
+
+impl Plan {
+    /// Number of jobs: points × scenarios × seeds.
+    pub fn jobs(&self) -> usize {
+        self.points.len() * self.sweep.scenarios.len() * self.sweep.seeds as usize
+    }
+    /// Job `j` → (point, scenario, seed), point-major.
+    pub fn job(&self, j: usize) -> (usize, usize, u64) {
+        let per_point = self.sweep.scenarios.len() * self.sweep.seeds as usize;
+        let (p, r) = (j / per_point, j % per_point);
+        let (s, k) = (r / self.sweep.seeds as usize, r % self.sweep.seeds as usize);
+        (p, s, self.sweep.first_seed + k as u64)
+    }
+    fn diagram(&self) -> PathBuf {
+        self.path
+            .parent()
+            .unwrap_or(Path::new(""))
+            .join(&self.sweep.diagram)
+    }
+}
+
+fn value_text(v: &ron::Value) -> Result<String, String> {
+    ron::to_string(v).map_err(|e| format!("cannot write the value back as RON: {e}"))
+}
+
+/// Reads a sweep file, checks it, and expands its points.
+pub fn load(path: &Path) -> Result<Plan, Diagnostics> {
+    let one = |d: Diagnostic| Diagnostics(vec![d]);
+    let text = ctrlgraph_core::files::read_text(path).map_err(|e| {
+        one(Diagnostic::new(
+            "file-unreadable",
+            format!("cannot read sweep `{}`: {e}", path.display()),
+        )
+        .hint("sweeps are .ron files, e.g. graphs/experiments/rlqr_mu_sweep.ron"))
+    })?;
+    let src = SourceFile::new(path, text);
+    let sweep: Sweep = ron::Options::default()
+        .with_recursion_limit(64)
+        .from_str(&src.text)
+        .map_err(|e| one(src.ron_error(&e, "see docs/scaling.md for the sweep fields")))?;
+    let bad = |m: String| one(Diagnostic::new("bad-sweep", m).at(&src, None));
+    if sweep.scenarios.is_empty() || sweep.seeds == 0 {
+        return Err(bad(
+            "a sweep needs at least one scenario and one seed".into()
+        ));
+    }
+    let mut params: Vec<String> = sweep.grid.keys().cloned().collect();
+    let mut points: Vec<Vec<String>> = vec![vec![]];
+    for (k, vals) in &sweep.grid {
+        if vals.is_empty() {
+            return Err(bad(format!("grid parameter `{k}` has no values")));
+        }
+        let texts: Vec<String> = vals
+            .iter()
+            .map(value_text)
+            .collect::<Result<_, _>>()
+            .map_err(bad)?;
+        points = points
+            .into_iter()
+            .flat_map(|p| {
+                texts.iter().map(move |t| {
+                    let mut q = p.clone();
+                    q.push(t.clone());
+                    q
+                })
+            })
+            .collect();
+    }
+    if let Some(r) = &sweep.random {
+        if r.samples == 0 {
+            return Err(bad("`random.samples` is 0".into()));
+        }
+        for k in r.params.keys() {
+            if sweep.grid.contains_key(k) {
+                return Err(bad(format!(
+                    "`{k}` is both in `grid` and in `random.params`"
+                )));
+            }
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(r.seed);
+        let mut samples = vec![];
+        for _ in 0..r.samples {
+            let mut s = vec![];
+            for (k, d) in &r.params {
+                let t = match d {
+                    Dist::Uniform(a, b) if a <= b => format!("{:?}", rng.random_range(*a..=*b)),
+                    Dist::LogUniform(a, b) if *a > 0.0 && a <= b => {
+                        format!("{:?}", rng.random_range(a.ln()..=b.ln()).exp())
+                    }
+                    Dist::Choice(v) if !v.is_empty() => {
+                        value_text(&v[rng.random_range(0..v.len())]).map_err(bad)?
+                    }
+                    _ => {
+                        return Err(bad(format!(
+                            "random parameter `{k}`: empty or reversed range {d:?}"
+                        )))
+                    }
+                };
+                s.push(t);
+            }
+            samples.push(s);
+        }
+        params.extend(r.params.keys().cloned());
+        points = points
+            .into_iter()
+            .flat_map(|p| {
+                samples.iter().map(move |s| {
+                    let mut q = p.clone();
+                    q.extend(s.iter().cloned());
+                    q
+                })
+            })
+            .collect();
+    }
+    let plan = Plan {
+        path: path.to_path_buf(),
+        sweep,
+        params,
+        points,
+    };
+    // The diagram must load with the first point's values, and every scenario must exist.
+    let d = plan.diagram();
+    crate::run::load(&d, &plan.sets_of(0), 0)?;
+    for s in &plan.sweep.scenarios {
+        scenario::load(s, &d).map_err(one)?;
+    }
+    Ok(plan)
+}
+
+impl Plan {
+    /// The `--set` strings of point `p` (the sweep's own `sets` first).
+    pub fn sets_of(&self, p: usize) -> Vec<String> {
+        let mut v = self.sweep.sets.clone();
+        for (k, t) in self.params.iter().zip(&self.points[p]) {
+            v.push(format!("{k}={t}"));
+        }
+        v
+    }
+}
+
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// Runs the jobs of `shard` (all when `None`) on `threads` threads and writes `out/results.csv` and
+/// `out/sweep.json`. Returns the number of jobs run.
+pub fn run(plan: &Plan, shard: Option<Shard>, threads: usize, out: &Path) -> Result<usize, String> {
+    let d = plan.diagram();
+    let scenarios: Vec<Scenario> = plan
+        .sweep
+        .scenarios
+        .iter()
+        .map(|s| scenario::load(s, &d).map_err(|e| e.to_string()))
+        .collect::<Result<_, _>>()?;
+    let mine: Vec<usize> = (0..plan.jobs())
+        .filter(|j| shard.is_none_or(|s| j % s.n == s.k))
+        .collect();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| e.to_string())?;
+    let bar = indicatif::ProgressBar::new(mine.len() as u64);
+    if let Ok(st) = indicatif::ProgressStyle::with_template(
+        "{prefix} [{bar:40}] {pos}/{len} jobs, {elapsed} (eta {eta})",
+    ) {
+        bar.set_style(st.progress_chars("=> "));
+    }
+    bar.set_prefix(plan.sweep.name.clone());
+    let trace = Trace::default();
+    let rows: Vec<Result<Row, String>> = pool.install(|| {
+        mine.par_iter()
+            .map(|&j| {
+                let (p, s, seed) = plan.job(j);
+                let job = Job {
+                    config: p,
+                    scenario: s,
+                    seed,
+                    trace: false,
+                };
+                let r = run_job(&d, &plan.sets_of(p), &scenarios[s], &job, &trace)
+                    .map(|o| (j, o.metrics))
+                    .map_err(|e| format!("job {j} ({}): {e}", plan.sets_of(p).join(" ")));
+                bar.inc(1);
+                r
+            })
+            .collect()
+    });
+    bar.finish_and_clear();
+    let rows: Vec<Row> = rows.into_iter().collect::<Result<_, _>>()?;
+    // Metric columns from the diagram's declarations: the same in every shard.
+    let probe = crate::run::load(&d, &plan.sets_of(0), 0).map_err(|e| e.render(false))?;
+    let metric_names = metric_columns(&probe)?;
+    let mut text = header(plan, &metric_names);
+    for (j, m) in &rows {
+        let (p, s, seed) = plan.job(*j);
+        let _ = write!(text, "{j},{},{seed}", csv_field(&plan.sweep.scenarios[s]));
+        for v in &plan.points[p] {
+            let _ = write!(text, ",{}", csv_field(v));
+        }
+        for k in &metric_names {
+            let v = m.get(k).and_then(serde_json::Value::as_f64);
+            let _ = write!(text, ",{}", v.map_or(String::new(), |v| format!("{v:?}")));
+        }
+        text.push('\n');
+    }
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    std::fs::write(out.join("results.csv"), text)
+        .map_err(|e| format!("cannot write results.csv: {e}"))?;
+    let meta = serde_json::json!({
+        "sweep": plan.sweep.name,
+        "file": plan.path.display().to_string(),
+        "jobs": plan.jobs(),
+        "shard": shard.map(|s| format!("{}/{}", s.k, s.n)),
+    });
+    std::fs::write(
+        out.join("sweep.json"),
+        serde_json::to_string_pretty(&meta).expect("json") + "\n",
+    )
+    .map_err(|e| format!("cannot write sweep.json: {e}"))?;
+    Ok(rows.len())
+}
+
+/// A finished job: its index and metrics.
+type Row = (usize, serde_json::Map<String, serde_json::Value>);
+
+fn metric_columns(l: &crate::run::Loaded) -> Result<Vec<String>, String> {
+    let m = crate::metrics::Metrics::new(&l.flat.metrics, &l.plan, 0)
+        .map_err(|d| Diagnostics(d).render(false))?;
+    let mut acc = m;
+    let keys: Vec<String> = acc.finish_run().keys().cloned().collect();
+    Ok(keys)
+}
+
+fn header(plan: &Plan, metrics: &[String]) -> String {
+    let mut h = String::from("job,scenario,seed");
+    for p in &plan.params {
+        let _ = write!(h, ",{}", csv_field(p));
+    }
+    for m in metrics {
+        let _ = write!(h, ",{m}");
+    }
+    h.push('\n');
+    h
+}
+
+/// `ctrlgraph merge OUT SHARD_DIR…`: joins shard outputs into `OUT/results.csv` in job order, checking that they
+/// come from the same sweep, share one header, and together hold every job exactly once.
+pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<usize, String> {
+    let mut header: Option<String> = None;
+    let mut meta: Option<serde_json::Value> = None;
+    let mut rows: BTreeMap<usize, String> = BTreeMap::new();
+    for dir in shards {
+        let f = dir.join("results.csv");
+        let text =
+            std::fs::read_to_string(&f).map_err(|e| format!("cannot read {}: {e}", f.display()))?;
+        let m: serde_json::Value = std::fs::read_to_string(dir.join("sweep.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+            .ok_or_else(|| {
+                format!(
+                    "{}: no readable sweep.json (is it a `ctrlgraph sweep` output folder?)",
+                    dir.display()
+                )
+            })?;
+        let mut lines = text.lines();
+        let h = lines
+            .next()
+            .ok_or_else(|| format!("{}: empty", f.display()))?;
+        match &header {
+            None => header = Some(h.to_string()),
+            Some(x) if x != h => {
+                return Err(format!(
+                    "{}: its header differs from the first shard's: not the same sweep",
+                    f.display()
+                ))
+            }
+            _ => {}
+        }
+        match &meta {
+            None => meta = Some(m),
+            Some(x) if x["sweep"] != m["sweep"] || x["jobs"] != m["jobs"] => {
+                return Err(format!(
+                    "{}: sweep `{}` with {} jobs, the first shard is `{}` with {}",
+                    dir.display(),
+                    m["sweep"],
+                    m["jobs"],
+                    x["sweep"],
+                    x["jobs"]
+                ))
+            }
+            _ => {}
+        }
+        for l in lines.filter(|l| !l.is_empty()) {
+            let j: usize = l
+                .split(',')
+                .next()
+                .and_then(|s| s.parse().ok())
+                .ok_or_else(|| format!("{}: a row without a job index: `{l}`", f.display()))?;
+            if rows.insert(j, l.to_string()).is_some() {
+                return Err(format!(
+                    "job {j} appears in two shards (the last one was {})",
+                    dir.display()
+                ));
+            }
+        }
+    }
+    let (header, mut meta) = match (header, meta) {
+        (Some(h), Some(m)) => (h, m),
+        _ => return Err("no shard folders given".into()),
+    };
+    let total = meta["jobs"].as_u64().unwrap_or(0) as usize;
+    let missing: Vec<usize> = (0..total).filter(|j| !rows.contains_key(j)).collect();
+    if !missing.is_empty() {
+        let shown: Vec<String> = missing.iter().take(10).map(usize::to_string).collect();
+        return Err(format!(
+            "{} of {total} jobs missing (e.g. {}): a shard did not finish or was not given",
+            missing.len(),
+            shown.join(", ")
+        ));
+    }
+    let mut text = header + "\n";
+    for l in rows.values() {
+        text.push_str(l);
+        text.push('\n');
+    }
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    std::fs::write(out.join("results.csv"), text)
+        .map_err(|e| format!("cannot write results.csv: {e}"))?;
+    meta["shard"] = serde_json::Value::Null;
+    std::fs::write(
+        out.join("sweep.json"),
+        serde_json::to_string_pretty(&meta).expect("json") + "\n",
+    )
+    .map_err(|e| format!("cannot write sweep.json: {e}"))?;
+    Ok(total)
+}

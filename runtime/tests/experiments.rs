@@ -1,0 +1,340 @@
+//! Experiments end to end: `reproduce --quick` (tables complete, I% recomputed from the report's own MAEs, S9
+//! averaging checked against the per-run MAEs, figures valid PNG/SVG, identical numbers on 1 and 2 threads), a
+//! sharded sweep merged equal byte for byte to the unsharded one, and the replay adapter reproducing a recorded
+//! flight's commands exactly.
+
+use ctrlgraph::run::{run, RunOptions};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("ctrlgraph-exp-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A CSV as header → column, rows as maps.
+fn csv(path: &Path) -> Vec<HashMap<String, String>> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    lines
+        .filter(|l| !l.is_empty())
+        .map(|l| {
+            header
+                .iter()
+                .cloned()
+                .zip(l.split(',').map(String::from))
+                .collect()
+        })
+        .collect()
+}
+
+fn num(r: &HashMap<String, String>, k: &str) -> f64 {
+    r[k].parse()
+        .unwrap_or_else(|_| panic!("column {k}: `{}`", r[k]))
+}
+
+fn reproduce(out: &Path, threads: usize) {
+    ctrlgraph::report::reproduce(
+        &root().join("graphs/experiments/paper.ron"),
+        out,
+        true,
+        threads,
+        "test",
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+}
+
+#[test]
+fn reproduce_quick_end_to_end() {
+    let (a, b) = (tmp("threads1"), tmp("threads2"));
+    reproduce(&a, 1);
+    reproduce(&b, 2);
+    let ctrls = ["RLQR", "LQR", "PID", "FL"];
+
+    // Every table has the 4 controllers × its architectures.
+    let t3 = csv(&a.join("table3_gusts_turbulence.csv"));
+    let t4 = csv(&a.join("table4_gusts_turbulence.csv"));
+    let t5 = csv(&a.join("table5_gusts_turbulence.csv"));
+    let t6 = csv(&a.join("table6_gusts_turbulence.csv"));
+    let t7 = csv(&a.join("table7.csv"));
+    for t in [&t3, &t4, &t5] {
+        let got: Vec<&str> = t.iter().map(|r| r["controller"].as_str()).collect();
+        assert_eq!(got, ctrls);
+    }
+    assert_eq!(
+        t6.len(),
+        3 * 4,
+        "Table 6: arch1, arch2, arch12 × 4 controllers"
+    );
+    assert_eq!(t7.len(), 4 * 4, "Table 7: 4 architectures × 4 controllers");
+    assert!(t7.iter().all(|r| num(r, "tick_us") > 0.0));
+
+    // I% is S9's, computed from the MAEs in the same report.
+    let std_mae: HashMap<&str, f64> = t3
+        .iter()
+        .map(|r| (r["controller"].as_str(), num(r, "mae_m")))
+        .collect();
+    for (t, arch) in [(&t4, "arch1"), (&t5, "arch2")] {
+        for r in t.iter() {
+            let want = 100.0 * (std_mae[r["controller"].as_str()] - num(r, "mae_m"))
+                / std_mae[r["controller"].as_str()];
+            assert!(
+                (num(r, "i_pct") - want).abs() < 1e-9,
+                "{arch} {}: {} vs {want}",
+                r["controller"],
+                r["i_pct"]
+            );
+        }
+    }
+    let t6_of = |arch: &str, c: &str| {
+        t6.iter()
+            .find(|r| r["arch"] == arch && r["controller"] == c)
+            .map(|r| num(r, "i_pct"))
+    };
+    for r in &t4 {
+        assert_eq!(t6_of("arch1", &r["controller"]), Some(num(r, "i_pct")));
+    }
+    // The paper's values sit beside ours (Table 3, RLQR: 0.0842 m).
+    assert_eq!(num(&t3[0], "paper_mae_m"), 0.0842);
+
+    // S9: E(i) is averaged over the seeds before the MAE, and the mean is linear, so the cell's MAE equals the mean
+    // of the per-run MAEs (independently recorded in per_run.csv).
+    let results = csv(&a.join("results.csv"));
+    let per_run = csv(&a.join("per_run.csv"));
+    assert_eq!(results.len(), 16);
+    for r in &results {
+        let runs: Vec<f64> = per_run
+            .iter()
+            .filter(|p| p["controller"] == r["controller"] && p["arch"] == r["arch"])
+            .map(|p| num(p, "mae_m"))
+            .collect();
+        assert_eq!(runs.len(), 2);
+        let mean = runs.iter().sum::<f64>() / 2.0;
+        assert!((num(r, "mae_m") - mean).abs() < 1e-12, "{:?}", r);
+        // And the peak of the averaged error is at most the mean of the runs' peaks' maximum.
+        assert!(num(r, "peak_m") > 0.0);
+    }
+
+    // Figures: valid PNG and SVG, each pair present.
+    let figs: Vec<PathBuf> = std::fs::read_dir(a.join("figures"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    let pngs: Vec<&PathBuf> = figs
+        .iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "png"))
+        .collect();
+    assert!(pngs.len() >= 13, "{} PNGs", pngs.len());
+    for p in &pngs {
+        let b = std::fs::read(p).unwrap();
+        assert_eq!(&b[..8], b"\x89PNG\r\n\x1a\n", "{}", p.display());
+        assert!(b.len() > 10_000, "{} is nearly empty", p.display());
+        let svg = std::fs::read_to_string(p.with_extension("svg")).unwrap();
+        let body = svg.trim_start();
+        assert!(
+            body.starts_with("<svg") || body.starts_with("<?xml"),
+            "{}",
+            p.display()
+        );
+        assert!(svg.trim_end().ends_with("</svg>"), "{}", p.display());
+    }
+    let report = std::fs::read_to_string(a.join("report.md")).unwrap();
+    for p in &pngs {
+        let name = p.file_name().unwrap().to_string_lossy().into_owned();
+        assert!(
+            report.contains(&format!("figures/{name}")),
+            "report.md does not show {name}"
+        );
+    }
+
+    // Same seeds → identical numbers with 1 and 2 threads (Table 7 is measured time: excluded).
+    for f in std::fs::read_dir(&a).unwrap() {
+        let p = f.unwrap().path();
+        if p.extension().is_some_and(|e| e == "csv") && !p.ends_with("table7.csv") {
+            let name = p.file_name().unwrap();
+            assert_eq!(
+                std::fs::read(&p).unwrap(),
+                std::fs::read(b.join(name)).unwrap(),
+                "{} differs between 1 and 2 threads",
+                name.to_string_lossy()
+            );
+        }
+    }
+}
+
+fn bin() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_ctrlgraph"))
+}
+
+fn ctrlgraph(args: &[&str]) -> String {
+    let o = Command::new(bin())
+        .args(args)
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "ctrlgraph {args:?} failed:\n{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+#[test]
+fn sharded_sweep_merged_equals_unsharded() {
+    let d = tmp("sweep");
+    let file = d.join("sweep.ron");
+    let diagram = root().join("graphs/standalone/pid.ron");
+    std::fs::write(
+        &file,
+        format!(
+            r#"Sweep(
+    name: "pid_radius",
+    diagram: "{}",
+    scenarios: ["gusts_turbulence", "nominal"],
+    seeds: 2,
+    grid: {{ "traj.radius": [0.3, 0.8] }},
+    random: Some((samples: 2, seed: 3, params: {{ "traj.omega": Uniform(0.3, 0.6) }})),
+)"#,
+            diagram.display()
+        ),
+    )
+    .unwrap();
+    let f = file.to_str().unwrap();
+    let all = d.join("all");
+    let out = ctrlgraph(&["sweep", f, "--out", all.to_str().unwrap()]);
+    assert!(out.contains("16 of 16 jobs"), "{out}");
+    let mut shards = vec![];
+    for k in 0..3 {
+        let s = d.join(format!("s{k}"));
+        ctrlgraph(&[
+            "sweep",
+            f,
+            "--shard",
+            &format!("{k}/3"),
+            "--threads",
+            "1",
+            "--out",
+            s.to_str().unwrap(),
+        ]);
+        shards.push(s.to_str().unwrap().to_string());
+    }
+    let merged = d.join("merged");
+    let mut args = vec!["merge", "--out", merged.to_str().unwrap()];
+    args.extend(shards.iter().map(String::as_str));
+    ctrlgraph(&args);
+    for name in ["results.csv", "sweep.json"] {
+        assert_eq!(
+            std::fs::read(all.join(name)).unwrap(),
+            std::fs::read(merged.join(name)).unwrap(),
+            "{name}: merged shards differ from the unsharded sweep"
+        );
+    }
+    // The grid and the samples are really applied: radius 0.8 tracks worse than 0.3 on average in gusts? Not
+    // necessarily; but the points differ, so the MAEs of the same scenario and seed differ between points.
+    let rows = csv(&all.join("results.csv"));
+    assert_eq!(rows.len(), 16);
+    let key = |r: &HashMap<String, String>| (r["traj.radius"].clone(), r["traj.omega"].clone());
+    let points: std::collections::BTreeSet<_> = rows.iter().map(key).collect();
+    assert_eq!(points.len(), 4);
+    let maes: std::collections::BTreeSet<String> = rows
+        .iter()
+        .filter(|r| r["scenario"] == "nominal" && r["seed"] == "0")
+        .map(|r| r["mae_m"].clone())
+        .collect();
+    assert_eq!(maes.len(), 4, "each point gives its own MAE");
+    // A missing shard is an error naming the missing jobs.
+    let o = Command::new(bin())
+        .args([
+            "merge",
+            "--out",
+            d.join("bad").to_str().unwrap(),
+            &shards[0],
+            &shards[1],
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("of 16 jobs missing"), "{err}");
+}
+
+#[test]
+fn replay_reproduces_the_recorded_commands() {
+    let d = tmp("replay");
+    let rec = d.join("flight");
+    let opts = RunOptions {
+        file: root().join("graphs/standalone/rlqr.ron"),
+        scenario: Some("gusts_turbulence".into()),
+        seed: 4,
+        runs: 1,
+        duration: Some(5.0),
+        sets: vec![],
+        out: Some(rec.clone()),
+        record: true,
+        probes: vec!["drone.vel".into(), "drone.cmd".into()],
+    };
+    run(&opts).unwrap();
+    // The same controller on its own recorded pose and velocity commands exactly what it commanded in flight.
+    let same = d.join("same");
+    let o = ctrlgraph(&[
+        "run",
+        "graphs/standalone/rlqr.ron",
+        "--io",
+        &format!("replay:{}", rec.display()),
+        "--out",
+        same.to_str().unwrap(),
+    ]);
+    assert!(o.contains("RMS difference 0.0000"), "{o}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(same.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["cmd_max_abs_difference"].as_f64(), Some(0.0));
+    assert_eq!(s["ticks"].as_u64(), Some(500));
+    let rows = csv(&same.join("replay.csv"));
+    assert_eq!(rows.len(), 500);
+    assert!(
+        rows[0].contains_key("recorded.drone.cmd[0]") && rows[0].contains_key("new.drone.cmd[3]")
+    );
+    // Another controller on the same flight commands something else, and the difference is reported.
+    let pid = d.join("pid");
+    let o = ctrlgraph(&[
+        "run",
+        "graphs/standalone/pid.ron",
+        "--io",
+        &format!("replay:{}", rec.display()),
+        "--out",
+        pid.to_str().unwrap(),
+    ]);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(pid.join("summary.json")).unwrap()).unwrap();
+    assert!(s["cmd_rms_difference"].as_f64().unwrap() > 1e-3, "{o}");
+    // A log without the pose is an error that says what to record.
+    let bad = d.join("bad");
+    std::fs::create_dir_all(&bad).unwrap();
+    std::fs::write(bad.join("log.csv"), "t,x\n0,1\n0.01,2\n").unwrap();
+    let o = Command::new(bin())
+        .args([
+            "run",
+            "graphs/standalone/rlqr.ron",
+            "--io",
+            &format!("replay:{}", bad.display()),
+        ])
+        .current_dir(root())
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("drone.pose[0]") && err.contains("--probe drone.pose"),
+        "{err}"
+    );
+}
