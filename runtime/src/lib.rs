@@ -3,6 +3,7 @@
 //! own diagrams ([`testing`]). The `ctrlgraph` binary is a thin CLI over this library.
 
 pub mod adapter;
+pub mod bench;
 pub mod catalog;
 pub mod dataset;
 pub mod dot;

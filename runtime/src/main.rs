@@ -113,6 +113,20 @@ enum Cmd {
         #[arg(long, default_value_t = 0)]
         threads: usize,
     },
+    /// Time one tick of a diagram, recording off: median and p99 µs per tick over repeated runs.
+    Bench {
+        /// Diagram file.
+        file: PathBuf,
+        /// Ticks per repetition.
+        #[arg(long, default_value_t = 2513)]
+        ticks: usize,
+        /// Repetitions (each from a fresh copy of the plan and world).
+        #[arg(long, default_value_t = 20)]
+        repeats: usize,
+        /// Scenario of the simulated world (diagrams with an `Io` block).
+        #[arg(long)]
+        scenario: Option<String>,
+    },
     /// Join the output folders of `sweep --shard` runs into one results.csv, identical to an unsharded run.
     Merge {
         /// Output folder.
@@ -361,6 +375,29 @@ fn main() -> ExitCode {
                 }
             }
         }
+        Cmd::Bench {
+            file,
+            ticks,
+            repeats,
+            scenario,
+        } => match ctrlgraph::bench::bench(&file, scenario.as_deref(), ticks, repeats) {
+            Ok(b) => {
+                println!(
+                    "{}: {} ticks × {} runs, recording off{}",
+                    file.display(),
+                    b.ticks,
+                    b.repeats,
+                    if b.world { ", simulated world included in `tick`" } else { "" }
+                );
+                println!("tick:    median {:.3} µs, p99 {:.3} µs", b.tick_us.0, b.tick_us.1);
+                println!("diagram: median {:.3} µs, p99 {:.3} µs (output + update phases)", b.plan_us.0, b.plan_us.1);
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("{e}");
+                ExitCode::from(1)
+            }
+        },
         Cmd::Merge { out, shards } => match ctrlgraph::sweep::merge(&out, &shards) {
             Ok(n) => {
                 println!(

@@ -209,3 +209,29 @@ fn io_block_the_world_cannot_serve_is_an_error() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn bench_prints_median_and_p99() {
+    let (code, out, err) = ctrlgraph(&[
+        "bench",
+        "graphs/standalone/pid.ron",
+        "--ticks",
+        "200",
+        "--repeats",
+        "3",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("200 ticks × 3 runs"), "{out}");
+    // Two lines of numbers, each median ≤ p99, all positive.
+    let nums: Vec<f64> = out
+        .split_whitespace()
+        .filter_map(|w| w.trim_end_matches(',').parse().ok())
+        .filter(|v: &f64| v.fract() != 0.0)
+        .collect();
+    assert_eq!(nums.len(), 4, "{out}");
+    assert!(nums[0] > 0.0 && nums[0] <= nums[1] && nums[2] > 0.0 && nums[2] <= nums[3], "{out}");
+    assert!(nums[2] <= nums[0], "the diagram's part cannot exceed the whole tick: {out}");
+    let (code, _, err) = ctrlgraph(&["bench", "graphs/standalone/nope.ron"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("nope.ron"), "{err}");
+}
