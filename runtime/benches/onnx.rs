@@ -25,9 +25,7 @@ fn bench(c: &mut Criterion) {
         for (engine, mut r) in [("dense", dense), ("tract", tract)] {
             let n_out = r.outputs();
             // Inputs near the training mean (what a flight feeds), varied per call so nothing is constant-folded.
-            let mean = r
-                .norm()
-                .map_or(vec![0.0; n_in], |n| n.in_mean.clone());
+            let mean = r.norm().map_or(vec![0.0; n_in], |n| n.in_mean.clone());
             let mut u = mean.clone();
             let mut y = vec![0.0; n_out];
             let mut k = 0u32;
