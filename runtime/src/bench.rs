@@ -24,16 +24,26 @@ pub struct BenchResult {
 
 fn pct(v: &mut [f64], p: f64) -> f64 {
     v.sort_by(f64::total_cmp);
-    v.get(((v.len() as f64 - 1.0) * p).round() as usize).copied().unwrap_or(0.0)
+    v.get(((v.len() as f64 - 1.0) * p).round() as usize)
+        .copied()
+        .unwrap_or(0.0)
 }
 
 /// Times `ticks` ticks, `repeats` times.
-pub fn bench(file: &Path, scenario: Option<&str>, ticks: usize, repeats: usize) -> Result<BenchResult, String> {
+pub fn bench(
+    file: &Path,
+    scenario: Option<&str>,
+    ticks: usize,
+    repeats: usize,
+) -> Result<BenchResult, String> {
     let loaded = crate::run::load(file, &[], 0).map_err(|d| d.render(false))?;
     let plan0 = loaded.plan;
     let world = !plan0.io().is_empty();
     let sc = if world {
-        Some(crate::scenario::load(scenario.unwrap_or(crate::scenario::DEFAULT_SCENARIO), file).map_err(|d| d.to_string())?)
+        Some(
+            crate::scenario::load(scenario.unwrap_or(crate::scenario::DEFAULT_SCENARIO), file)
+                .map_err(|d| d.to_string())?,
+        )
     } else {
         None
     };

@@ -69,8 +69,9 @@ const PALETTE: [RGBColor; 10] = [
     RGBColor(0x17, 0xbe, 0xcf),
 ];
 
-/// Grey of grid lines and of the "no data" note.
+/// Grey of grid lines.
 const GRID: RGBColor = RGBColor(0xdd, 0xdd, 0xdd);
+/// Grey of the "no data" note.
 const NOTE: RGBColor = RGBColor(0x80, 0x80, 0x80);
 
 /// Values of larger magnitude are skipped like non-finite ones: axis ranges built on them would overflow.
@@ -101,11 +102,13 @@ pub fn lines(
     )
 }
 
-/// Stacked panels sharing the x axis, one per (y label, curves) (x, y, z, ψ vs time: Figs 9/12/15). One legend (in
-/// the first panel) is enough when all panels have the same series labels.
+/// Stacked panels sharing the x axis, one per (y label, curves) (x, y, z, ψ vs time: Figs 9/12/15). One legend is
+/// enough when all panels have the same series labels.
 ///
-/// All panels share one x range; the x label is written under the last panel only. When the panels' series labels
-/// differ, every panel gets its own legend. Series `i` of every panel gets palette colour `i`.
+/// All panels share one x range and have equal heights; the x tick labels and the x label are written under the
+/// last panel only. When every panel has the same series labels, the single legend is a row above the first panel
+/// (a quarter of the figure is too short to hold a legend without hiding curves); otherwise every panel gets its own
+/// legend, in its emptiest corner. Series `i` of every panel gets palette colour `i`.
 pub fn panels(
     stem: &Path,
     title: &str,
@@ -125,7 +128,10 @@ pub fn panels(
 
 /// 3-D trajectories (Figs 8/11/14): axes x (m), y (m), z (m) labelled, a legend, a fixed readable view angle.
 ///
-/// z is drawn upwards. Series `i` gets palette colour `i`.
+/// z is drawn upwards, in a right-handed frame seen from the front-left at about 35° azimuth and 17° elevation (x
+/// along the front-left bottom edge, y along the front-right one), so a counter-clockwise circle looks
+/// counter-clockwise from above. Each axis spans its own data (with 5 % margin), so a small altitude wobble fills the
+/// height of the box. Series `i` gets palette colour `i`; the legend is outside the box, upper right.
 pub fn trajectory3d(stem: &Path, title: &str, series: &[Series3]) -> Result<[PathBuf; 2], String> {
     render(stem, SIZE, &Trajectory3dFigure { title, series })
 }
@@ -463,12 +469,15 @@ fn draw_mesh<DB: DrawingBackend>(
         .axis_desc_style(font(LABEL_PX))
         .x_labels(10)
         .y_labels(8)
+        .x_label_formatter(&|v| tick_text(*v))
+        .y_label_formatter(&|v| tick_text(*v))
         .y_desc(y_label);
     if let Some(x_label) = x_label {
         mesh.x_desc(x_label);
     }
     if !x_ticks {
-        mesh.x_labels(0);
+        // Tick marks and grid lines stay, the numbers go (a shared axis: they are under the last panel).
+        mesh.x_label_formatter(&|_| String::new());
     }
     mesh.draw()
 }
@@ -531,7 +540,7 @@ struct PanelsFigure<'a> {
 
 impl Figure for PanelsFigure<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> DrawResult<DB> {
-        let area = titled(root, self.title)?;
+        let mut area = titled(root, self.title)?;
         if self.panels.is_empty() {
             let mut chart = ChartBuilder::on(&area)
                 .margin_left(16)
@@ -561,21 +570,34 @@ impl Figure for PanelsFigure<'_> {
                     .collect()
             })
             .collect();
+        // The same series everywhere: one legend, in a row under the title, where it hides nothing (a panel is too
+        // short to hold a legend of four or five entries without covering its curves).
         let one_legend = label_sets.windows(2).all(|w| w[0] == w[1]);
+        if one_legend && !label_sets[0].is_empty() {
+            let entries: Vec<(&str, RGBColor)> = self.panels[0]
+                .1
+                .iter()
+                .enumerate()
+                .filter(|(_, s)| !s.label.is_empty())
+                .map(|(i, s)| (s.label.as_str(), colour(i)))
+                .collect();
+            area = legend_row(&area, &entries)?;
+        }
 
-        // Equal plot heights: every panel has its tick labels under it, the last one also the x label.
+        // Equal plot heights: the panels share the x axis, so only the last one has tick labels and the x label.
+        const GAP_H: i32 = 14;
         const TICKS_H: i32 = 44;
         const X_DESC_H: i32 = 46;
         let n = self.panels.len() as i32;
         let (_, total_h) = area.dim_in_pixel();
-        let plot_h = ((total_h as i32 - X_DESC_H - 8) / n).max(1);
+        let plot_h = ((total_h as i32 - (n - 1) * GAP_H - TICKS_H - X_DESC_H - 8) / n).max(1);
         let mut rest = area.clone();
         for (k, (y_label, series)) in self.panels.iter().enumerate() {
             let last = k as i32 == n - 1;
             let (panel, below) = if last {
                 (rest.clone(), rest.clone())
             } else {
-                rest.split_vertically(plot_h)
+                rest.split_vertically(plot_h + GAP_H)
             };
             rest = below;
             let points = || {
@@ -588,12 +610,11 @@ impl Figure for PanelsFigure<'_> {
             let mut chart = ChartBuilder::on(&panel)
                 .margin_left(16)
                 .margin_right(30)
-                .margin_top(6)
                 .margin_bottom(if last { 8 } else { 0 })
-                .x_label_area_size(if last { TICKS_H + X_DESC_H } else { TICKS_H })
+                .x_label_area_size(if last { TICKS_H + X_DESC_H } else { GAP_H })
                 .y_label_area_size(120)
                 .build_cartesian_2d(x.clone(), y.clone())?;
-            draw_mesh(&mut chart, last.then_some(self.x_label), y_label, true)?;
+            draw_mesh(&mut chart, last.then_some(self.x_label), y_label, last)?;
             for (i, s) in series.iter().enumerate() {
                 draw_curve(&mut chart, s, i)?;
             }
@@ -601,7 +622,7 @@ impl Figure for PanelsFigure<'_> {
                 no_data_note(&chart)?;
             }
             let labels = &label_sets[k];
-            if !labels.is_empty() && (k == 0 || !one_legend) {
+            if !labels.is_empty() && !one_legend {
                 let px = chart.plotting_area().dim_in_pixel();
                 let corner = legend_corner(points(), &x, &y, px, legend_size(labels));
                 draw_legend(&mut chart, corner)?;
@@ -609,6 +630,61 @@ impl Figure for PanelsFigure<'_> {
         }
         Ok(())
     }
+}
+
+/// One legend row: its width so far and its entries (label, colour, text width).
+type LegendRow<'a> = (i32, Vec<(&'a str, RGBColor, i32)>);
+/// A legend laid out in rows across `area`, centred at its top, on a white semi-opaque box; returns the area under
+/// it.
+fn legend_row<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    entries: &[(&str, RGBColor)],
+) -> Result<DrawingArea<DB, Shift>, DrawingAreaErrorKind<DB::ErrorType>> {
+    const SWATCH: i32 = 32;
+    const GAP: i32 = 10;
+    const SPACING: i32 = 36;
+    const PAD: i32 = 10;
+    let style = font(LABEL_PX).pos(Pos::new(HPos::Left, VPos::Center));
+    let row_h = (LABEL_PX * 1.4) as i32;
+    let (area_w, _) = area.dim_in_pixel();
+    let max_w = area_w as i32 - 80;
+    // Greedy rows of (label, colour, text width).
+    let mut rows: Vec<LegendRow> = vec![(0, Vec::new())];
+    for (label, c) in entries {
+        let text_w = area.estimate_text_size(label, &style)?.0 as i32;
+        let w = SWATCH + GAP + text_w;
+        let row = rows.last_mut().expect("one row at least");
+        let needed = if row.1.is_empty() {
+            w
+        } else {
+            row.0 + SPACING + w
+        };
+        if needed > max_w && !row.1.is_empty() {
+            rows.push((w, vec![(*label, *c, text_w)]));
+        } else {
+            row.0 = needed;
+            row.1.push((*label, *c, text_w));
+        }
+    }
+    let box_w = rows.iter().map(|r| r.0).max().unwrap_or(0) + 2 * PAD;
+    let box_h = rows.len() as i32 * row_h + 2 * PAD;
+    let (x0, y0) = ((area_w as i32 - box_w) / 2, 4);
+    let corners = [(x0, y0), (x0 + box_w, y0 + box_h)];
+    area.draw(&Rectangle::new(corners, WHITE.mix(0.85).filled()))?;
+    area.draw(&Rectangle::new(corners, BLACK.mix(0.5).stroke_width(1)))?;
+    for (r, (row_w, items)) in rows.iter().enumerate() {
+        let mut x = (area_w as i32 - row_w) / 2;
+        let cy = y0 + PAD + r as i32 * row_h + row_h / 2;
+        for (label, c, text_w) in items {
+            area.draw(&PathElement::new(
+                vec![(x, cy), (x + SWATCH, cy)],
+                c.stroke_width(3),
+            ))?;
+            area.draw_text(label, &style, (x + SWATCH + GAP, cy))?;
+            x += SWATCH + GAP + text_w + SPACING;
+        }
+    }
+    Ok(area.split_vertically(y0 + box_h + 6).1)
 }
 
 struct Trajectory3dFigure<'a> {
@@ -628,51 +704,56 @@ impl Figure for Trajectory3dFigure<'_> {
         let x = axis_range(extent(all().map(|p| p.0)));
         let y = axis_range(extent(all().map(|p| p.1)));
         let z = axis_range(extent(all().map(|p| p.2)));
-        // plotters' second 3-D axis is the vertical one: world (x, y, z) is drawn as (x, z, y).
-        let mut chart = ChartBuilder::on(&area).margin(30).build_cartesian_3d(
+        // plotters' second 3-D axis is the vertical one, and its frame is right-handed: world (x, y, z) is drawn as
+        // (x, z, -y), a rotation (not a mirror image: a counter-clockwise circle stays counter-clockwise), and the
+        // third axis' tick labels are negated back.
+        let to_chart = |(px, py, pz): (f64, f64, f64)| (px, pz, -py);
+        let minus_y = (-y.end)..(-y.start);
+        let mut chart = ChartBuilder::on(&area).margin(20).build_cartesian_3d(
             x.clone(),
             z.clone(),
-            y.clone(),
+            minus_y.clone(),
         )?;
         chart.with_projection(|mut p| {
             p.yaw = 0.6;
-            p.pitch = 0.35;
-            p.scale = 0.8;
+            p.pitch = 0.3;
+            p.scale = 0.85;
             p.into_matrix()
         });
+        let plain = |v: &f64| tick_text(*v);
+        let negated = |v: &f64| tick_text(-*v);
         chart
             .configure_axes()
             .label_style(font(TICK_PX))
             .x_labels(6)
             .y_labels(5)
             .z_labels(6)
+            .x_formatter(&plain)
+            .y_formatter(&plain)
+            .z_formatter(&negated)
             .max_light_lines(1)
             .bold_grid_style(BLACK.mix(0.15))
             .light_grid_style(TRANSPARENT)
             .axis_panel_style(BLACK.mix(0.04))
             .tick_size(8)
             .draw()?;
-        // plotters 3-D axes have no titles: write them beyond the middle of the edges the axes are drawn on.
+        // plotters' 3-D axes have no titles: write them beyond the tick labels of the edges the axes are drawn on
+        // (for this view: x along the front-left bottom edge, y along the front-right one, z up the left one).
         let label = font(LABEL_PX).pos(Pos::new(HPos::Center, VPos::Center));
-        let (xm, ym, zm) = (
-            (x.start + x.end) / 2.0,
-            (y.start + y.end) / 2.0,
-            (z.start + z.end) / 2.0,
-        );
-        let (dx, dy) = (x.end - x.start, y.end - y.start);
+        let (xm, ym) = ((x.start + x.end) / 2.0, (y.start + y.end) / 2.0);
+        let (dx, dy, dz) = (x.end - x.start, y.end - y.start, z.end - z.start);
         let titles = [
-            ("x (m)", (xm, z.start, y.end + 0.28 * dy)),
-            ("y (m)", (x.end + 0.3 * dx, z.start, ym)),
-            ("z (m)", (x.start - 0.12 * dx, zm, y.end + 0.14 * dy)),
+            ("x (m)", to_chart((xm, y.start - 0.32 * dy, z.start))),
+            ("y (m)", to_chart((x.end + 0.3 * dx, ym, z.start))),
+            ("z (m)", to_chart((x.start, y.start, z.end + 0.12 * dz))),
         ];
         chart.draw_series(titles.iter().map(|(t, p)| Text::new(*t, *p, label.clone())))?;
         for (i, s) in self.series.iter().enumerate() {
             let c = colour(i);
             let pieces = runs(&s.points, usable3);
             let first = pieces.first().cloned().unwrap_or_default();
-            let map = |(px, py, pz): (f64, f64, f64)| (px, pz, py);
             let anno = chart.draw_series(LineSeries::new(
-                first.into_iter().map(map),
+                first.into_iter().map(to_chart),
                 c.stroke_width(LINE_PX),
             ))?;
             if !s.label.is_empty() {
@@ -682,14 +763,14 @@ impl Figure for Trajectory3dFigure<'_> {
             }
             for piece in pieces.iter().skip(1) {
                 chart.draw_series(LineSeries::new(
-                    piece.iter().copied().map(map),
+                    piece.iter().copied().map(to_chart),
                     c.stroke_width(LINE_PX),
                 ))?;
             }
             let dots = pieces
                 .iter()
                 .filter(|p| p.len() == 1)
-                .map(|p| Circle::new(map(p[0]), 3, c.filled()));
+                .map(|p| Circle::new(to_chart(p[0]), 3, c.filled()));
             chart.draw_series(dots)?;
         }
         if all().next().is_none() {
@@ -699,6 +780,29 @@ impl Figure for Trajectory3dFigure<'_> {
             draw_legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         }
         Ok(())
+    }
+}
+
+/// A tick value: the shortest decimal (up to 10 places) with at least one place ("1.0", "0.05", as plotters writes
+/// its own), or scientific notation ("1e300", "2.5e-5") for very large or very small magnitudes, which would
+/// otherwise not fit beside the axis.
+fn tick_text(v: f64) -> String {
+    let a = v.abs();
+    if a < 1e-10 * (1.0 + a) {
+        return "0.0".to_string();
+    }
+    if !(1e-4..1e6).contains(&a) {
+        let text = format!("{v:.6e}");
+        let (mantissa, exponent) = text.split_once('e').unwrap_or((&text, "0"));
+        let mantissa = mantissa.trim_end_matches('0').trim_end_matches('.');
+        return format!("{mantissa}e{exponent}");
+    }
+    let text = format!("{v:.10}");
+    let text = text.trim_end_matches('0');
+    if text.ends_with('.') {
+        format!("{text}0")
+    } else {
+        text.to_string()
     }
 }
 
@@ -766,6 +870,7 @@ impl Figure for BoxplotFigure<'_> {
                 .axis_desc_style(font(LABEL_PX))
                 .x_labels(0)
                 .y_labels(8)
+                .y_label_formatter(&|v| tick_text(*v))
                 .y_desc(self.y_label)
                 .draw()?;
         }
@@ -894,6 +999,7 @@ impl Figure for StackedBarsFigure<'_> {
                 .axis_desc_style(font(LABEL_PX))
                 .x_labels(0)
                 .y_labels(8)
+                .y_label_formatter(&|v| tick_text(*v))
                 .y_desc(self.y_label)
                 .draw()?;
         }
@@ -963,5 +1069,47 @@ impl Figure for StackedBarsFigure<'_> {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tick_texts_are_short() {
+        assert_eq!(tick_text(1.0), "1.0");
+        assert_eq!(tick_text(0.05), "0.05");
+        assert_eq!(tick_text(0.1 + 0.2), "0.3");
+        assert_eq!(tick_text(-0.0), "0.0");
+        assert_eq!(tick_text(1e-17), "0.0");
+        assert_eq!(tick_text(-2.5e-5), "-2.5e-5");
+        assert_eq!(tick_text(1e300), "1e300");
+        assert_eq!(tick_text(250000.0), "250000.0");
+    }
+
+    #[test]
+    fn axis_ranges_have_a_margin_and_are_never_empty() {
+        assert_eq!(axis_range(None), 0.0..1.0);
+        let r = axis_range(Some((0.0, 10.0)));
+        assert!((r.start + 0.5).abs() < 1e-12 && (r.end - 10.5).abs() < 1e-12);
+        let r = axis_range(Some((2.0, 2.0)));
+        assert!(r.start < 2.0 && r.end > 2.0);
+        let r = axis_range(Some((0.0, 0.0)));
+        assert!(r.start < 0.0 && r.end > 0.0);
+        let r = axis_range(Some((-1e300, 1e300)));
+        assert!(r.start.is_finite() && r.end.is_finite() && r.start < r.end);
+    }
+
+    #[test]
+    fn quartiles_interpolate_like_numpy() {
+        let v = [1.0, 2.0, 3.0, 4.0, 5.0];
+        assert_eq!(
+            (quantile(&v, 0.25), quantile(&v, 0.5), quantile(&v, 0.75)),
+            (2.0, 3.0, 4.0)
+        );
+        let v = [1.0, 2.0, 3.0, 4.0];
+        assert_eq!((quantile(&v, 0.25), quantile(&v, 0.5)), (1.75, 2.5));
+        assert_eq!(quantile(&[7.0], 0.75), 7.0);
     }
 }

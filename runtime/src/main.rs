@@ -387,10 +387,20 @@ fn main() -> ExitCode {
                     file.display(),
                     b.ticks,
                     b.repeats,
-                    if b.world { ", simulated world included in `tick`" } else { "" }
+                    if b.world {
+                        ", simulated world included in `tick`"
+                    } else {
+                        ""
+                    }
                 );
-                println!("tick:    median {:.3} µs, p99 {:.3} µs", b.tick_us.0, b.tick_us.1);
-                println!("diagram: median {:.3} µs, p99 {:.3} µs (output + update phases)", b.plan_us.0, b.plan_us.1);
+                println!(
+                    "tick:    median {:.3} µs, p99 {:.3} µs",
+                    b.tick_us.0, b.tick_us.1
+                );
+                println!(
+                    "diagram: median {:.3} µs, p99 {:.3} µs (output + update phases)",
+                    b.plan_us.0, b.plan_us.1
+                );
                 ExitCode::SUCCESS
             }
             Err(e) => {

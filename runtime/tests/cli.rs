@@ -229,8 +229,14 @@ fn bench_prints_median_and_p99() {
         .filter(|v: &f64| v.fract() != 0.0)
         .collect();
     assert_eq!(nums.len(), 4, "{out}");
-    assert!(nums[0] > 0.0 && nums[0] <= nums[1] && nums[2] > 0.0 && nums[2] <= nums[3], "{out}");
-    assert!(nums[2] <= nums[0], "the diagram's part cannot exceed the whole tick: {out}");
+    assert!(
+        nums[0] > 0.0 && nums[0] <= nums[1] && nums[2] > 0.0 && nums[2] <= nums[3],
+        "{out}"
+    );
+    assert!(
+        nums[2] <= nums[0],
+        "the diagram's part cannot exceed the whole tick: {out}"
+    );
     let (code, _, err) = ctrlgraph(&["bench", "graphs/standalone/nope.ron"]);
     assert_eq!(code, 1);
     assert!(err.contains("nope.ron"), "{err}");
