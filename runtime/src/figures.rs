@@ -824,10 +824,36 @@ fn category_labels<DB: DrawingBackend>(
     names: impl Iterator<Item = String>,
     y_bottom: f64,
 ) -> DrawResult<DB> {
-    let style = font(LABEL_PX).pos(Pos::new(HPos::Center, VPos::Top));
-    for (i, name) in names.enumerate() {
+    // Labels may have several lines (`"RLQR\nA1+2"`); with many categories the font shrinks until the widest line
+    // fits its slot, so neighbouring labels never overlap.
+    let names: Vec<String> = names.collect();
+    let slot = if names.len() > 1 {
+        let (a, _) = chart.backend_coord(&(0.0, y_bottom));
+        let (b, _) = chart.backend_coord(&(1.0, y_bottom));
+        (b - a).abs() - 6
+    } else {
+        i32::MAX
+    };
+    let mut px_size = LABEL_PX;
+    while px_size > 11.0 {
+        let probe = font(px_size);
+        let widest = names
+            .iter()
+            .flat_map(|n| n.lines())
+            .map(|l| root.estimate_text_size(l, &probe).map(|(w, _)| w as i32))
+            .try_fold(0, |m, w| w.map(|w| m.max(w)))?;
+        if widest <= slot {
+            break;
+        }
+        px_size -= 1.0;
+    }
+    let style = font(px_size).pos(Pos::new(HPos::Center, VPos::Top));
+    let line_h = (px_size * 1.25) as i32;
+    for (i, name) in names.iter().enumerate() {
         let (px, py) = chart.backend_coord(&(i as f64, y_bottom));
-        root.draw_text(&name, &style, (px, py + 12))?;
+        for (k, line) in name.lines().enumerate() {
+            root.draw_text(line, &style, (px, py + 12 + k as i32 * line_h))?;
+        }
     }
     Ok(())
 }

@@ -63,6 +63,17 @@ const ARCH_NAMES: &[(&str, &str)] = &[
     ("arch12", "Architecture 1+2"),
 ];
 
+/// Two-line box plot labels need short architecture names.
+fn short_arch(a: &str) -> &str {
+    match a {
+        "standalone" => "alone",
+        "arch1" => "A1",
+        "arch2" => "A2",
+        "arch12" => "A1+2",
+        other => other,
+    }
+}
+
 fn arch_title(a: &str) -> String {
     ARCH_NAMES
         .iter()
@@ -663,7 +674,7 @@ fn draw(v: &View, out: &Path) -> Result<Vec<(String, PathBuf)>, String> {
                     .enumerate()
                     .map(|(i, cfg)| {
                         (
-                            format!("{} {}", cfg.controller, cfg.arch),
+                            format!("{}\n{}", cfg.controller, short_arch(&cfg.arch)),
                             v.res.cells[i][0]
                                 .per_run
                                 .iter()
