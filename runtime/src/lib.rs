@@ -11,6 +11,7 @@ pub mod experiment;
 pub mod figures;
 pub mod metrics;
 pub mod nn;
+pub mod realtime;
 pub mod replay;
 pub mod report;
 pub mod run;

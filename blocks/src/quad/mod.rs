@@ -1,9 +1,10 @@
 //! Quadrotor family: the Bebop 2 model math ([`model`]), the simulated world ([`world`]), and the blocks that
-//! expose them in a diagram (`CircleTrajectory`, `BebopPlant`, `WindGusts`).
+//! expose them in a diagram (`CircleTrajectory`, `BebopPlant`, `WindGusts`, `VelocityEstimator`).
 
 pub mod bebop_plant;
 pub mod circle_trajectory;
 pub mod model;
+pub mod velocity;
 pub mod wind_gusts;
 pub mod world;
 
@@ -14,6 +15,7 @@ pub fn register(r: &mut Registry) {
     circle_trajectory::register(r);
     bebop_plant::register(r);
     wind_gusts::register(r);
+    velocity::register(r);
 }
 
 /// Checks that parameter `name` has exactly `N` entries and copies it; records an error (and returns zeros)

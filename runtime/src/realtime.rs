@@ -1,0 +1,542 @@
+//! Real-time flight: a diagram ticked by the monotonic clock at its period against a real vehicle link (the ROS 1
+//! adapter, [`crate::ros1`], or a test double), with the safety state machine of docs/adapters.md:
+//!
+//! ```text
+//! WaitPose ──first pose──▶ Takeoff ──takeoff_s──▶ Flying ──duration──▶ Landing ──land_s──▶ Done (exit 0)
+//!                                                    │
+//!        pose stale > pose_timeout_s, non-finite pose or signal in the plan, link (master) lost
+//!                                                    ▼
+//!                                     Failsafe: ν = 0 for hold_s ──▶ Landing ──▶ Done (exit ≠ 0)
+//! SIGINT / SIGTERM (any state): ν = 0, land at once, flush the log ──▶ Done (exit ≠ 0)
+//! ```
+//!
+//! The link's receive side (pose) is written by another thread into a [`Latest`] seqlock, so a tick reads it
+//! without a lock and without allocating. Velocity comes from the link when it has one, from a
+//! [`VelocityFilter`] on the pose otherwise. The log is written as the run goes and flushed every second, so a
+//! crash loses at most the last second; `summary.json` holds latency, jitter and missed deadlines.
+
+use crate::metrics::Metrics;
+use ctrlgraph_blocks::quad::velocity::VelocityFilter;
+use ctrlgraph_core::{Plan, Slot};
+use serde::Deserialize;
+use serde_json::{json, Value};
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// A single-writer, many-reader latest value of `N` floats plus its receive time, without locks: the writer bumps
+/// a sequence number to odd, stores, bumps it to even; a reader retries while the number is odd or changed.
+pub struct Latest<const N: usize> {
+    seq: AtomicU64,
+    vals: [AtomicU64; N],
+    /// Nanoseconds since `epoch` of the last write, 0 before the first.
+    stamp: AtomicU64,
+    epoch: Instant,
+}
+
+impl<const N: usize> Latest<N> {
+    /// An empty slot; times are measured from `epoch`.
+    pub fn new(epoch: Instant) -> Self {
+        Latest {
+            seq: AtomicU64::new(0),
+            vals: std::array::from_fn(|_| AtomicU64::new(0)),
+            stamp: AtomicU64::new(0),
+            epoch,
+        }
+    }
+
+    /// Stores a new value, received now. Only one thread may write.
+    pub fn write(&self, v: [f64; N]) {
+        let s = self.seq.load(Ordering::Relaxed);
+        self.seq.store(s + 1, Ordering::Release);
+        std::sync::atomic::fence(Ordering::Release);
+        for (a, x) in self.vals.iter().zip(v) {
+            a.store(x.to_bits(), Ordering::Relaxed);
+        }
+        let ns = self.epoch.elapsed().as_nanos().max(1) as u64;
+        self.stamp.store(ns, Ordering::Relaxed);
+        self.seq.store(s + 2, Ordering::Release);
+    }
+
+    /// The latest value and when it was received, or `None` before the first write.
+    pub fn read(&self) -> Option<([f64; N], Instant)> {
+        loop {
+            let s0 = self.seq.load(Ordering::Acquire);
+            if s0 % 2 == 1 {
+                std::hint::spin_loop();
+                continue;
+            }
+            let v: [f64; N] =
+                std::array::from_fn(|i| f64::from_bits(self.vals[i].load(Ordering::Relaxed)));
+            let ns = self.stamp.load(Ordering::Relaxed);
+            std::sync::atomic::fence(Ordering::Acquire);
+            if self.seq.load(Ordering::Relaxed) == s0 {
+                return (ns > 0).then(|| (v, self.epoch + Duration::from_nanos(ns)));
+            }
+        }
+    }
+}
+
+/// What a vehicle link offers the real-time loop.
+pub trait Link {
+    /// The latest pose [x, y, z, ψ] and its receive time.
+    fn pose(&self) -> Option<([f64; 4], Instant)>;
+    /// The latest velocity, when the link measures one (otherwise it is estimated from the pose).
+    fn velocity(&self) -> Option<[f64; 4]> {
+        None
+    }
+    /// Sends a velocity command ν (already saturated to [−1, 1]).
+    fn send_cmd(&mut self, nu: [f64; 4]);
+    /// Asks the vehicle to take off.
+    fn takeoff(&mut self);
+    /// Asks the vehicle to land.
+    fn land(&mut self);
+    /// `Err(why)` once the link is lost (e.g. the ROS master died).
+    fn health(&self) -> Result<(), String>;
+    /// One line for the summary.
+    fn describe(&self) -> String;
+}
+
+/// Timing and safety settings (part of the adapter RON file, docs/adapters.md).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Safety {
+    /// A pose older than this is stale: failsafe (s).
+    pub pose_timeout_s: f64,
+    /// How long to wait for the first pose before giving up (s).
+    pub first_pose_timeout_s: f64,
+    /// Time between takeoff and the first control tick (s).
+    pub takeoff_s: f64,
+    /// Zero command held in failsafe before landing (s).
+    pub hold_s: f64,
+    /// Zero command after the land request, before exiting (s).
+    pub land_s: f64,
+    /// Low-pass time constant of the velocity estimate (s).
+    pub velocity_tau_s: f64,
+}
+
+impl Default for Safety {
+    fn default() -> Self {
+        Safety {
+            pose_timeout_s: 0.05,
+            first_pose_timeout_s: 5.0,
+            takeoff_s: 3.0,
+            hold_s: 2.0,
+            land_s: 1.0,
+            velocity_tau_s: 0.03,
+        }
+    }
+}
+
+/// The states of docs/adapters.md.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum State {
+    /// Waiting for the first pose.
+    WaitPose,
+    /// Took off, waiting `takeoff_s`.
+    Takeoff,
+    /// The diagram is in control.
+    Flying,
+    /// Zero command, then land.
+    Failsafe,
+    /// Land requested, zero command.
+    Landing,
+}
+
+impl State {
+    fn code(self) -> u8 {
+        self as u8
+    }
+    fn name(self) -> &'static str {
+        match self {
+            State::WaitPose => "wait_pose",
+            State::Takeoff => "takeoff",
+            State::Flying => "flying",
+            State::Failsafe => "failsafe",
+            State::Landing => "landing",
+        }
+    }
+}
+
+/// How a flight ended.
+#[derive(Debug)]
+pub struct FlightReport {
+    /// `summary.json`.
+    pub summary: Value,
+    /// Why the flight left `Flying` early, if it did.
+    pub failsafe: Option<String>,
+    /// Interrupted by a signal.
+    pub interrupted: bool,
+    /// The output folder.
+    pub out_dir: PathBuf,
+}
+
+struct LogWriter {
+    w: BufWriter<std::fs::File>,
+    offsets: Vec<usize>,
+    last_flush: Instant,
+}
+
+impl LogWriter {
+    fn create(path: &Path, plan: &Plan) -> Result<LogWriter, String> {
+        let f = std::fs::File::create(path)
+            .map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+        let mut w = BufWriter::with_capacity(1 << 16, f);
+        let mut header = String::from(
+            "t,wall_s,state,pose_age_s,sent.cmd[0],sent.cmd[1],sent.cmd[2],sent.cmd[3]",
+        );
+        let mut offsets = vec![];
+        for p in plan.probes() {
+            for c in &p.columns {
+                header.push(',');
+                header.push_str(&c.name);
+                offsets.push(c.offset);
+            }
+        }
+        writeln!(w, "{header}").map_err(|e| e.to_string())?;
+        Ok(LogWriter {
+            w,
+            offsets,
+            last_flush: Instant::now(),
+        })
+    }
+
+    fn row(
+        &mut self,
+        t: f64,
+        wall: f64,
+        state: State,
+        age: f64,
+        cmd: [f64; 4],
+        plan: &Plan,
+    ) -> std::io::Result<()> {
+        write!(
+            self.w,
+            "{t},{wall},{},{age},{},{},{},{}",
+            state.code(),
+            cmd[0],
+            cmd[1],
+            cmd[2],
+            cmd[3]
+        )?;
+        let buf = plan.buffer();
+        for &o in &self.offsets {
+            write!(self.w, ",{}", buf[o])?;
+        }
+        writeln!(self.w)?;
+        // At most the last second is lost if the process dies.
+        if self.last_flush.elapsed() >= Duration::from_secs(1) {
+            self.w.flush()?;
+            self.last_flush = Instant::now();
+        }
+        Ok(())
+    }
+}
+
+/// Where the diagram's `Io` block is.
+struct IoSlots {
+    pose: Slot,
+    vel: Option<Slot>,
+    cmd: Slot,
+}
+
+fn io_slots(plan: &Plan) -> Result<IoSlots, String> {
+    let io = match plan.io() {
+        [io] => io,
+        other => {
+            return Err(format!(
+                "a real-time flight needs exactly one `Io` block, the diagram has {}",
+                other.len()
+            ))
+        }
+    };
+    let find = |list: &[(String, Slot)], name: &str, len: usize| -> Result<Option<Slot>, String> {
+        match list.iter().find(|(n, _)| n == name) {
+            Some((_, s)) if s.len == len => Ok(Some(*s)),
+            Some((_, s)) => Err(format!(
+                "`{}.{name}` has {} elements; the vehicle link gives {len}",
+                io.block, s.len
+            )),
+            None => Ok(None),
+        }
+    };
+    let pose = find(&io.outputs, "pose", 4)?.ok_or_else(|| {
+        format!(
+            "`{}` has no output `pose` [4] for the tracker's pose",
+            io.block
+        )
+    })?;
+    let vel = find(&io.outputs, "vel", 4)?;
+    let cmd = find(&io.inputs, "cmd", 4)?
+        .ok_or_else(|| format!("`{}` has no input `cmd` [4] for the command", io.block))?;
+    for (n, _) in &io.outputs {
+        if !["pose", "vel"].contains(&n.as_str()) {
+            return Err(format!(
+                "`{}.{n}`: a real vehicle cannot provide this signal (only `pose` and `vel`); \
+                 oracle diagrams (the true wind force) run in simulation only",
+                io.block
+            ));
+        }
+    }
+    Ok(IoSlots { pose, vel, cmd })
+}
+
+fn pct(v: &mut [f64], p: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v.get(((v.len() as f64 - 1.0) * p).round() as usize)
+        .copied()
+        .unwrap_or(0.0)
+}
+
+/// Flies `plan` through `link` for `duration` seconds of control, paced by the monotonic clock. `stop` is set by
+/// a signal handler (or a test) to interrupt. Writes `out/log.csv` as it goes and `out/summary.json` at the end.
+pub fn fly(
+    mut plan: Plan,
+    metrics_decl: &[ctrlgraph_core::diagram::KindDecl],
+    link: &mut dyn Link,
+    safety: &Safety,
+    duration: f64,
+    out: &Path,
+    stop: &AtomicBool,
+) -> Result<FlightReport, String> {
+    let io = io_slots(&plan)?;
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let period = plan.period();
+    let ticks = (duration / period).round() as usize;
+    let mut metrics = Metrics::new(metrics_decl, &plan, ticks)
+        .map_err(|d| ctrlgraph_core::Diagnostics(d).render(false))?;
+    let mut log = LogWriter::create(&out.join("log.csv"), &plan)?;
+    let mut vel = VelocityFilter::new(safety.velocity_tau_s);
+    let t_period = Duration::from_secs_f64(period);
+    let start = Instant::now();
+    let mut state = State::WaitPose;
+    let mut state_since = start;
+    let mut transitions: Vec<Value> = vec![json!({"t": 0.0, "state": state.name()})];
+    let mut failsafe: Option<String> = None;
+    let mut interrupted = false;
+    let mut late_ns: Vec<f64> = Vec::with_capacity(ticks + 1024);
+    let mut work_ns: Vec<f64> = Vec::with_capacity(ticks + 1024);
+    let mut missed = 0usize;
+    let mut flying_ticks = 0usize;
+    let mut last_pose_t: Option<Instant> = None;
+    let mut k: u64 = 0;
+    let mut finished = false;
+    let zero = [0.0; 4];
+    let io_err = |e: std::io::Error| format!("cannot write the log: {e}");
+    let set = |s: State, now: Instant, st: &mut State, since: &mut Instant, tr: &mut Vec<Value>| {
+        *st = s;
+        *since = now;
+        tr.push(json!({"t": (now - start).as_secs_f64(), "state": s.name()}));
+    };
+    loop {
+        let deadline = start + t_period * (k as u32);
+        let now = Instant::now();
+        if deadline > now {
+            let d = deadline - now;
+            // Sleep most of the wait, spin the last 200 µs: the kernel's wake-up is late by tens of µs.
+            if d > Duration::from_micros(300) {
+                std::thread::sleep(d - Duration::from_micros(200));
+            }
+            while Instant::now() < deadline {
+                std::hint::spin_loop();
+            }
+        }
+        let t0 = Instant::now();
+        late_ns.push((t0 - deadline).as_secs_f64() * 1e9);
+        let wall = (t0 - start).as_secs_f64();
+        if stop.load(Ordering::Relaxed) && !interrupted {
+            interrupted = true;
+            failsafe.get_or_insert_with(|| "interrupted by a signal".into());
+            link.send_cmd(zero);
+            link.land();
+            set(
+                State::Landing,
+                t0,
+                &mut state,
+                &mut state_since,
+                &mut transitions,
+            );
+        }
+        let pose = link.pose();
+        let age = pose.map_or(f64::INFINITY, |(_, at)| {
+            t0.saturating_duration_since(at).as_secs_f64()
+        });
+        let mut sent = zero;
+        match state {
+            State::WaitPose => {
+                if pose.is_some() {
+                    link.takeoff();
+                    set(
+                        State::Takeoff,
+                        t0,
+                        &mut state,
+                        &mut state_since,
+                        &mut transitions,
+                    );
+                } else if wall > safety.first_pose_timeout_s {
+                    return Err(format!(
+                        "no pose from the tracker within {} s ({}); is it publishing? (`rostopic hz` on the pose topic)",
+                        safety.first_pose_timeout_s,
+                        link.describe()
+                    ));
+                }
+            }
+            State::Takeoff => {
+                link.send_cmd(zero);
+                if (t0 - state_since).as_secs_f64() >= safety.takeoff_s {
+                    set(
+                        State::Flying,
+                        t0,
+                        &mut state,
+                        &mut state_since,
+                        &mut transitions,
+                    );
+                }
+            }
+            State::Flying => {
+                let reason = if let Err(e) = link.health() {
+                    Some(format!("vehicle link lost: {e}"))
+                } else {
+                    match pose {
+                        None => Some("no pose".to_string()),
+                        Some((q, _)) if age > safety.pose_timeout_s => Some(format!(
+                            "pose stale: last one {:.0} ms old (limit {:.0} ms), last value {q:?}",
+                            age * 1e3,
+                            safety.pose_timeout_s * 1e3
+                        )),
+                        Some((q, _)) if q.iter().any(|v| !v.is_finite()) => Some(format!(
+                            "non-finite pose from the tracker: {q:?} (tick {k})"
+                        )),
+                        Some((q, at)) => {
+                            plan.write(io.pose, &q);
+                            if let Some(vs) = io.vel {
+                                let v = match link.velocity() {
+                                    Some(v) => v,
+                                    None => {
+                                        // Difference against the previous *sample*, not the previous tick: the
+                                        // tracker's 100 Hz does not beat in step with the control period.
+                                        if last_pose_t != Some(at) {
+                                            let dt = last_pose_t
+                                                .map_or(period, |p| (at - p).as_secs_f64());
+                                            vel.push(&q, dt);
+                                            last_pose_t = Some(at);
+                                        }
+                                        vel.current()
+                                    }
+                                };
+                                plan.write(vs, &v);
+                            }
+                            plan.output_phase();
+                            match plan.check_finite() {
+                                Err(nf) => Some(format!("{nf}")),
+                                Ok(()) => {
+                                    let c = plan.read(io.cmd);
+                                    sent = [c[0], c[1], c[2], c[3]].map(|v| v.clamp(-1.0, 1.0));
+                                    link.send_cmd(sent);
+                                    metrics.record(&plan);
+                                    plan.update_phase();
+                                    flying_ticks += 1;
+                                    None
+                                }
+                            }
+                        }
+                    }
+                };
+                if let Some(r) = reason {
+                    failsafe = Some(r);
+                    sent = zero;
+                    link.send_cmd(zero);
+                    set(
+                        State::Failsafe,
+                        t0,
+                        &mut state,
+                        &mut state_since,
+                        &mut transitions,
+                    );
+                } else if flying_ticks >= ticks {
+                    link.send_cmd(zero);
+                    link.land();
+                    set(
+                        State::Landing,
+                        t0,
+                        &mut state,
+                        &mut state_since,
+                        &mut transitions,
+                    );
+                }
+            }
+            State::Failsafe => {
+                link.send_cmd(zero);
+                if (t0 - state_since).as_secs_f64() >= safety.hold_s {
+                    link.land();
+                    set(
+                        State::Landing,
+                        t0,
+                        &mut state,
+                        &mut state_since,
+                        &mut transitions,
+                    );
+                }
+            }
+            State::Landing => {
+                link.send_cmd(zero);
+                finished = (t0 - state_since).as_secs_f64() >= safety.land_s;
+            }
+        }
+        log.row(plan.time(), wall, state, age, sent, &plan)
+            .map_err(io_err)?;
+        let done = Instant::now();
+        work_ns.push((done - t0).as_secs_f64() * 1e9);
+        if done > deadline + t_period {
+            missed += 1;
+        }
+        k += 1;
+        if finished {
+            break;
+        }
+    }
+    log.w.flush().map_err(io_err)?;
+    let ticks_run = late_ns.len();
+    let on_time = 100.0 * (ticks_run - missed) as f64 / ticks_run.max(1) as f64;
+    let m = metrics.finish_run();
+    let summary = json!({
+        "diagram": plan.name(),
+        "io": link.describe(),
+        "period_s": period,
+        "duration_s": duration,
+        "control_ticks": flying_ticks,
+        "ticks": ticks_run,
+        "failsafe": failsafe,
+        "interrupted": interrupted,
+        "states": transitions,
+        "timing": {
+            "start_late_us": {"p50": pct(&mut late_ns, 0.5) / 1e3, "p99": pct(&mut late_ns, 0.99) / 1e3, "max": pct(&mut late_ns, 1.0) / 1e3},
+            "tick_work_us": {"p50": pct(&mut work_ns, 0.5) / 1e3, "p99": pct(&mut work_ns, 0.99) / 1e3, "max": pct(&mut work_ns, 1.0) / 1e3},
+            "missed_deadlines": missed,
+            "on_time_pct": on_time,
+        },
+        "metrics": Value::Object(m),
+        "safety": {
+            "pose_timeout_s": safety.pose_timeout_s, "hold_s": safety.hold_s, "takeoff_s": safety.takeoff_s,
+            "land_s": safety.land_s, "velocity_tau_s": safety.velocity_tau_s,
+        },
+    });
+    std::fs::write(
+        out.join("summary.json"),
+        serde_json::to_string_pretty(&summary).expect("json") + "\n",
+    )
+    .map_err(|e| format!("cannot write summary.json: {e}"))?;
+    Ok(FlightReport {
+        summary,
+        failsafe,
+        interrupted,
+        out_dir: out.to_path_buf(),
+    })
+}
+
+/// A stop flag shared with a signal handler.
+pub fn stop_flag() -> Arc<AtomicBool> {
+    Arc::new(AtomicBool::new(false))
+}
