@@ -14,6 +14,8 @@ pub mod nn;
 pub mod realtime;
 pub mod replay;
 pub mod report;
+#[cfg(feature = "ros1")]
+pub mod ros1;
 pub mod run;
 pub mod scenario;
 pub mod sweep;

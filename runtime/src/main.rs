@@ -55,8 +55,14 @@ enum Cmd {
         no_log: bool,
         /// The world: `sim` (the simulated Bebop of the scenario, default) or `replay:DIR` (open loop, fed from the
         /// pose stream of a recorded run's DIR/log.csv; writes the new commands beside the recorded ones).
-        #[arg(long, default_value = "sim", value_name = "sim|replay:DIR")]
+        #[arg(long, default_value = "sim", value_name = "sim|replay:DIR|ros1")]
         io: String,
+        /// With `--io ros1`: the ROS master URI (default: the adapter file's, then ROS_MASTER_URI).
+        #[arg(long)]
+        master: Option<String>,
+        /// With `--io ros1`: adapter file (topics, watchdog and failsafe timings; docs/adapters.md).
+        #[arg(long)]
+        adapter: Option<PathBuf>,
     },
     /// Print the diagram as Graphviz DOT (subsystems as clusters): `ctrlgraph dot f.ron | dot -Tsvg > f.svg`.
     Dot {
@@ -177,6 +183,60 @@ enum DatasetCmd {
     },
 }
 
+#[cfg(feature = "ros1")]
+fn ros1(
+    file: &std::path::Path,
+    sets: Vec<String>,
+    duration: Option<f64>,
+    out: Option<PathBuf>,
+    master: Option<String>,
+    adapter: Option<PathBuf>,
+) -> ExitCode {
+    let name = file
+        .file_stem()
+        .map_or("flight".into(), |s| s.to_string_lossy().into_owned());
+    let r = ctrlgraph::ros1::Ros1Run {
+        file: file.to_path_buf(),
+        sets,
+        // Two laps of the circle, as in simulation.
+        duration: duration.unwrap_or(4.0 * std::f64::consts::PI / 0.5),
+        out: out.unwrap_or_else(|| PathBuf::from("runs").join(format!("{name}-ros1"))),
+        master,
+        adapter,
+    };
+    match ctrlgraph::ros1::run(&r) {
+        Ok((code, line)) => {
+            // The result line on stdout, the failsafe or interruption (if any) on stderr.
+            let mut parts = line.splitn(2, '\n');
+            println!("{}", parts.next().unwrap_or(""));
+            if let Some(rest) = parts.next() {
+                eprintln!("{rest}");
+            }
+            ExitCode::from(code as u8)
+        }
+        Err(e) => {
+            eprintln!("{e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+#[cfg(not(feature = "ros1"))]
+fn ros1(
+    _: &std::path::Path,
+    _: Vec<String>,
+    _: Option<f64>,
+    _: Option<PathBuf>,
+    _: Option<String>,
+    _: Option<PathBuf>,
+) -> ExitCode {
+    eprintln!(
+        "error[no-ros1]: this ctrlgraph was built without ROS 1 support\n  hint: rebuild with the `ros1` feature: \
+         cargo run --release --features ros1 -- run FILE --io ros1 (docs/adapters.md)"
+    );
+    ExitCode::from(2)
+}
+
 fn color() -> bool {
     std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none()
 }
@@ -232,7 +292,12 @@ fn main() -> ExitCode {
             out,
             no_log,
             io,
+            master,
+            adapter,
         } => {
+            if io == "ros1" {
+                return ros1(&file, sets, duration, out, master, adapter);
+            }
             let opts = RunOptions {
                 file,
                 scenario,

@@ -1,0 +1,422 @@
+//! `--io ros1` end to end, through real ROS 1 topics: a `rosmaster` on a free loopback port, the simulated Bebop
+//! node `tests/ros/sim_bebop.py` (rospy; tracker + bebop_autonomy stand-in) and the `ctrlgraph` binary built with
+//! the `ros1` feature. Each test asserts the command stream the node logged.
+//!
+//! Needs the Debian ROS 1 packages (`.ci/run` installs them) and runs only when `CTRLGRAPH_ROS_TESTS=1`:
+//!
+//! ```sh
+//! CTRLGRAPH_ROS_TESTS=1 cargo test -p ctrlgraph --test ros1
+//! ```
+//!
+//! Without the variable every test returns at once and says so on stderr (a machine without ROS cannot run them).
+#![cfg(feature = "ros1")]
+
+use std::collections::HashMap;
+use std::net::TcpListener;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn enabled() -> bool {
+    let on = std::env::var("CTRLGRAPH_ROS_TESTS").is_ok_and(|v| v == "1");
+    if !on {
+        eprintln!("skipped: set CTRLGRAPH_ROS_TESTS=1 (and install the ROS 1 packages, see tests/ros/README.md)");
+    }
+    on
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("ctrlgraph-ros-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Kills the child on drop, so a failing test leaves no process behind.
+struct Proc(Child);
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn signal(p: &Child, sig: &str) {
+    let _ = Command::new("kill")
+        .args([sig, &p.id().to_string()])
+        .status();
+}
+
+struct Rig {
+    uri: String,
+    master: Option<Proc>,
+    node: Proc,
+    node_log: PathBuf,
+    dir: PathBuf,
+}
+
+fn ros_env(c: &mut Command, uri: &str) {
+    c.env("ROS_MASTER_URI", uri)
+        .env("ROS_IP", "127.0.0.1")
+        .env_remove("ROS_HOSTNAME")
+        .env(
+            "ROS_LOG_DIR",
+            std::env::temp_dir().join("ctrlgraph-ros-logs"),
+        );
+}
+
+/// A master on a free port and the simulated Bebop with `node_args`.
+fn rig(name: &str, node_args: &[&str]) -> Rig {
+    let dir = tmp(name);
+    let port = free_port();
+    let uri = format!("http://127.0.0.1:{port}");
+    let mut m = Command::new("rosmaster");
+    m.args(["--core", "-p", &port.to_string()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null());
+    ros_env(&mut m, &uri);
+    let master = Proc(
+        m.spawn()
+            .expect("rosmaster (apt-get install python3-rosmaster)"),
+    );
+    let t0 = Instant::now();
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "rosmaster did not start"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let node_log = dir.join("node.csv");
+    let mut n = Command::new("/usr/bin/python3");
+    n.arg(root().join("tests/ros/sim_bebop.py"))
+        .args(["--log", node_log.to_str().unwrap(), "--gusts", "s10"])
+        .args(node_args)
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(dir.join("node.err")).unwrap());
+    ros_env(&mut n, &uri);
+    let node = Proc(n.spawn().expect("sim_bebop.py"));
+    Rig {
+        uri,
+        master: Some(master),
+        node,
+        node_log,
+        dir,
+    }
+}
+
+fn adapter_file(dir: &Path) -> PathBuf {
+    let p = dir.join("adapter.ron");
+    std::fs::write(
+        &p,
+        "Ros1Config(safety: (takeoff_s: 0.2, hold_s: 0.5, land_s: 0.5, pose_timeout_s: 0.05))",
+    )
+    .unwrap();
+    p
+}
+
+fn ctrlgraph(r: &Rig, diagram: &str, duration: f64) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_ctrlgraph"));
+    c.current_dir(root())
+        .args(["run", diagram, "--io", "ros1", "--master", &r.uri])
+        .args(["--adapter", adapter_file(&r.dir).to_str().unwrap()])
+        .args([
+            "--duration",
+            &duration.to_string(),
+            "--out",
+            r.dir.join("out").to_str().unwrap(),
+        ]);
+    ros_env(&mut c, &r.uri);
+    c
+}
+
+fn finish(mut r: Rig) -> Vec<HashMap<String, String>> {
+    signal(&r.node.0, "-TERM");
+    let t0 = Instant::now();
+    while r.node.0.try_wait().unwrap().is_none() && t0.elapsed() < Duration::from_secs(5) {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    drop(r.master.take());
+    let text = std::fs::read_to_string(&r.node_log).unwrap_or_default();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .unwrap_or("")
+        .split(',')
+        .map(String::from)
+        .collect();
+    lines
+        .map(|l| {
+            header
+                .iter()
+                .cloned()
+                .zip(l.split(',').map(String::from))
+                .collect()
+        })
+        .collect()
+}
+
+fn f(r: &HashMap<String, String>, k: &str) -> f64 {
+    r.get(k).and_then(|v| v.parse().ok()).unwrap_or(f64::NAN)
+}
+
+fn events<'a>(log: &'a [HashMap<String, String>], e: &str) -> Vec<&'a HashMap<String, String>> {
+    log.iter()
+        .filter(|r| r.get("event").is_some_and(|x| x == e))
+        .collect()
+}
+
+fn is_zero(r: &HashMap<String, String>) -> bool {
+    ["nu_x", "nu_y", "nu_z", "nu_psi"]
+        .iter()
+        .all(|k| f(r, k) == 0.0)
+}
+
+fn show(o: &Output) -> String {
+    format!(
+        "status {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+#[test]
+fn flies_rlqr_like_the_simulated_adapter() {
+    if !enabled() {
+        return;
+    }
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let r = rig("e2e", &[]);
+    let o = ctrlgraph(&r, "graphs/standalone/rlqr.ron", 20.0)
+        .output()
+        .unwrap();
+    let out = r.dir.join("out");
+    let log = finish(r);
+    assert!(o.status.success(), "{}", show(&o));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let mae = s["metrics"]["mae_m"].as_f64().unwrap();
+    let on_time = s["timing"]["on_time_pct"].as_f64().unwrap();
+    // The simulated adapter on the same gust profile (S10 gusts, no turbulence: the `gusts` scenario), 20 s.
+    let sim = ctrlgraph::run::run(&ctrlgraph::run::RunOptions {
+        file: root().join("graphs/standalone/rlqr.ron"),
+        scenario: Some("gusts".into()),
+        duration: Some(20.0),
+        runs: 1,
+        out: Some(tmp("e2e-sim")),
+        ..Default::default()
+    })
+    .unwrap();
+    let sim_mae = sim.summary["metrics"]["mae_m"].as_f64().unwrap();
+    eprintln!("ROS 1: MAE {mae:.4} m (simulated adapter {sim_mae:.4} m), {on_time:.2} % on time, timing {}", s["timing"]);
+    assert!(
+        (mae - sim_mae).abs() <= 0.3 * sim_mae,
+        "ROS MAE {mae} vs simulated {sim_mae}"
+    );
+    assert!(on_time >= 99.0, "{on_time} % of ticks on time");
+    assert_eq!(events(&log, "takeoff").len(), 1);
+    assert!(!events(&log, "land").is_empty());
+    assert!(
+        events(&log, "cmd").len() >= 1990,
+        "{} commands received",
+        events(&log, "cmd").len()
+    );
+}
+
+#[test]
+fn tracker_loss_zeroes_within_100_ms_and_lands_after_the_hold() {
+    if !enabled() {
+        return;
+    }
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let r = rig("tracker", &["--stop-pose-after", "4"]);
+    let o = ctrlgraph(&r, "graphs/standalone/rlqr.ron", 20.0)
+        .output()
+        .unwrap();
+    let log = finish(r);
+    assert_eq!(o.status.code(), Some(3), "{}", show(&o));
+    assert!(show(&o).contains("pose stale"), "{}", show(&o));
+    let stop = f(events(&log, "pose_stop")[0], "t");
+    let cmds = events(&log, "cmd");
+    let first_zero = cmds
+        .iter()
+        .find(|c| f(c, "t") > stop && is_zero(c))
+        .map(|c| f(c, "t"))
+        .expect("a zero command");
+    assert!(
+        first_zero - stop <= 0.100,
+        "zero {:.0} ms after the tracker stopped",
+        (first_zero - stop) * 1e3
+    );
+    assert!(cmds
+        .iter()
+        .filter(|c| f(c, "t") >= first_zero)
+        .all(|c| is_zero(c)));
+    let land = f(events(&log, "land")[0], "t");
+    assert!(
+        (land - first_zero - 0.5).abs() < 0.15,
+        "land {:.2} s after the failsafe (hold 0.5 s)",
+        land - first_zero
+    );
+}
+
+#[test]
+fn nan_pose_is_a_failsafe() {
+    if !enabled() {
+        return;
+    }
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let r = rig("nan", &["--nan-after", "4"]);
+    let o = ctrlgraph(&r, "graphs/standalone/pid.ron", 20.0)
+        .output()
+        .unwrap();
+    let log = finish(r);
+    assert_eq!(o.status.code(), Some(3), "{}", show(&o));
+    assert!(show(&o).contains("non-finite pose"), "{}", show(&o));
+    assert!(!events(&log, "land").is_empty());
+    assert!(events(&log, "cmd")
+        .iter()
+        .all(|c| ["nu_x", "nu_y", "nu_z", "nu_psi"]
+            .iter()
+            .all(|k| f(c, k).is_finite())));
+}
+
+#[test]
+fn master_killed_is_a_failsafe_and_a_clean_exit() {
+    if !enabled() {
+        return;
+    }
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let mut r = rig("master", &[]);
+    let mut child = ctrlgraph(&r, "graphs/standalone/lqr.ron", 30.0)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(5));
+    let killed = Instant::now();
+    drop(r.master.take());
+    let t0 = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "ctrlgraph did not exit after the master died"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let exited = killed.elapsed();
+    let o = child.wait_with_output().unwrap();
+    let log = finish(r);
+    assert_eq!(o.status.code(), Some(3), "{}", show(&o));
+    assert!(show(&o).contains("master"), "{}", show(&o));
+    assert!(
+        exited < Duration::from_secs(5),
+        "exited {exited:?} after the master died"
+    );
+    // The commands that still reached the vehicle after the failsafe are zeros.
+    let cmds = events(&log, "cmd");
+    let last_nonzero = cmds
+        .iter()
+        .rev()
+        .find(|c| !is_zero(c))
+        .map(|c| f(c, "t"))
+        .unwrap_or(0.0);
+    assert!(
+        cmds.iter().filter(|c| f(c, "t") > last_nonzero).count() > 5,
+        "no zero commands after the master died"
+    );
+}
+
+#[test]
+fn sigint_zeroes_lands_and_keeps_the_log() {
+    if !enabled() {
+        return;
+    }
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let r = rig("sigint", &[]);
+    let child = ctrlgraph(&r, "graphs/standalone/rlqr.ron", 30.0)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(5));
+    signal(&child, "-INT");
+    let o = child.wait_with_output().unwrap();
+    let out = r.dir.join("out");
+    let log = finish(r);
+    assert_eq!(o.status.code(), Some(130), "{}", show(&o));
+    let land = events(&log, "land");
+    assert!(!land.is_empty(), "no land request after SIGINT");
+    let t_land = f(land[0], "t");
+    let cmds = events(&log, "cmd");
+    assert!(cmds
+        .iter()
+        .filter(|c| f(c, "t") > t_land)
+        .all(|c| is_zero(c)));
+    assert!(
+        cmds.iter()
+            .any(|c| is_zero(c) && (f(c, "t") - t_land).abs() < 0.05),
+        "no zero command with the land"
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["interrupted"].as_bool(), Some(true));
+    let rows = std::fs::read_to_string(out.join("log.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    assert_eq!(
+        rows as u64,
+        s["ticks"].as_u64().unwrap(),
+        "log rows vs ticks"
+    );
+}
+
+#[test]
+fn unreachable_master_is_a_clear_error_within_seconds() {
+    if !enabled() {
+        return;
+    }
+    let port = free_port();
+    let t0 = Instant::now();
+    let o = Command::new(env!("CARGO_BIN_EXE_ctrlgraph"))
+        .current_dir(root())
+        .args([
+            "run",
+            "graphs/standalone/rlqr.ron",
+            "--io",
+            "ros1",
+            "--master",
+            &format!("http://127.0.0.1:{port}"),
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        t0.elapsed() < Duration::from_secs(4),
+        "took {:?}",
+        t0.elapsed()
+    );
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("unreachable") && err.contains(&port.to_string()) && err.contains("roscore"),
+        "{err}"
+    );
+}
