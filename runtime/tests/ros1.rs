@@ -120,21 +120,31 @@ fn rig(name: &str, node_args: &[&str]) -> Rig {
     }
 }
 
-fn adapter_file(dir: &Path) -> PathBuf {
+/// The adapter file of a test. The default watchdog (50 ms) is what the tracker-loss test checks; the others use
+/// 250 ms, because on a loaded 2-core CI machine the Python node itself can pause for more than 50 ms, and those tests
+/// are about something else.
+fn adapter_file(dir: &Path, pose_timeout_s: f64) -> PathBuf {
     let p = dir.join("adapter.ron");
     std::fs::write(
         &p,
-        "Ros1Config(safety: (takeoff_s: 0.2, hold_s: 0.5, land_s: 0.5, pose_timeout_s: 0.05))",
+        format!("Ros1Config(safety: (takeoff_s: 0.2, hold_s: 0.5, land_s: 0.5, pose_timeout_s: {pose_timeout_s}))"),
     )
     .unwrap();
     p
 }
 
 fn ctrlgraph(r: &Rig, diagram: &str, duration: f64) -> Command {
+    ctrlgraph_with(r, diagram, duration, 0.25)
+}
+
+fn ctrlgraph_with(r: &Rig, diagram: &str, duration: f64, pose_timeout_s: f64) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_ctrlgraph"));
     c.current_dir(root())
         .args(["run", diagram, "--io", "ros1", "--master", &r.uri])
-        .args(["--adapter", adapter_file(&r.dir).to_str().unwrap()])
+        .args([
+            "--adapter",
+            adapter_file(&r.dir, pose_timeout_s).to_str().unwrap(),
+        ])
         .args([
             "--duration",
             &duration.to_string(),
@@ -246,7 +256,7 @@ fn tracker_loss_zeroes_within_100_ms_and_lands_after_the_hold() {
     }
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let r = rig("tracker", &["--stop-pose-after", "4"]);
-    let o = ctrlgraph(&r, "graphs/standalone/rlqr.ron", 20.0)
+    let o = ctrlgraph_with(&r, "graphs/standalone/rlqr.ron", 20.0, 0.05)
         .output()
         .unwrap();
     let log = finish(r);
