@@ -44,6 +44,8 @@ struct FakeVehicle {
     epoch: Instant,
     stop: Arc<AtomicBool>,
     world: Option<std::thread::JoinHandle<BebopWorld>>,
+    /// Keep every command (off for the soak, whose memory must stay flat).
+    keep_cmds: bool,
 }
 
 impl FakeVehicle {
@@ -93,6 +95,7 @@ impl FakeVehicle {
             epoch,
             stop,
             world: Some(world),
+            keep_cmds: true,
         }
     }
 
@@ -110,8 +113,10 @@ impl Link for FakeVehicle {
     }
     fn send_cmd(&mut self, nu: [f64; 4]) {
         self.cmd.write(nu);
-        let t = self.epoch.elapsed().as_secs_f64();
-        self.record.lock().unwrap().cmds.push((t, nu));
+        if self.keep_cmds {
+            let t = self.epoch.elapsed().as_secs_f64();
+            self.record.lock().unwrap().cmds.push((t, nu));
+        }
     }
     fn takeoff(&mut self) {
         self.phase.store(1, Ordering::Relaxed);
@@ -392,4 +397,67 @@ fn oracle_diagrams_are_refused_for_a_real_vehicle() {
     .unwrap_err();
     v.finish();
     assert!(e.contains("force") && e.contains("simulation only"), "{e}");
+}
+
+fn rss_kib() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmRSS:"))
+                .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse().ok()))
+        })
+        .unwrap_or(0)
+}
+
+/// Ten minutes of real-time flight (RLQR, gusts + turbulence): zero missed deadlines and flat memory. Not run by
+/// default (it takes 10 minutes); docs/adapters.md gives its last result:
+/// `cargo test --release -p ctrlgraph --test realtime soak -- --ignored --nocapture`.
+#[test]
+#[ignore = "10 minutes of real time"]
+fn soak_ten_minutes() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let l = load("graphs/standalone/rlqr.ron");
+    let mut v = FakeVehicle::start("gusts_turbulence", Fault::None);
+    v.keep_cmds = false;
+    let stop = Arc::new(AtomicBool::new(false));
+    let done = Arc::new(AtomicBool::new(false));
+    let d2 = done.clone();
+    let sampler = std::thread::spawn(move || {
+        let mut samples = vec![];
+        let t0 = Instant::now();
+        while !d2.load(Ordering::Relaxed) {
+            std::thread::sleep(Duration::from_secs(10));
+            samples.push((t0.elapsed().as_secs(), rss_kib()));
+        }
+        samples
+    });
+    let out = tmp("soak");
+    let r = fly(
+        l.plan,
+        &l.flat.metrics,
+        &mut v,
+        &quick_safety(),
+        600.0,
+        &out,
+        &stop,
+    )
+    .unwrap();
+    done.store(true, Ordering::Relaxed);
+    let samples = sampler.join().unwrap();
+    v.finish();
+    let t = &r.summary["timing"];
+    eprintln!(
+        "soak: {} ticks, timing {t}, MAE {}",
+        r.summary["ticks"], r.summary["metrics"]["mae_m"]
+    );
+    eprintln!("RSS (s, KiB): {samples:?}");
+    assert!(r.failsafe.is_none(), "{:?}", r.failsafe);
+    assert_eq!(t["missed_deadlines"].as_u64(), Some(0), "{t}");
+    let after_warmup = samples.iter().find(|(s, _)| *s >= 60).map(|x| x.1).unwrap();
+    let end = samples.last().unwrap().1;
+    assert!(
+        end <= after_warmup + 1024,
+        "RSS grew from {after_warmup} KiB at 1 min to {end} KiB"
+    );
 }
