@@ -18,6 +18,10 @@ pub struct BenchResult {
     pub tick_us: (f64, f64),
     /// Median and p99 of the diagram's part, µs.
     pub plan_us: (f64, f64),
+    /// Median and fastest whole episode ÷ ticks, µs: each repetition is run a second time with one clock reading
+    /// at each end (the per-tick clock readings above cost tens of nanoseconds, which matters for a sub-µs
+    /// diagram; this is also how the Python peers of bench/peers are timed).
+    pub episode_us: (f64, f64),
     /// Whether a simulated world was ticked too.
     pub world: bool,
 }
@@ -50,6 +54,7 @@ pub fn bench(
     let (ticks, repeats) = (ticks.max(1), repeats.max(1));
     let mut whole = Vec::with_capacity(ticks * repeats);
     let mut part = Vec::with_capacity(ticks * repeats);
+    let mut episode = Vec::with_capacity(repeats);
     for _ in 0..repeats {
         let mut plan = plan0.clone();
         let mut adapter = match &sc {
@@ -78,12 +83,33 @@ pub fn bench(
         }
         plan.check_finite()
             .map_err(|e| format!("{e}: the benchmark ran into a non-finite signal"))?;
+        let mut plan = plan0.clone();
+        let mut adapter = match &sc {
+            Some(s) => SimBebop::bind(&plan, s, 0).map_err(|d| d.to_string())?,
+            None => None,
+        };
+        let t0 = Instant::now();
+        for _ in 0..ticks {
+            if let Some(a) = adapter.as_mut() {
+                a.sense(&mut plan);
+            }
+            plan.output_phase();
+            if let Some(a) = adapter.as_mut() {
+                a.act(&plan);
+            }
+            plan.update_phase();
+        }
+        episode.push(t0.elapsed().as_secs_f64() * 1e6 / ticks as f64);
+        // Keeps the episode's work observable, so it cannot be optimised away.
+        plan.check_finite()
+            .map_err(|e| format!("{e}: the benchmark ran into a non-finite signal"))?;
     }
     Ok(BenchResult {
         ticks,
         repeats,
         tick_us: (pct(&mut whole, 0.5), pct(&mut whole, 0.99)),
         plan_us: (pct(&mut part, 0.5), pct(&mut part, 0.99)),
+        episode_us: (pct(&mut episode, 0.5), pct(&mut episode, 0.0)),
         world,
     })
 }

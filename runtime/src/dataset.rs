@@ -412,6 +412,8 @@ pub fn arch2(cfg: &Arch2Config) -> Result<Dataset, String> {
             description: String::new(),
             duration: cfg.duration,
             world: constant_force_world(f, beta),
+            faults: vec![],
+            safety: Default::default(),
         };
         let mut world = SimBebop::bind(&plan, &sc, cfg.seed)
             .map_err(|d| d.render(false))?

@@ -18,5 +18,6 @@ pub mod report;
 pub mod ros1;
 pub mod run;
 pub mod scenario;
+pub mod simflight;
 pub mod sweep;
 pub mod testing;

@@ -53,10 +53,20 @@ enum Cmd {
         /// Do not write log.csv.
         #[arg(long)]
         no_log: bool,
-        /// The world: `sim` (the simulated Bebop of the scenario, default) or `replay:DIR` (open loop, fed from the
-        /// pose stream of a recorded run's DIR/log.csv; writes the new commands beside the recorded ones).
-        #[arg(long, default_value = "sim", value_name = "sim|replay:DIR|ros1")]
+        /// The world: `sim` (the simulated Bebop of the scenario, default), `simflight` (the same Bebop flown
+        /// through the real-flight loop: takeoff, failsafe, landing, the scenario's faults; chosen by itself when
+        /// the scenario has faults), `replay:DIR` (open loop, fed from the pose stream of a recorded run's
+        /// DIR/log.csv) or `ros1` (a real Bebop 2).
+        #[arg(
+            long,
+            default_value = "sim",
+            value_name = "sim|simflight|replay:DIR|ros1"
+        )]
         io: String,
+        /// With `--io simflight`: pace the flight by the wall clock, as a real one (default: a virtual clock, as
+        /// fast as the CPU allows, same results).
+        #[arg(long)]
+        realtime: bool,
         /// With `--io ros1`: the ROS master URI (default: the adapter file's, then ROS_MASTER_URI).
         #[arg(long)]
         master: Option<String>,
@@ -132,6 +142,9 @@ enum Cmd {
         /// Scenario of the simulated world (diagrams with an `Io` block).
         #[arg(long)]
         scenario: Option<String>,
+        /// Print one JSON object instead of text (for scripts such as bench/peers/run.py).
+        #[arg(long)]
+        json: bool,
     },
     /// Join the output folders of `sweep --shard` runs into one results.csv, identical to an unsharded run.
     Merge {
@@ -237,6 +250,68 @@ fn ros1(
     ExitCode::from(2)
 }
 
+/// `--io simflight`, or `--io sim` with a scenario that has faults; `None` to go on with the plain simulation.
+#[allow(clippy::too_many_arguments)]
+fn simflight(
+    file: &std::path::Path,
+    scenario: &Option<String>,
+    seed: u64,
+    runs: u32,
+    duration: Option<f64>,
+    sets: &[String],
+    out: &Option<PathBuf>,
+    asked: bool,
+    realtime: bool,
+) -> Option<ExitCode> {
+    let name = scenario
+        .as_deref()
+        .unwrap_or(ctrlgraph::scenario::DEFAULT_SCENARIO);
+    let sc = match ctrlgraph::scenario::load(name, file) {
+        Ok(s) => s,
+        // The plain run reports a bad scenario with its full diagnostic.
+        Err(_) if !asked => return None,
+        Err(d) => {
+            eprint!("{}", ctrlgraph_core::Diagnostics(vec![d]).render(color()));
+            return Some(ExitCode::from(1));
+        }
+    };
+    if !asked && sc.faults.is_empty() {
+        return None;
+    }
+    if runs > 1 {
+        eprintln!("error: a simulated flight flies one seed\n  hint: drop `--runs`, or loop over `--seed`");
+        return Some(ExitCode::from(2));
+    }
+    let stem = file
+        .file_stem()
+        .map_or("flight".into(), |s| s.to_string_lossy().into_owned());
+    let r = ctrlgraph::simflight::SimFlightRun {
+        file: file.to_path_buf(),
+        sets: sets.to_vec(),
+        duration: duration.unwrap_or(sc.duration),
+        out: out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("runs").join(format!("{stem}-{}", sc.name))),
+        scenario: sc,
+        seed,
+        realtime,
+    };
+    Some(match ctrlgraph::simflight::run(&r) {
+        Ok((code, line)) => {
+            let mut parts = line.splitn(2, '\n');
+            println!("{}", parts.next().unwrap_or(""));
+            if let Some(rest) = parts.next() {
+                eprintln!("{rest}");
+            }
+            ExitCode::from(code as u8)
+        }
+        Err(e) => {
+            eprintln!("{e}");
+            ExitCode::from(1)
+        }
+    })
+}
+
 fn color() -> bool {
     std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none()
 }
@@ -292,11 +367,33 @@ fn main() -> ExitCode {
             out,
             no_log,
             io,
+            realtime,
             master,
             adapter,
         } => {
             if io == "ros1" {
                 return ros1(&file, sets, duration, out, master, adapter);
+            }
+            if realtime && io != "simflight" {
+                eprintln!(
+                    "error: `--realtime` paces a simulated flight\n  hint: add `--io simflight`"
+                );
+                return ExitCode::from(2);
+            }
+            if io == "sim" || io == "simflight" {
+                if let Some(code) = simflight(
+                    &file,
+                    &scenario,
+                    seed,
+                    runs,
+                    duration,
+                    &sets,
+                    &out,
+                    io == "simflight",
+                    realtime,
+                ) {
+                    return code;
+                }
             }
             let opts = RunOptions {
                 file,
@@ -322,7 +419,7 @@ fn main() -> ExitCode {
                 };
             }
             if io != "sim" {
-                eprintln!("error: unknown --io `{io}`\n  hint: use `sim` (default) or `replay:DIR` (a folder holding a recorded log.csv)");
+                eprintln!("error: unknown --io `{io}`\n  hint: use `sim` (default), `simflight`, `replay:DIR` (a folder holding a recorded log.csv) or `ros1`");
                 return ExitCode::from(2);
             }
             match ctrlgraph::run::run(&opts) {
@@ -445,7 +542,22 @@ fn main() -> ExitCode {
             ticks,
             repeats,
             scenario,
+            json,
         } => match ctrlgraph::bench::bench(&file, scenario.as_deref(), ticks, repeats) {
+            Ok(b) if json => {
+                let pair = |(a, b): (f64, f64), x: &str, y: &str| serde_json::json!({ x: a, y: b });
+                let v = serde_json::json!({
+                    "file": file.display().to_string(),
+                    "ticks": b.ticks,
+                    "repeats": b.repeats,
+                    "world": b.world,
+                    "tick_us": pair(b.tick_us, "median", "p99"),
+                    "diagram_us": pair(b.plan_us, "median", "p99"),
+                    "episode_us_per_tick": pair(b.episode_us, "median", "min"),
+                });
+                println!("{v}");
+                ExitCode::SUCCESS
+            }
             Ok(b) => {
                 println!(
                     "{}: {} ticks × {} runs, recording off{}",
@@ -465,6 +577,10 @@ fn main() -> ExitCode {
                 println!(
                     "diagram: median {:.3} µs, p99 {:.3} µs (output + update phases)",
                     b.plan_us.0, b.plan_us.1
+                );
+                println!(
+                    "episode: median {:.3} µs, min {:.3} µs per tick (whole episode timed as one, no per-tick clock)",
+                    b.episode_us.0, b.episode_us.1
                 );
                 ExitCode::SUCCESS
             }

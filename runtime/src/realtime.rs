@@ -4,7 +4,8 @@
 //! ```text
 //! WaitPose ──first pose──▶ Takeoff ──takeoff_s──▶ Flying ──duration──▶ Landing ──land_s──▶ Done (exit 0)
 //!                                                    │
-//!        pose stale > pose_timeout_s, non-finite pose or signal in the plan, link (master) lost
+//!        pose stale > pose_timeout_s, pose frozen > frozen_pose_s, non-finite pose or signal in the plan,
+//!        speed > max_speed_mps or distance from takeoff > max_distance_m (divergence), link (master) lost
 //!                                                    ▼
 //!                                     Failsafe: ν = 0 for hold_s ──▶ Landing ──▶ Done (exit ≠ 0)
 //! SIGINT / SIGTERM (any state): ν = 0, land at once, flush the log ──▶ Done (exit ≠ 0)
@@ -14,17 +15,72 @@
 //! without a lock and without allocating. Velocity comes from the link when it has one, from a
 //! [`VelocityFilter`] on the pose otherwise. The log is written as the run goes and flushed every second, so a
 //! crash loses at most the last second; `summary.json` holds latency, jitter and missed deadlines.
+//!
+//! The loop reads time from a [`Clock`]: the wall clock for a real flight, or a virtual clock that jumps to each
+//! deadline, so that the simulated flight of [`crate::simflight`] (faults injected into a simulated Bebop) runs
+//! the very same state machine deterministically and as fast as the CPU allows.
 
 use crate::metrics::Metrics;
 use ctrlgraph_blocks::quad::velocity::VelocityFilter;
 use ctrlgraph_core::{Plan, Slot};
 use serde::Deserialize;
 use serde_json::{json, Value};
+use std::cell::Cell;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+
+/// Where the flight loop's time comes from.
+#[derive(Clone, Debug)]
+pub enum Clock {
+    /// The monotonic wall clock: the loop sleeps until each deadline (a real flight, or a simulated one paced in
+    /// real time).
+    Wall,
+    /// A virtual clock shared with a simulated link: waiting for a deadline sets the time to it at once.
+    Virtual(Rc<Cell<Instant>>),
+}
+
+impl Clock {
+    /// A virtual clock starting now.
+    pub fn new_virtual() -> Clock {
+        Clock::Virtual(Rc::new(Cell::new(Instant::now())))
+    }
+
+    /// The current time.
+    pub fn now(&self) -> Instant {
+        match self {
+            Clock::Wall => Instant::now(),
+            Clock::Virtual(c) => c.get(),
+        }
+    }
+
+    /// Returns at `deadline` (at once if it has passed).
+    pub fn wait_until(&self, deadline: Instant) {
+        match self {
+            Clock::Wall => {
+                let now = Instant::now();
+                if deadline > now {
+                    let d = deadline - now;
+                    // Sleep most of the wait, spin the last 200 µs: the kernel's wake-up is late by tens of µs.
+                    if d > Duration::from_micros(300) {
+                        std::thread::sleep(d - Duration::from_micros(200));
+                    }
+                    while Instant::now() < deadline {
+                        std::hint::spin_loop();
+                    }
+                }
+            }
+            Clock::Virtual(c) => {
+                if deadline > c.get() {
+                    c.set(deadline);
+                }
+            }
+        }
+    }
+}
 
 /// A single-writer, many-reader latest value of `N` floats plus its receive time, without locks: the writer bumps
 /// a sequence number to odd, stores, bumps it to even; a reader retries while the number is odd or changed.
@@ -115,6 +171,14 @@ pub struct Safety {
     pub land_s: f64,
     /// Low-pass time constant of the velocity estimate (s).
     pub velocity_tau_s: f64,
+    /// A pose that stays bit-identical for this long while its timestamps advance is frozen (a tracker that
+    /// republishes its last value): failsafe (s; 0 turns the check off). A real tracker's pose always carries
+    /// sub-millimetre noise; a noise-free simulation hovering at rest can trip it, so set 0 there.
+    pub frozen_pose_s: f64,
+    /// Speed above this is divergence: failsafe (m/s, from the link's velocity or the estimate; 0 = off).
+    pub max_speed_mps: f64,
+    /// Distance from the takeoff point above this is divergence: failsafe (m; 0 = off).
+    pub max_distance_m: f64,
 }
 
 impl Default for Safety {
@@ -126,6 +190,9 @@ impl Default for Safety {
             hold_s: 2.0,
             land_s: 1.0,
             velocity_tau_s: 0.03,
+            frozen_pose_s: 0.3,
+            max_speed_mps: 3.0,
+            max_distance_m: 5.0,
         }
     }
 }
@@ -293,6 +360,29 @@ fn pct(v: &mut [f64], p: f64) -> f64 {
 /// Flies `plan` through `link` for `duration` seconds of control, paced by the monotonic clock. `stop` is set by
 /// a signal handler (or a test) to interrupt. Writes `out/log.csv` as it goes and `out/summary.json` at the end.
 pub fn fly(
+    plan: Plan,
+    metrics_decl: &[ctrlgraph_core::diagram::KindDecl],
+    link: &mut dyn Link,
+    safety: &Safety,
+    duration: f64,
+    out: &Path,
+    stop: &AtomicBool,
+) -> Result<FlightReport, String> {
+    fly_with_clock(
+        plan,
+        metrics_decl,
+        link,
+        safety,
+        duration,
+        out,
+        stop,
+        &Clock::Wall,
+    )
+}
+
+/// [`fly`] with the time taken from `clock` (a virtual clock for simulated flights).
+#[allow(clippy::too_many_arguments)]
+pub fn fly_with_clock(
     mut plan: Plan,
     metrics_decl: &[ctrlgraph_core::diagram::KindDecl],
     link: &mut dyn Link,
@@ -300,6 +390,7 @@ pub fn fly(
     duration: f64,
     out: &Path,
     stop: &AtomicBool,
+    clock: &Clock,
 ) -> Result<FlightReport, String> {
     let io = io_slots(&plan)?;
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
@@ -310,7 +401,7 @@ pub fn fly(
     let mut log = LogWriter::create(&out.join("log.csv"), &plan)?;
     let mut vel = VelocityFilter::new(safety.velocity_tau_s);
     let t_period = Duration::from_secs_f64(period);
-    let start = Instant::now();
+    let start = clock.now();
     let mut state = State::WaitPose;
     let mut state_since = start;
     let mut transitions: Vec<Value> = vec![json!({"t": 0.0, "state": state.name()})];
@@ -321,6 +412,10 @@ pub fn fly(
     let mut missed = 0usize;
     let mut flying_ticks = 0usize;
     let mut last_pose_t: Option<Instant> = None;
+    // Frozen-pose detector: the last sample's value and since when it has not changed.
+    let mut prev_q: Option<[f64; 4]> = None;
+    let mut frozen_since: Option<Instant> = None;
+    let mut home: Option<[f64; 4]> = None;
     let mut k: u64 = 0;
     let mut finished = false;
     let zero = [0.0; 4];
@@ -331,19 +426,9 @@ pub fn fly(
         tr.push(json!({"t": (now - start).as_secs_f64(), "state": s.name()}));
     };
     loop {
-        let deadline = start + t_period * (k as u32);
-        let now = Instant::now();
-        if deadline > now {
-            let d = deadline - now;
-            // Sleep most of the wait, spin the last 200 µs: the kernel's wake-up is late by tens of µs.
-            if d > Duration::from_micros(300) {
-                std::thread::sleep(d - Duration::from_micros(200));
-            }
-            while Instant::now() < deadline {
-                std::hint::spin_loop();
-            }
-        }
-        let t0 = Instant::now();
+        let deadline = start + t_period.mul_f64(k as f64);
+        clock.wait_until(deadline);
+        let t0 = clock.now();
         late_ns.push((t0 - deadline).as_secs_f64() * 1e9);
         let wall = (t0 - start).as_secs_f64();
         if stop.load(Ordering::Relaxed) && !interrupted {
@@ -366,7 +451,8 @@ pub fn fly(
         let mut sent = zero;
         match state {
             State::WaitPose => {
-                if pose.is_some() {
+                if let Some((q, _)) = pose {
+                    home = Some(q);
                     link.takeoff();
                     set(
                         State::Takeoff,
@@ -410,35 +496,73 @@ pub fn fly(
                             "non-finite pose from the tracker: {q:?} (tick {k})"
                         )),
                         Some((q, at)) => {
-                            plan.write(io.pose, &q);
-                            if let Some(vs) = io.vel {
-                                let v = match link.velocity() {
-                                    Some(v) => v,
-                                    None => {
-                                        // Difference against the previous *sample*, not the previous tick: the
-                                        // tracker's 100 Hz does not beat in step with the control period.
-                                        if last_pose_t != Some(at) {
-                                            let dt = last_pose_t
-                                                .map_or(period, |p| (at - p).as_secs_f64());
-                                            vel.push(&q, dt);
-                                            last_pose_t = Some(at);
-                                        }
-                                        vel.current()
+                            // Velocity from the link, or differenced against the previous *sample*, not the
+                            // previous tick: the tracker's 100 Hz does not beat in step with the control period.
+                            let mut frozen = None;
+                            if last_pose_t != Some(at) {
+                                let dt = last_pose_t.map_or(period, |p| (at - p).as_secs_f64());
+                                vel.push(&q, dt);
+                                if prev_q
+                                    .is_some_and(|p| p.map(f64::to_bits) == q.map(f64::to_bits))
+                                {
+                                    let since =
+                                        *frozen_since.get_or_insert(last_pose_t.unwrap_or(at));
+                                    let held = (at - since).as_secs_f64();
+                                    if safety.frozen_pose_s > 0.0 && held >= safety.frozen_pose_s {
+                                        frozen = Some(format!(
+                                            "pose frozen: the tracker has sent the same pose {q:?} for {:.0} ms \
+                                             (limit {:.0} ms, frozen_pose_s) though its timestamps advance",
+                                            held * 1e3,
+                                            safety.frozen_pose_s * 1e3
+                                        ));
                                     }
-                                };
-                                plan.write(vs, &v);
+                                } else {
+                                    frozen_since = None;
+                                }
+                                prev_q = Some(q);
+                                last_pose_t = Some(at);
                             }
-                            plan.output_phase();
-                            match plan.check_finite() {
-                                Err(nf) => Some(format!("{nf}")),
-                                Ok(()) => {
-                                    let c = plan.read(io.cmd);
-                                    sent = [c[0], c[1], c[2], c[3]].map(|v| v.clamp(-1.0, 1.0));
-                                    link.send_cmd(sent);
-                                    metrics.record(&plan);
-                                    plan.update_phase();
-                                    flying_ticks += 1;
-                                    None
+                            let v = link.velocity().unwrap_or_else(|| vel.current());
+                            let speed = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                            let h = home.unwrap_or(q);
+                            let dist = ((q[0] - h[0]).powi(2)
+                                + (q[1] - h[1]).powi(2)
+                                + (q[2] - h[2]).powi(2))
+                            .sqrt();
+                            if let Some(f) = frozen {
+                                Some(f)
+                            } else if safety.max_speed_mps > 0.0 && !(speed <= safety.max_speed_mps)
+                            {
+                                Some(format!(
+                                    "divergence: speed {speed:.2} m/s above the limit {} m/s (max_speed_mps), \
+                                     pose {q:?} (tick {k})",
+                                    safety.max_speed_mps
+                                ))
+                            } else if safety.max_distance_m > 0.0
+                                && !(dist <= safety.max_distance_m)
+                            {
+                                Some(format!(
+                                    "divergence: {dist:.2} m from the takeoff point, above the limit {} m \
+                                     (max_distance_m), pose {q:?} (tick {k})",
+                                    safety.max_distance_m
+                                ))
+                            } else {
+                                plan.write(io.pose, &q);
+                                if let Some(vs) = io.vel {
+                                    plan.write(vs, &v);
+                                }
+                                plan.output_phase();
+                                match plan.check_finite() {
+                                    Err(nf) => Some(format!("{nf}")),
+                                    Ok(()) => {
+                                        let c = plan.read(io.cmd);
+                                        sent = [c[0], c[1], c[2], c[3]].map(|v| v.clamp(-1.0, 1.0));
+                                        link.send_cmd(sent);
+                                        metrics.record(&plan);
+                                        plan.update_phase();
+                                        flying_ticks += 1;
+                                        None
+                                    }
                                 }
                             }
                         }
@@ -487,7 +611,7 @@ pub fn fly(
         }
         log.row(plan.time(), wall, state, age, sent, &plan)
             .map_err(io_err)?;
-        let done = Instant::now();
+        let done = clock.now();
         work_ns.push((done - t0).as_secs_f64() * 1e9);
         if done > deadline + t_period {
             missed += 1;
@@ -521,6 +645,8 @@ pub fn fly(
         "safety": {
             "pose_timeout_s": safety.pose_timeout_s, "hold_s": safety.hold_s, "takeoff_s": safety.takeoff_s,
             "land_s": safety.land_s, "velocity_tau_s": safety.velocity_tau_s,
+            "frozen_pose_s": safety.frozen_pose_s, "max_speed_mps": safety.max_speed_mps,
+            "max_distance_m": safety.max_distance_m,
         },
     });
     std::fs::write(

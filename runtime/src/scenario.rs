@@ -21,6 +21,14 @@ pub struct Scenario {
     /// Plant and wind.
     #[serde(default)]
     pub world: WorldConfig,
+    /// Faults injected into a simulated flight ([`crate::simflight`]); a scenario with faults is flown through
+    /// the real-flight loop (takeoff, failsafe, landing).
+    #[serde(default)]
+    pub faults: Vec<crate::simflight::Fault>,
+    /// Failsafe settings of a simulated flight (the `safety` of an adapter file, docs/adapters.md); every field
+    /// defaults.
+    #[serde(default)]
+    pub safety: crate::realtime::Safety,
 }
 
 fn two_laps() -> f64 {

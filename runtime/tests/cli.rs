@@ -222,22 +222,82 @@ fn bench_prints_median_and_p99() {
     ]);
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("200 ticks × 3 runs"), "{out}");
-    // Two lines of numbers, each median ≤ p99, all positive.
+    // Three lines of numbers: tick and diagram (median ≤ p99), episode (min ≤ median), all positive.
     let nums: Vec<f64> = out
         .split_whitespace()
         .filter_map(|w| w.trim_end_matches(',').parse().ok())
         .filter(|v: &f64| v.fract() != 0.0)
         .collect();
-    assert_eq!(nums.len(), 4, "{out}");
-    assert!(
-        nums[0] > 0.0 && nums[0] <= nums[1] && nums[2] > 0.0 && nums[2] <= nums[3],
-        "{out}"
-    );
+    assert_eq!(nums.len(), 6, "{out}");
+    assert!(nums.iter().all(|&v| v > 0.0), "{out}");
+    assert!(nums[0] <= nums[1] && nums[2] <= nums[3], "{out}");
+    assert!(nums[5] <= nums[4], "episode min ≤ median: {out}");
     assert!(
         nums[2] <= nums[0],
         "the diagram's part cannot exceed the whole tick: {out}"
     );
+    // The JSON form carries the same quantities, for scripts.
+    let (code, out, err) = ctrlgraph(&[
+        "bench",
+        "graphs/bench/lqr_euler.ron",
+        "--ticks",
+        "300",
+        "--repeats",
+        "2",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).expect("one JSON object");
+    assert_eq!(v["ticks"], 300);
+    assert_eq!(v["repeats"], 2);
+    assert_eq!(v["world"], false);
+    let ep = &v["episode_us_per_tick"];
+    let (med, min) = (ep["median"].as_f64().unwrap(), ep["min"].as_f64().unwrap());
+    assert!(min > 0.0 && min <= med, "{out}");
+    assert!(v["tick_us"]["median"].as_f64().unwrap() <= v["tick_us"]["p99"].as_f64().unwrap());
     let (code, _, err) = ctrlgraph(&["bench", "graphs/standalone/nope.ron"]);
     assert_eq!(code, 1);
     assert!(err.contains("nope.ron"), "{err}");
+}
+
+#[test]
+fn fault_scenarios_fly_the_flight_loop_and_exit_3_on_failsafe() {
+    let dir = std::env::temp_dir().join(format!("cg-cli-fault-{}", std::process::id()));
+    let (code, out, err) = ctrlgraph(&[
+        "run",
+        "graphs/standalone/rlqr.ron",
+        "--scenario",
+        "fault_nan",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 3, "{out}{err}");
+    assert!(
+        out.contains("[fault_nan, seed 0, simulated flight]"),
+        "{out}"
+    );
+    assert!(
+        err.contains("error[failsafe]: at 6.0") && err.contains("non-finite pose"),
+        "{err}"
+    );
+    assert!(dir.join("log.csv").is_file() && dir.join("summary.json").is_file());
+    // Without faults, `--io simflight` flies the same loop and completes.
+    let (code, out, err) = ctrlgraph(&[
+        "run",
+        "graphs/standalone/lqr.ron",
+        "--scenario",
+        "gusts",
+        "--io",
+        "simflight",
+        "--duration",
+        "3",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.contains("300 control ticks"), "{out}");
+    let (code, _, err) = ctrlgraph(&["run", "graphs/standalone/lqr.ron", "--realtime"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("--io simflight"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
 }

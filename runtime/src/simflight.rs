@@ -1,0 +1,416 @@
+//! Simulated flight: a diagram flown through the real-flight loop of [`crate::realtime`] (takeoff, the safety
+//! state machine, failsafe, landing, the flight log) against a simulated Bebop 2 whose tracker and command link
+//! fail on a schedule given in the scenario (`faults: [...]`, docs/scenarios.md). It answers "what does my
+//! architecture do when the tracker drops out, freezes or sends NaN, when commands arrive late, or when the plant
+//! diverges?" with the same code that flies the real robot, on a virtual clock: deterministic and as fast as the
+//! CPU allows, or paced by the wall clock (`--realtime`, the soak test).
+//!
+//! The simulated vehicle behaves like the real one seen through ROS: the tracker publishes the pose at every
+//! period boundary (no velocity: the loop estimates it, as in flight), commands travel in order (TCP) and are held
+//! by the vehicle until the next one arrives, and the world steps only between takeoff and landing. Times in a
+//! scenario (gusts and faults) are the world's, counted from takeoff.
+
+use crate::realtime::{self, Clock, Link, Safety};
+use crate::scenario::Scenario;
+use ctrlgraph_blocks::quad::world::BebopWorld;
+use serde::Deserialize;
+use std::cell::RefCell;
+use std::collections::VecDeque;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// A fault injected into a simulated flight, at world time `at` (s after takeoff).
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub enum Fault {
+    /// The tracker publishes nothing in `[at, at + duration)` (lost markers, a dead tracker): the pose goes
+    /// stale, and the failsafe starts once it is older than `pose_timeout_s`.
+    Dropout {
+        /// Start (s).
+        at: f64,
+        /// Length (s).
+        duration: f64,
+    },
+    /// The tracker republishes its last pose with fresh timestamps in `[at, at + duration)` (a hung tracker
+    /// process): caught by `frozen_pose_s`.
+    Freeze {
+        /// Start (s).
+        at: f64,
+        /// Length (s).
+        duration: f64,
+    },
+    /// The tracker publishes NaN poses in `[at, at + duration)`: failsafe at the first one.
+    NanBurst {
+        /// Start (s).
+        at: f64,
+        /// Length (s).
+        duration: f64,
+    },
+    /// Commands sent in `[at, at + duration)` reach the vehicle `delay` seconds late (a congested Wi-Fi link);
+    /// delivery stays in order, as over TCP, so later commands queue behind them.
+    Latency {
+        /// Start (s).
+        at: f64,
+        /// Length (s).
+        duration: f64,
+        /// Extra delay (s).
+        delay: f64,
+    },
+    /// From `at` on the plant's command gains change sign (Γ → −Γ: e.g. a motor mapping wrong after a repair),
+    /// which turns every feedback loop unstable: caught by `max_speed_mps` / `max_distance_m` (with both set to
+    /// 0 nothing stops it: keep them on).
+    Diverge {
+        /// Start (s).
+        at: f64,
+    },
+}
+
+impl Fault {
+    /// Is the fault active at world time `t`?
+    fn active(&self, t: f64) -> bool {
+        match *self {
+            Fault::Dropout { at, duration }
+            | Fault::Freeze { at, duration }
+            | Fault::NanBurst { at, duration }
+            | Fault::Latency { at, duration, .. } => t >= at && t < at + duration,
+            Fault::Diverge { at } => t >= at,
+        }
+    }
+
+    /// `Err(why)` for a fault whose numbers make no sense.
+    pub fn check(&self) -> Result<(), String> {
+        let finite_pos = |name: &str, v: f64, zero_ok: bool| {
+            if v.is_finite() && (v > 0.0 || (zero_ok && v == 0.0)) {
+                Ok(())
+            } else {
+                Err(format!(
+                    "`{name}` must be a finite number {}, got {v}",
+                    if zero_ok { "≥ 0" } else { "> 0" }
+                ))
+            }
+        };
+        match *self {
+            Fault::Dropout { at, duration }
+            | Fault::Freeze { at, duration }
+            | Fault::NanBurst { at, duration } => {
+                finite_pos("at", at, true)?;
+                finite_pos("duration", duration, false)
+            }
+            Fault::Latency {
+                at,
+                duration,
+                delay,
+            } => {
+                finite_pos("at", at, true)?;
+                finite_pos("duration", duration, false)?;
+                finite_pos("delay", delay, true)?;
+                if delay > 10.0 {
+                    return Err(format!(
+                        "`delay` of {delay} s is more than the 10 s the simulated link queues"
+                    ));
+                }
+                Ok(())
+            }
+            Fault::Diverge { at } => finite_pos("at", at, true),
+        }
+    }
+
+    /// Short name for summaries.
+    pub fn describe(&self) -> String {
+        match *self {
+            Fault::Dropout { at, duration } => format!("dropout {at}–{} s", at + duration),
+            Fault::Freeze { at, duration } => format!("frozen pose {at}–{} s", at + duration),
+            Fault::NanBurst { at, duration } => format!("NaN poses {at}–{} s", at + duration),
+            Fault::Latency {
+                at,
+                duration,
+                delay,
+            } => format!("+{delay} s command latency {at}–{} s", at + duration),
+            Fault::Diverge { at } => format!("Γ → −Γ from {at} s"),
+        }
+    }
+}
+
+struct SimState {
+    world: BebopWorld,
+    /// 0 on the ground, 1 airborne, 2 landed.
+    phase: u8,
+    /// Sample instants processed (the tracker publishes at n·period after the epoch).
+    instants: u64,
+    /// Last published pose and its time.
+    published: Option<([f64; 4], Instant)>,
+    /// Commands in flight: (arrival time in world seconds, ν).
+    queue: VecDeque<(f64, [f64; 4])>,
+    /// The command the vehicle holds.
+    applied: [f64; 4],
+}
+
+/// The simulated vehicle as a [`Link`].
+pub struct SimLink {
+    state: RefCell<SimState>,
+    faults: Vec<Fault>,
+    clock: Clock,
+    epoch: Instant,
+    period: f64,
+    name: String,
+}
+
+impl SimLink {
+    /// A vehicle on the ground at the world's initial pose; `clock` must be the one the flight loop uses.
+    pub fn new(
+        world: BebopWorld,
+        faults: Vec<Fault>,
+        clock: Clock,
+        period: f64,
+        name: &str,
+    ) -> SimLink {
+        let epoch = clock.now();
+        SimLink {
+            state: RefCell::new(SimState {
+                world,
+                phase: 0,
+                instants: 0,
+                published: None,
+                queue: VecDeque::with_capacity(4096),
+                applied: [0.0; 4],
+            }),
+            faults,
+            clock,
+            epoch,
+            period,
+            name: name.to_string(),
+        }
+    }
+
+    /// The world as it is now (for tests).
+    pub fn world(&self) -> BebopWorld {
+        self.state.borrow().world.clone()
+    }
+
+    fn active(&self, t: f64, f: impl Fn(&Fault) -> bool) -> Option<&Fault> {
+        self.faults.iter().find(|x| f(x) && x.active(t))
+    }
+
+    /// Processes every sample instant up to now: steps the world with the held command and publishes the pose.
+    fn sync(&self) {
+        let now = self.clock.now();
+        let elapsed = now.saturating_duration_since(self.epoch).as_secs_f64();
+        let mut s = self.state.borrow_mut();
+        // Instant n is at n·period; a small tolerance keeps the virtual clock's exact multiples on the boundary.
+        let due = (elapsed / self.period + 1e-6).floor() as u64;
+        while s.instants <= due {
+            let n = s.instants;
+            if n > 0 && s.phase == 1 {
+                let t = s.world.time();
+                while let Some(&(arrival, nu)) = s.queue.front() {
+                    if arrival > t + 1e-9 {
+                        break;
+                    }
+                    s.applied = nu;
+                    s.queue.pop_front();
+                }
+                let mut nu = s.applied;
+                if self
+                    .active(t, |f| matches!(f, Fault::Diverge { .. }))
+                    .is_some()
+                {
+                    nu = nu.map(|v| -v);
+                }
+                s.world.step(&nu);
+            }
+            let t = s.world.time();
+            let stamp = self.epoch + Duration::from_secs_f64(n as f64 * self.period);
+            match self.active(t, |f| {
+                matches!(
+                    f,
+                    Fault::Dropout { .. } | Fault::Freeze { .. } | Fault::NanBurst { .. }
+                )
+            }) {
+                Some(Fault::Dropout { .. }) => {}
+                Some(Fault::Freeze { .. }) => {
+                    let q = s.published.map_or(s.world.pose(), |(q, _)| q);
+                    s.published = Some((q, stamp));
+                }
+                Some(_) => s.published = Some(([f64::NAN; 4], stamp)),
+                None => s.published = Some((s.world.pose(), stamp)),
+            }
+            s.instants += 1;
+        }
+    }
+}
+
+impl Link for SimLink {
+    fn pose(&self) -> Option<([f64; 4], Instant)> {
+        self.sync();
+        self.state.borrow().published
+    }
+
+    fn send_cmd(&mut self, nu: [f64; 4]) {
+        self.sync();
+        let s = self.state.get_mut();
+        let t = s.world.time();
+        let delay = match self
+            .faults
+            .iter()
+            .find(|f| f.active(t) && matches!(f, Fault::Latency { .. }))
+        {
+            Some(Fault::Latency { delay, .. }) => *delay,
+            _ => 0.0,
+        };
+        // In order, as over TCP: never before the command queued ahead of it.
+        let arrival = s.queue.back().map_or(t + delay, |&(a, _)| a.max(t + delay));
+        s.queue.push_back((arrival, nu));
+    }
+
+    fn takeoff(&mut self) {
+        self.sync();
+        self.state.get_mut().phase = 1;
+    }
+
+    fn land(&mut self) {
+        self.sync();
+        self.state.get_mut().phase = 2;
+    }
+
+    fn health(&self) -> Result<(), String> {
+        Ok(())
+    }
+
+    fn describe(&self) -> String {
+        self.name.clone()
+    }
+}
+
+/// What `ctrlgraph run --io simflight` needs.
+pub struct SimFlightRun {
+    /// Diagram file.
+    pub file: PathBuf,
+    /// `--set` overrides.
+    pub sets: Vec<String>,
+    /// The scenario (world, faults, safety).
+    pub scenario: Scenario,
+    /// Seed of the world's random streams.
+    pub seed: u64,
+    /// Control duration (s).
+    pub duration: f64,
+    /// Output folder.
+    pub out: PathBuf,
+    /// Pace by the wall clock instead of the virtual clock.
+    pub realtime: bool,
+}
+
+/// Flies a simulated flight. Exit status as a real flight: 0 completed, 3 ended in failsafe, 130 interrupted;
+/// returns the result line (and, after a newline, the failsafe line for stderr).
+pub fn run(r: &SimFlightRun) -> Result<(i32, String), String> {
+    let loaded = crate::run::load(&r.file, &r.sets, r.seed).map_err(|d| d.render(false))?;
+    for f in &r.scenario.faults {
+        f.check().map_err(|e| {
+            format!(
+                "error[bad-fault]: scenario `{}`, fault {f:?}: {e}",
+                r.scenario.name
+            )
+        })?;
+    }
+    let safety: Safety = r.scenario.safety.clone();
+    let clock = if r.realtime {
+        Clock::Wall
+    } else {
+        Clock::new_virtual()
+    };
+    let period = loaded.plan.period();
+    let world = BebopWorld::new(&r.scenario.world, period, r.seed);
+    let name = format!(
+        "simflight: simulated Bebop 2, scenario `{}`, {}",
+        r.scenario.name,
+        if r.scenario.faults.is_empty() {
+            "no faults".to_string()
+        } else {
+            r.scenario
+                .faults
+                .iter()
+                .map(Fault::describe)
+                .collect::<Vec<_>>()
+                .join(", ")
+        }
+    );
+    let mut link = SimLink::new(
+        world,
+        r.scenario.faults.clone(),
+        clock.clone(),
+        period,
+        &name,
+    );
+    let stop = realtime::stop_flag();
+    #[cfg(feature = "ros1")]
+    if r.realtime {
+        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+            signal_hook::flag::register(sig, stop.clone())
+                .map_err(|e| format!("cannot handle signal {sig}: {e}"))?;
+        }
+    }
+    let rep = realtime::fly_with_clock(
+        loaded.plan,
+        &loaded.flat.metrics,
+        &mut link,
+        &safety,
+        r.duration,
+        &r.out,
+        &stop,
+        &clock,
+    )?;
+    let mut summary = rep.summary.clone();
+    summary["scenario"] = serde_json::json!(r.scenario.name);
+    summary["seed"] = serde_json::json!(r.seed);
+    summary["realtime"] = serde_json::json!(r.realtime);
+    summary["faults"] = serde_json::json!(r
+        .scenario
+        .faults
+        .iter()
+        .map(Fault::describe)
+        .collect::<Vec<_>>());
+    summary["diagram_sha256"] = serde_json::json!(loaded.sha256);
+    std::fs::write(
+        r.out.join("summary.json"),
+        serde_json::to_string_pretty(&summary).expect("json") + "\n",
+    )
+    .map_err(|e| format!("cannot write summary.json: {e}"))?;
+    let mut line = format!(
+        "{} [{}, seed {}, simulated flight{}]: {} control ticks",
+        loaded.flat.name,
+        r.scenario.name,
+        r.seed,
+        if r.realtime { ", real time" } else { "" },
+        summary["control_ticks"],
+    );
+    if let Some(m) = summary["metrics"]["mae_m"].as_f64() {
+        line.push_str(&format!(", MAE {m:.4} m"));
+    }
+    if r.realtime {
+        let t = &summary["timing"];
+        line.push_str(&format!(
+            ", {:.2} % on time, {} missed deadlines",
+            t["on_time_pct"].as_f64().unwrap_or(0.0),
+            t["missed_deadlines"]
+        ));
+    }
+    line.push_str(&format!(" → {}", rep.out_dir.display()));
+    let code = if rep.interrupted {
+        line.push_str("\ninterrupted: zero command sent, landing requested, log complete");
+        130
+    } else if let Some(f) = &rep.failsafe {
+        let at = summary["states"]
+            .as_array()
+            .and_then(|s| s.iter().find(|x| x["state"] == "failsafe"))
+            .and_then(|x| x["t"].as_f64())
+            .unwrap_or(f64::NAN);
+        line.push_str(&format!(
+            "\nerror[failsafe]: at {at:.2} s: {f}; zero command held {} s, then landed (log complete: {})",
+            safety.hold_s,
+            rep.out_dir.join("log.csv").display()
+        ));
+        3
+    } else {
+        0
+    };
+    Ok((code, line))
+}
