@@ -285,6 +285,12 @@ def main() -> int:
         help="python of a separate environment with requirements-collimator.txt (pycollimator needs numpy ~= 1.26, "
         "bdsim numpy >= 2); the collimator peer then runs there",
     )
+    ap.add_argument(
+        "--check",
+        action="store_true",
+        help="agreement only (CI): run ctrlgraph and each peer once, compare MAEs, time nothing; a peer that is "
+        "not installed is a failure",
+    )
     a = ap.parse_args()
 
     only = [s.strip() for s in a.only.split(",") if s.strip()]
@@ -307,9 +313,13 @@ def main() -> int:
         if not exe.exists():
             sys.exit(f"ctrlgraph binary {exe} not found (cargo build --release, or pass --no-ctrlgraph)")
         ref = ctrlgraph_mae(exe, out)
-        cg = {**ref, "exe": str(exe), "repeats": r, "bench": [ctrlgraph_bench(exe, r)]}
-        b = cg["bench"][0]
-        print(f"ctrlgraph: MAE {ref['mae']:.12g} m; bench episode {b['episode_us_per_tick']['median']:.3f} µs/tick")
+        if a.check:
+            cg = None
+            print(f"ctrlgraph: MAE {ref['mae']:.12g} m")
+        else:
+            cg = {**ref, "exe": str(exe), "repeats": r, "bench": [ctrlgraph_bench(exe, r)]}
+            b = cg["bench"][0]
+            print(f"ctrlgraph: MAE {ref['mae']:.12g} m; bench episode {b['episode_us_per_tick']['median']:.3f} µs/tick")
         ref_mae, ref_label = ref["mae"], "ctrlgraph `run` summary.json"
     else:
         import numpy_loop
@@ -330,6 +340,7 @@ def main() -> int:
             except ImportError as e:
                 row.note = f"not installed: {e}"
                 print(row.note)
+                failed |= a.check
                 continue
             except Exception as e:  # noqa: BLE001
                 row.note = f"failed: {type(e).__name__}: {e}"
@@ -348,6 +359,9 @@ def main() -> int:
                     f"(relative {row.rel_err:.3e} > {MAE_RTOL:g}); not timed"
                 )
                 continue
+            if a.check:
+                print(f"MAE {row.mae:.15g}, agrees (relative difference {row.rel_err:.1e} ≤ {MAE_RTOL:g})")
+                continue
             print(f"MAE {row.mae:.12g} (rel {row.rel_err:.1e}); timing {reps} repeats ... ", end="", flush=True)
             row.repeats = reps
             row.samples_s = list(fn) if isinstance(fn, list) else _time(fn, reps)
@@ -365,6 +379,10 @@ def main() -> int:
             if row.us_per_tick is not None:
                 row.speedup = row.us_per_tick / cg["episode_us"]
                 row.met = bool(row.target is None or row.speedup >= row.target)
+
+    if a.check:
+        print("peer check: " + ("FAILED" if failed else f"every peer agrees with {ref_label} to {MAE_RTOL:g}"))
+        return 1 if failed else 0
 
     env = environment()
     if _collimator_cache:

@@ -26,7 +26,8 @@ pub struct BenchResult {
     pub world: bool,
 }
 
-fn pct(v: &mut [f64], p: f64) -> f64 {
+/// The `p`-quantile (0 ≤ p ≤ 1, nearest rank) of `v`, which it sorts; 0 for an empty slice.
+pub fn pct(v: &mut [f64], p: f64) -> f64 {
     v.sort_by(f64::total_cmp);
     v.get(((v.len() as f64 - 1.0) * p).round() as usize)
         .copied()

@@ -20,6 +20,7 @@
 //! deadline, so that the simulated flight of [`crate::simflight`] (faults injected into a simulated Bebop) runs
 //! the very same state machine deterministically and as fast as the CPU allows.
 
+use crate::bench::pct;
 use crate::metrics::Metrics;
 use ctrlgraph_blocks::quad::velocity::VelocityFilter;
 use ctrlgraph_core::{Plan, Slot};
@@ -350,13 +351,6 @@ fn io_slots(plan: &Plan) -> Result<IoSlots, String> {
     Ok(IoSlots { pose, vel, cmd })
 }
 
-fn pct(v: &mut [f64], p: f64) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v.get(((v.len() as f64 - 1.0) * p).round() as usize)
-        .copied()
-        .unwrap_or(0.0)
-}
-
 /// Flies `plan` through `link` for `duration` seconds of control, paced by the monotonic clock. `stop` is set by
 /// a signal handler (or a test) to interrupt. Writes `out/log.csv` as it goes and `out/summary.json` at the end.
 pub fn fly(
@@ -531,7 +525,8 @@ pub fn fly_with_clock(
                             .sqrt();
                             if let Some(f) = frozen {
                                 Some(f)
-                            } else if safety.max_speed_mps > 0.0 && !(speed <= safety.max_speed_mps)
+                            } else if safety.max_speed_mps > 0.0
+                                && (speed > safety.max_speed_mps || speed.is_nan())
                             {
                                 Some(format!(
                                     "divergence: speed {speed:.2} m/s above the limit {} m/s (max_speed_mps), \
@@ -539,7 +534,7 @@ pub fn fly_with_clock(
                                     safety.max_speed_mps
                                 ))
                             } else if safety.max_distance_m > 0.0
-                                && !(dist <= safety.max_distance_m)
+                                && (dist > safety.max_distance_m || dist.is_nan())
                             {
                                 Some(format!(
                                     "divergence: {dist:.2} m from the takeoff point, above the limit {} m \

@@ -233,14 +233,6 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
     }
     let wall_s = wall.elapsed().as_secs_f64();
     let agg = metrics.aggregate();
-    tick_ns.sort_by(f64::total_cmp);
-    let pct = |p: f64| {
-        tick_ns
-            .get(((tick_ns.len() as f64 - 1.0) * p).round() as usize)
-            .copied()
-            .unwrap_or(0.0)
-            / 1e3
-    };
     let mean_us = if tick_ns.is_empty() {
         0.0
     } else {
@@ -262,6 +254,7 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
     summary.insert("duration_s".into(), json!(ticks as f64 * plan.period()));
     summary.insert("sets".into(), json!(opts.sets));
     summary.insert("wall_s".into(), json!(wall_s));
+    let mut pct = |p: f64| crate::bench::pct(&mut tick_ns, p) / 1e3;
     summary.insert(
         "tick_us".into(),
         json!({"mean": mean_us, "p50": pct(0.5), "p99": pct(0.99), "max": pct(1.0)}),

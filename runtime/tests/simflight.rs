@@ -45,10 +45,13 @@ impl Flight {
 }
 
 fn fly_with(diagram: &str, sc: ctrlgraph::scenario::Scenario, tag: &str) -> Flight {
+    // Tests run in parallel and may fly the same scenario: one folder per flight.
+    static N: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
     let out = std::env::temp_dir().join(format!(
-        "ctrlgraph-simflight-{}-{tag}-{}",
+        "ctrlgraph-simflight-{}-{tag}-{}-{}",
         sc.name,
-        std::process::id()
+        std::process::id(),
+        N.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
     ));
     let duration = sc.duration;
     let (code, line) = run(&SimFlightRun {
@@ -198,12 +201,24 @@ fn latency_spike_is_ridden_out_and_costs_tracking() {
         "both fly the whole duration"
     );
     assert!(
-        m_fault > m_calm * 1.001,
-        "latency must cost tracking: {m_fault} vs {m_calm}"
-    );
-    assert!(
         m_fault < m_calm * 1.5,
-        "but not break it: {m_fault} vs {m_calm}"
+        "ridden out: MAE {m_fault} vs {m_calm}"
+    );
+    // What the spike costs: the mean tracking error over 6–10 s (from the log) rises well above the calm flight's.
+    let window_err = |f: &Flight| {
+        let (tc, p, r) = (f.col("wall_s"), f.col("drone.pose[0]"), f.col("traj.qd[0]"));
+        let e: Vec<f64> = f
+            .rows
+            .iter()
+            .filter(|row| (6.0..10.0).contains(&row[tc]))
+            .map(|row| (0..3).map(|j| (row[p + j] - row[r + j]).abs()).sum())
+            .collect();
+        e.iter().sum::<f64>() / e.len() as f64
+    };
+    let (e_fault, e_calm) = (window_err(&f), window_err(&g));
+    assert!(
+        e_fault > 1.3 * e_calm,
+        "6–10 s error {e_fault} vs {e_calm} without the spike"
     );
     // Outside the spike's influence (the first 6 s) the two flights are identical.
     let (tc, c0) = (f.col("wall_s"), f.col("sent.cmd[0]"));
@@ -249,13 +264,15 @@ fn simulated_flights_are_deterministic() {
 #[test]
 fn nominal_simulated_flight_tracks_like_the_plain_run() {
     let mut sc = scenario("nominal");
+    // Start control at once; a noise-free pose needs no low-pass (τ = 0: the raw difference, one tick behind).
     sc.safety.takeoff_s = 0.0;
+    sc.safety.velocity_tau_s = 0.0;
     let f = fly_with("graphs/standalone/rlqr.ron", sc, "nominal");
     assert_eq!(f.code, 0, "{}", f.line);
     let flight = f.summary["metrics"]["mae_m"].as_f64().unwrap();
     // The plain simulation's RLQR MAE without wind is 0.0227 m (spec S11); the flight estimates the velocity from
-    // the pose, as on the real vehicle, which costs a little.
-    assert!((flight - 0.0227).abs() < 0.0227 * 0.1, "MAE {flight}");
+    // the pose by differencing, as on the real vehicle, which costs a little.
+    assert!((flight - 0.0227).abs() < 0.0227 * 0.05, "MAE {flight}");
 }
 
 #[test]
@@ -291,4 +308,36 @@ fn bad_faults_are_clear_errors() {
     std::fs::remove_file(&bad).ok();
     assert!(msg.contains("Dropuot") || msg.contains("Dropout"), "{msg}");
     assert!(format!("{:?}", d.line_col()).contains('3'), "line 3: {msg}");
+}
+
+#[test]
+fn latency_fault_delays_commands_in_order() {
+    use ctrlgraph::realtime::{Clock, Link};
+    use ctrlgraph_blocks::quad::world::BebopWorld;
+    let sc = scenario("nominal");
+    let clock = Clock::new_virtual();
+    let t0 = clock.now();
+    let world = BebopWorld::new(&sc.world, 0.01, 0);
+    let faults = vec![Fault::Latency {
+        at: 0.0,
+        duration: 0.02,
+        delay: 0.05,
+    }];
+    let mut link = ctrlgraph::simflight::SimLink::new(world, faults, clock.clone(), 0.01, "test");
+    let at = |k: u32| t0 + std::time::Duration::from_millis(10) * k;
+    link.takeoff();
+    // Ticks 0 and 1 fall in the fault window: their commands arrive 50 ms late. Tick 2's is sent after the window
+    // but queues behind them (in-order delivery).
+    let mut vx = vec![];
+    for k in 0..12u32 {
+        clock.wait_until(at(k));
+        let _ = link.pose();
+        vx.push(link.world().true_vel()[0]);
+        link.send_cmd([0.1 * (k + 1) as f64, 0.0, 0.0, 0.0]);
+    }
+    // Nothing moves until the first command arrives at 50 ms (applied over the step from 50 to 60 ms).
+    assert!(vx[..6].iter().all(|&v| v == 0.0), "{vx:?}");
+    assert!(vx[6] > 0.0, "{vx:?}");
+    // After the queue drains, the vehicle applies each command on arrival: the acceleration keeps rising.
+    assert!(vx.windows(2).skip(6).all(|w| w[1] > w[0]), "{vx:?}");
 }
