@@ -218,7 +218,10 @@ impl Locations {
                     let section = &toks[(i + 2).min(toks.len())..end];
                     match name.as_str() {
                         "blocks" => {
+                            // A broken file may hold two `blocks:` sections (the parser reports that); the
+                            // index must describe the one kept, or a lookup indexes past its end.
                             loc.blocks = scan_blocks(section);
+                            loc.block_index.clear();
                             for (i, b) in loc.blocks.iter().enumerate() {
                                 loc.block_index.entry(b.id.clone()).or_insert(i);
                             }
@@ -251,7 +254,7 @@ impl Locations {
     /// Location of block `id`.
     pub fn block(&self, id: &str) -> Option<&BlockLoc> {
         // First declaration wins (a duplicate is reported at its own position by `nth_block_span`).
-        self.block_index.get(id).map(|&i| &self.blocks[i])
+        self.block_index.get(id).and_then(|&i| self.blocks.get(i))
     }
 
     /// Span of parameter `param` of block `id`, or of the block id when the parameter is not written.

@@ -198,7 +198,7 @@ impl Metrics {
         let nm = 2 * (kinds.len() - nt);
         Ok(Metrics {
             kinds,
-            err: vec![Vec::with_capacity(ticks); nt],
+            err: (0..nt).map(|_| prefaulted(ticks)).collect(),
             err_sum: vec![vec![0.0; ticks]; nt],
             max_abs: vec![0.0; nm],
             max_abs_all: vec![0.0; nm],
@@ -389,4 +389,15 @@ impl Metrics {
         }
         out
     }
+}
+
+/// An empty vector with room for `n` values whose memory is already written once, so that filling it during a run
+/// neither allocates nor page-faults: a long real-time flight keeps a flat resident set and no first-touch latency
+/// on the hot path. (`vec![x; n]` would not do: a clone of an empty vector has no capacity, and a zeroed
+/// allocation is mapped lazily.)
+pub fn prefaulted(n: usize) -> Vec<f64> {
+    let mut v = Vec::with_capacity(n);
+    v.resize(n, 0.0);
+    v.clear();
+    v
 }

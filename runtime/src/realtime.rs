@@ -401,8 +401,14 @@ pub fn fly_with_clock(
     let mut transitions: Vec<Value> = vec![json!({"t": 0.0, "state": state.name()})];
     let mut failsafe: Option<String> = None;
     let mut interrupted = false;
-    let mut late_ns: Vec<f64> = Vec::with_capacity(ticks + 1024);
-    let mut work_ns: Vec<f64> = Vec::with_capacity(ticks + 1024);
+    // Room for the takeoff, failsafe and landing ticks too (hold_s + land_s + takeoff_s at this period, and more
+    // for a slow first pose), written once now so that the flight's RSS stays flat.
+    let extra = ((safety.takeoff_s + safety.hold_s + safety.land_s + safety.first_pose_timeout_s)
+        / period)
+        .clamp(0.0, 1e7) as usize
+        + 16;
+    let mut late_ns = crate::metrics::prefaulted(ticks + extra);
+    let mut work_ns = crate::metrics::prefaulted(ticks + extra);
     let mut missed = 0usize;
     let mut flying_ticks = 0usize;
     let mut last_pose_t: Option<Instant> = None;
