@@ -217,9 +217,14 @@ fn ros1(
         master,
         adapter,
     };
-    match ctrlgraph::ros1::run(&r) {
+    flight_exit(ctrlgraph::ros1::run(&r))
+}
+
+/// A flight's outcome as the command line reports it: the result line on stdout, the failsafe or interruption (if
+/// any) on stderr, the flight's exit status (0, 3, 130), or 1 with the error.
+fn flight_exit(r: Result<(i32, String), String>) -> ExitCode {
+    match r {
         Ok((code, line)) => {
-            // The result line on stdout, the failsafe or interruption (if any) on stderr.
             let mut parts = line.splitn(2, '\n');
             println!("{}", parts.next().unwrap_or(""));
             if let Some(rest) = parts.next() {
@@ -296,20 +301,7 @@ fn simflight(
         seed,
         realtime,
     };
-    Some(match ctrlgraph::simflight::run(&r) {
-        Ok((code, line)) => {
-            let mut parts = line.splitn(2, '\n');
-            println!("{}", parts.next().unwrap_or(""));
-            if let Some(rest) = parts.next() {
-                eprintln!("{rest}");
-            }
-            ExitCode::from(code as u8)
-        }
-        Err(e) => {
-            eprintln!("{e}");
-            ExitCode::from(1)
-        }
-    })
+    Some(flight_exit(ctrlgraph::simflight::run(&r)))
 }
 
 fn color() -> bool {

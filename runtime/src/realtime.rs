@@ -303,6 +303,86 @@ impl LogWriter {
     }
 }
 
+/// What the flight loop tracks about the pose stream in `Flying`: the velocity estimate, the frozen-pose detector
+/// and the divergence guards.
+struct PoseMonitor {
+    vel: VelocityFilter,
+    /// Receive time and value of the last *new* sample.
+    last: Option<(Instant, [f64; 4])>,
+    /// Since when the samples have not changed.
+    frozen_since: Option<Instant>,
+    /// The first pose seen, where the vehicle took off.
+    home: Option<[f64; 4]>,
+}
+
+impl PoseMonitor {
+    fn new(safety: &Safety) -> Self {
+        PoseMonitor {
+            vel: VelocityFilter::new(safety.velocity_tau_s),
+            last: None,
+            frozen_since: None,
+            home: None,
+        }
+    }
+
+    /// Takes a finite, fresh pose `q` received at `at`; returns the velocity to feed the diagram (the link's, or
+    /// the estimate), or why the flight must stop: a frozen tracker or a diverging vehicle.
+    fn check(
+        &mut self,
+        q: [f64; 4],
+        at: Instant,
+        link_vel: Option<[f64; 4]>,
+        safety: &Safety,
+        period: f64,
+        k: u64,
+    ) -> Result<[f64; 4], String> {
+        let mut frozen = None;
+        // Differenced against the previous *sample*, not the previous tick: the tracker's 100 Hz does not beat
+        // in step with the control period.
+        if self.last.map(|(t, _)| t) != Some(at) {
+            let dt = self.last.map_or(period, |(t, _)| (at - t).as_secs_f64());
+            self.vel.push(&q, dt);
+            match self.last {
+                Some((t, p)) if p.map(f64::to_bits) == q.map(f64::to_bits) => {
+                    let held = (at - *self.frozen_since.get_or_insert(t)).as_secs_f64();
+                    if safety.frozen_pose_s > 0.0 && held >= safety.frozen_pose_s {
+                        frozen = Some(format!(
+                            "pose frozen: the tracker has sent the same pose {q:?} for {:.0} ms \
+                             (limit {:.0} ms, frozen_pose_s) though its timestamps advance",
+                            held * 1e3,
+                            safety.frozen_pose_s * 1e3
+                        ));
+                    }
+                }
+                _ => self.frozen_since = None,
+            }
+            self.last = Some((at, q));
+        }
+        if let Some(f) = frozen {
+            return Err(f);
+        }
+        let v = link_vel.unwrap_or_else(|| self.vel.current());
+        let norm3 = |a: [f64; 3]| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+        let speed = norm3([v[0], v[1], v[2]]);
+        let h = self.home.unwrap_or(q);
+        let dist = norm3([q[0] - h[0], q[1] - h[1], q[2] - h[2]]);
+        if safety.max_speed_mps > 0.0 && (speed > safety.max_speed_mps || speed.is_nan()) {
+            return Err(format!(
+                "divergence: speed {speed:.2} m/s above the limit {} m/s (max_speed_mps), pose {q:?} (tick {k})",
+                safety.max_speed_mps
+            ));
+        }
+        if safety.max_distance_m > 0.0 && (dist > safety.max_distance_m || dist.is_nan()) {
+            return Err(format!(
+                "divergence: {dist:.2} m from the takeoff point, above the limit {} m (max_distance_m), \
+                 pose {q:?} (tick {k})",
+                safety.max_distance_m
+            ));
+        }
+        Ok(v)
+    }
+}
+
 /// Where the diagram's `Io` block is.
 struct IoSlots {
     pose: Slot,
@@ -393,7 +473,7 @@ pub fn fly_with_clock(
     let mut metrics = Metrics::new(metrics_decl, &plan, ticks)
         .map_err(|d| ctrlgraph_core::Diagnostics(d).render(false))?;
     let mut log = LogWriter::create(&out.join("log.csv"), &plan)?;
-    let mut vel = VelocityFilter::new(safety.velocity_tau_s);
+    let mut monitor = PoseMonitor::new(safety);
     let t_period = Duration::from_secs_f64(period);
     let start = clock.now();
     let mut state = State::WaitPose;
@@ -411,11 +491,6 @@ pub fn fly_with_clock(
     let mut work_ns = crate::metrics::prefaulted(ticks + extra);
     let mut missed = 0usize;
     let mut flying_ticks = 0usize;
-    let mut last_pose_t: Option<Instant> = None;
-    // Frozen-pose detector: the last sample's value and since when it has not changed.
-    let mut prev_q: Option<[f64; 4]> = None;
-    let mut frozen_since: Option<Instant> = None;
-    let mut home: Option<[f64; 4]> = None;
     let mut k: u64 = 0;
     let mut finished = false;
     let zero = [0.0; 4];
@@ -452,7 +527,7 @@ pub fn fly_with_clock(
         match state {
             State::WaitPose => {
                 if let Some((q, _)) = pose {
-                    home = Some(q);
+                    monitor.home = Some(q);
                     link.takeoff();
                     set(
                         State::Takeoff,
@@ -496,73 +571,26 @@ pub fn fly_with_clock(
                             "non-finite pose from the tracker: {q:?} (tick {k})"
                         )),
                         Some((q, at)) => {
-                            // Velocity from the link, or differenced against the previous *sample*, not the
-                            // previous tick: the tracker's 100 Hz does not beat in step with the control period.
-                            let mut frozen = None;
-                            if last_pose_t != Some(at) {
-                                let dt = last_pose_t.map_or(period, |p| (at - p).as_secs_f64());
-                                vel.push(&q, dt);
-                                if prev_q
-                                    .is_some_and(|p| p.map(f64::to_bits) == q.map(f64::to_bits))
-                                {
-                                    let since =
-                                        *frozen_since.get_or_insert(last_pose_t.unwrap_or(at));
-                                    let held = (at - since).as_secs_f64();
-                                    if safety.frozen_pose_s > 0.0 && held >= safety.frozen_pose_s {
-                                        frozen = Some(format!(
-                                            "pose frozen: the tracker has sent the same pose {q:?} for {:.0} ms \
-                                             (limit {:.0} ms, frozen_pose_s) though its timestamps advance",
-                                            held * 1e3,
-                                            safety.frozen_pose_s * 1e3
-                                        ));
+                            match monitor.check(q, at, link.velocity(), safety, period, k) {
+                                Err(why) => Some(why),
+                                Ok(v) => {
+                                    plan.write(io.pose, &q);
+                                    if let Some(vs) = io.vel {
+                                        plan.write(vs, &v);
                                     }
-                                } else {
-                                    frozen_since = None;
-                                }
-                                prev_q = Some(q);
-                                last_pose_t = Some(at);
-                            }
-                            let v = link.velocity().unwrap_or_else(|| vel.current());
-                            let speed = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-                            let h = home.unwrap_or(q);
-                            let dist = ((q[0] - h[0]).powi(2)
-                                + (q[1] - h[1]).powi(2)
-                                + (q[2] - h[2]).powi(2))
-                            .sqrt();
-                            if let Some(f) = frozen {
-                                Some(f)
-                            } else if safety.max_speed_mps > 0.0
-                                && (speed > safety.max_speed_mps || speed.is_nan())
-                            {
-                                Some(format!(
-                                    "divergence: speed {speed:.2} m/s above the limit {} m/s (max_speed_mps), \
-                                     pose {q:?} (tick {k})",
-                                    safety.max_speed_mps
-                                ))
-                            } else if safety.max_distance_m > 0.0
-                                && (dist > safety.max_distance_m || dist.is_nan())
-                            {
-                                Some(format!(
-                                    "divergence: {dist:.2} m from the takeoff point, above the limit {} m \
-                                     (max_distance_m), pose {q:?} (tick {k})",
-                                    safety.max_distance_m
-                                ))
-                            } else {
-                                plan.write(io.pose, &q);
-                                if let Some(vs) = io.vel {
-                                    plan.write(vs, &v);
-                                }
-                                plan.output_phase();
-                                match plan.check_finite() {
-                                    Err(nf) => Some(format!("{nf}")),
-                                    Ok(()) => {
-                                        let c = plan.read(io.cmd);
-                                        sent = [c[0], c[1], c[2], c[3]].map(|v| v.clamp(-1.0, 1.0));
-                                        link.send_cmd(sent);
-                                        metrics.record(&plan);
-                                        plan.update_phase();
-                                        flying_ticks += 1;
-                                        None
+                                    plan.output_phase();
+                                    match plan.check_finite() {
+                                        Err(nf) => Some(format!("{nf}")),
+                                        Ok(()) => {
+                                            let c = plan.read(io.cmd);
+                                            sent = [c[0], c[1], c[2], c[3]]
+                                                .map(|v| v.clamp(-1.0, 1.0));
+                                            link.send_cmd(sent);
+                                            metrics.record(&plan);
+                                            plan.update_phase();
+                                            flying_ticks += 1;
+                                            None
+                                        }
                                     }
                                 }
                             }
@@ -666,4 +694,15 @@ pub fn fly_with_clock(
 /// A stop flag shared with a signal handler.
 pub fn stop_flag() -> Arc<AtomicBool> {
     Arc::new(AtomicBool::new(false))
+}
+
+/// A stop flag that SIGINT and SIGTERM set, so that a flight ends in its documented landing, with its log.
+#[cfg(feature = "ros1")]
+pub fn stop_on_signals() -> Result<Arc<AtomicBool>, String> {
+    let stop = stop_flag();
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, stop.clone())
+            .map_err(|e| format!("cannot handle signal {sig}: {e}"))?;
+    }
+    Ok(stop)
 }

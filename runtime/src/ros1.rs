@@ -261,11 +261,7 @@ pub fn run(r: &Ros1Run) -> Result<(i32, String), String> {
         None => Ros1Config::default(),
     };
     let loaded = crate::run::load(&r.file, &r.sets, 0).map_err(|d| d.render(false))?;
-    let stop = realtime::stop_flag();
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, stop.clone())
-            .map_err(|e| format!("cannot handle signal {sig}: {e}"))?;
-    }
+    let stop = realtime::stop_on_signals()?;
     let mut link = RosLink::connect(&cfg, r.master.as_deref())?;
     let rep = realtime::fly(
         loaded.plan,

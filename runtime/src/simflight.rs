@@ -247,16 +247,12 @@ impl Link for SimLink {
 
     fn send_cmd(&mut self, nu: [f64; 4]) {
         self.sync();
-        let s = self.state.get_mut();
-        let t = s.world.time();
-        let delay = match self
-            .faults
-            .iter()
-            .find(|f| f.active(t) && matches!(f, Fault::Latency { .. }))
-        {
+        let t = self.state.get_mut().world.time();
+        let delay = match self.active(t, |f| matches!(f, Fault::Latency { .. })) {
             Some(Fault::Latency { delay, .. }) => *delay,
             _ => 0.0,
         };
+        let s = self.state.get_mut();
         // In order, as over TCP: never before the command queued ahead of it.
         let arrival = s.queue.back().map_or(t + delay, |&(a, _)| a.max(t + delay));
         s.queue.push_back((arrival, nu));
@@ -340,14 +336,15 @@ pub fn run(r: &SimFlightRun) -> Result<(i32, String), String> {
         period,
         &name,
     );
-    let stop = realtime::stop_flag();
+    // On the virtual clock a flight takes well under a second: only a real-time one needs the signals.
     #[cfg(feature = "ros1")]
-    if r.realtime {
-        for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-            signal_hook::flag::register(sig, stop.clone())
-                .map_err(|e| format!("cannot handle signal {sig}: {e}"))?;
-        }
-    }
+    let stop = if r.realtime {
+        realtime::stop_on_signals()?
+    } else {
+        realtime::stop_flag()
+    };
+    #[cfg(not(feature = "ros1"))]
+    let stop = realtime::stop_flag();
     let rep = realtime::fly_with_clock(
         loaded.plan,
         &loaded.flat.metrics,
