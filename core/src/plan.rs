@@ -5,13 +5,13 @@
 
 use crate::block::{Block, BlockSpec, Inputs, Outputs, PortShape, PortSpec, Slot, Tick};
 use crate::diag::Diagnostic;
-use crate::flatten::{Endpoint, Flat, FlatBlock, IoDecl, Origin};
+use crate::flatten::{Endpoint, Flat, FlatBlock, FlatWire, IoDecl, Origin};
 use crate::registry::{BuildCtx, Registry};
 use crate::shape::Shape;
 
 use crate::suggest;
 use petgraph::graph::{DiGraph, NodeIndex};
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet, VecDeque};
 
 /// One probed element column: `block.port[i]` and where it lives.
 #[derive(Clone, Debug)]
@@ -166,9 +166,9 @@ fn local_id(id: &str) -> &str {
     id.rsplit('/').next().unwrap_or(id)
 }
 
+/// Reports problems, each anchored in the file and span it comes from.
 struct Checker<'a> {
     flat: &'a Flat,
-    locs: &'a [crate::source::Locations],
     diags: Vec<Diagnostic>,
 }
 
@@ -177,7 +177,7 @@ impl Checker<'_> {
         self.diags.push(self.flat.diag_at(d, o));
     }
     fn param_origin(&self, b: &FlatBlock, param: Option<&str>) -> Origin {
-        let l = &self.locs[b.origin.file];
+        let l = &self.flat.locations[b.origin.file];
         let span = param.and_then(|p| l.param(local_id(&b.id), p));
         Origin {
             file: b.origin.file,
@@ -186,566 +186,588 @@ impl Checker<'_> {
     }
 }
 
+/// A wire after resolution: both ends as port indices, and the wire of [`Flat::wires`] it comes from (for messages).
+struct Resolved {
+    src: usize,
+    sp: usize,
+    sel: Option<(usize, usize)>,
+    dst: usize,
+    dp: usize,
+    wire: usize,
+}
+
+/// What the stages of [`build`] hand on to each other.
+///
+/// A block whose spec is `None` failed, or depends on one that failed: its cause is already reported, so later
+/// stages skip it rather than add follow-on errors (one mistake, one diagnostic).
+struct Builder<'a> {
+    flat: &'a Flat,
+    ck: Checker<'a>,
+    /// Per block: the instance, `None` when it could not be built.
+    blocks: Vec<Option<Box<dyn Block>>>,
+    /// Per block: its ports, `None` when it failed or was given up on.
+    specs: Vec<Option<BlockSpec>>,
+    /// Block id → index.
+    index: HashMap<&'a str, usize>,
+    wires: Vec<Resolved>,
+    /// `(block, input)` → index into `wires` of the one wire driving it.
+    driver: HashMap<(usize, usize), usize>,
+    /// Inputs wired from a block that failed to build: not reported as unconnected, and not shape-checked.
+    poisoned_inputs: HashSet<(usize, usize)>,
+    /// Direct-feedthrough edges: node `i` is block `i`, an edge's weight indexes `wires`.
+    graph: DiGraph<usize, usize>,
+    /// Per block: it sits on an algebraic loop (already reported).
+    in_loop: Vec<bool>,
+}
+
 /// Builds a plan from a flattened diagram. Returns every problem found.
+///
+/// The stages run in this order, and so do the diagnostics they report; the schedule and the buffer are only made
+/// when no check failed.
 pub fn build(flat: &Flat, reg: &Registry, seed: u64) -> Result<Plan, Vec<Diagnostic>> {
-    let mut ck = Checker {
-        flat,
-        locs: &flat.locations,
-        diags: vec![],
-    };
-    // 1. Instantiate.
-    let mut blocks: Vec<Option<Box<dyn Block>>> = Vec::with_capacity(flat.blocks.len());
-    for b in &flat.blocks {
-        if let Some(io) = &b.io {
-            blocks.push(Some(io_block(io)));
-            continue;
+    let mut b = Builder::new(flat);
+    b.instantiate_blocks(reg, seed);
+    b.resolve_wires();
+    b.check_unconnected_inputs();
+    b.find_algebraic_loops();
+    b.infer_shapes();
+    b.check_wires();
+    b.check_sizes();
+    let mut plan = b.into_plan()?;
+    plan.bind_io(flat);
+    plan.bind_probes(flat)?;
+    Ok(plan)
+}
+
+impl<'a> Builder<'a> {
+    fn new(flat: &'a Flat) -> Self {
+        Builder {
+            flat,
+            ck: Checker {
+                flat,
+                diags: vec![],
+            },
+            blocks: Vec::with_capacity(flat.blocks.len()),
+            specs: vec![],
+            index: flat
+                .blocks
+                .iter()
+                .enumerate()
+                .map(|(i, b)| (b.id.as_str(), i))
+                .collect(),
+            wires: vec![],
+            driver: HashMap::new(),
+            poisoned_inputs: HashSet::new(),
+            graph: DiGraph::new(),
+            in_loop: vec![],
         }
+    }
+
+    /// One instance per block (an `Io` block becomes an adapter binding or a subsystem's pass-through); reports
+    /// unknown kinds and every bad parameter.
+    fn instantiate_blocks(&mut self, reg: &Registry, seed: u64) {
+        let flat = self.flat;
+        for b in &flat.blocks {
+            let blk = match &b.io {
+                Some(io) => Some(io_block(io)),
+                None => self.instantiate(b, reg, seed),
+            };
+            self.blocks.push(blk);
+        }
+        self.specs = self
+            .blocks
+            .iter()
+            .map(|b| b.as_ref().map(|b| b.spec()))
+            .collect();
+    }
+
+    fn instantiate(&mut self, b: &FlatBlock, reg: &Registry, seed: u64) -> Option<Box<dyn Block>> {
         let Some(kind) = reg.get(&b.kind) else {
-            let hint = match suggest::closest(&b.kind, reg.names()) {
-                Some(s) => format!("did you mean `{s}`? (`ctrlgraph blocks` lists every kind)"),
-                None => "`ctrlgraph blocks` lists every kind".to_string(),
-            };
-            let o = {
-                let l = &ck.locs[b.origin.file];
-                Origin {
-                    file: b.origin.file,
-                    span: l
-                        .block(local_id(&b.id))
-                        .map_or(b.origin.span, |x| x.kind_span),
-                }
-            };
-            ck.push(
-                Diagnostic::new(
-                    "unknown-kind",
-                    format!("block `{}`: unknown block kind `{}`", b.id, b.kind),
-                )
-                .hint(hint),
-                o,
-            );
-            blocks.push(None);
-            continue;
+            self.ck.unknown_kind(b, reg);
+            return None;
         };
         let ctx = BuildCtx {
             block_id: b.id.clone(),
-            period: flat.period * b.every as f64,
-            base_period: flat.period,
+            period: self.flat.period * b.every as f64,
+            base_period: self.flat.period,
             seed,
             dir: b.dir.clone(),
         };
         match kind.build(&b.params, &ctx) {
-            Ok(blk) => blocks.push(Some(blk)),
+            Ok(blk) => Some(blk),
             Err(errs) => {
                 for e in errs {
-                    let code = if e.message.starts_with("unknown parameter") {
-                        "unknown-param"
-                    } else if e.message.starts_with("missing parameter") {
-                        "missing-param"
-                    } else {
-                        "bad-param"
-                    };
-                    let mut d = Diagnostic::new(
-                        code,
-                        format!("block `{}` ({}): {}", b.id, b.kind, e.message),
-                    );
-                    if let Some(h) = e.hint {
-                        d = d.hint(h);
-                    }
-                    let o = ck.param_origin(b, e.param.as_deref());
-                    ck.push(d, o);
+                    self.ck.param_error(b, e);
                 }
-                blocks.push(None);
+                None
             }
         }
     }
-    let index: HashMap<&str, usize> = flat
-        .blocks
-        .iter()
-        .enumerate()
-        .map(|(i, b)| (b.id.as_str(), i))
-        .collect();
-    let mut specs: Vec<Option<BlockSpec>> = blocks
-        .iter()
-        .map(|b| b.as_ref().map(|b| b.spec()))
-        .collect();
 
-    // 2. Resolve wires.
-    struct W {
-        src: usize,
-        sp: usize,
-        sel: Option<(usize, usize)>,
-        dst: usize,
-        dp: usize,
-        wire: usize,
-    }
-    let mut ws: Vec<W> = vec![];
-    let mut driver: HashMap<(usize, usize), usize> = HashMap::new();
-    // Inputs wired from a block that failed to build: not reported as unconnected, and not shape-checked.
-    let mut poisoned_inputs: std::collections::HashSet<(usize, usize)> = Default::default();
-    for (k, w) in flat.wires.iter().enumerate() {
-        let s = resolve(&mut ck, &index, &specs, &w.src, w.src_origin, true);
-        let d = resolve(&mut ck, &index, &specs, &w.dst, w.dst_origin, false);
-        if let (None, Some(d)) = (s, d) {
-            poisoned_inputs.insert(d);
-        }
-        if let (Some((sb, sp)), Some((db, dp))) = (s, d) {
-            if let Some(&prev) = driver.get(&(db, dp)) {
-                let first = &flat.wires[ws[prev].wire];
-                ck.push(
-                    Diagnostic::new(
-                        "input-driven-twice",
-                        format!(
-                            "input `{}` is driven twice: by `{}` and by `{}`",
-                            w.dst, first.src, w.src
-                        ),
-                    )
-                    .hint(
-                        "an input takes exactly one wire; add the signals with a `Sum` block first",
-                    ),
-                    w.dst_origin,
-                );
+    /// Each wire's ends as port indices; reports unknown blocks and ports, and inputs driven twice.
+    fn resolve_wires(&mut self) {
+        let flat = self.flat;
+        for (k, w) in flat.wires.iter().enumerate() {
+            let s = resolve(
+                &mut self.ck,
+                &self.index,
+                &self.specs,
+                &w.src,
+                w.src_origin,
+                true,
+            );
+            let d = resolve(
+                &mut self.ck,
+                &self.index,
+                &self.specs,
+                &w.dst,
+                w.dst_origin,
+                false,
+            );
+            if let (None, Some(d)) = (s, d) {
+                self.poisoned_inputs.insert(d);
+            }
+            let (Some((src, sp)), Some((dst, dp))) = (s, d) else {
+                continue;
+            };
+            if let Some(&prev) = self.driver.get(&(dst, dp)) {
+                self.ck.driven_twice(w, &flat.wires[self.wires[prev].wire]);
                 continue;
             }
-            driver.insert((db, dp), ws.len());
-            ws.push(W {
-                src: sb,
+            self.driver.insert((dst, dp), self.wires.len());
+            self.wires.push(Resolved {
+                src,
                 sp,
                 sel: w.src.sel,
-                dst: db,
+                dst,
                 dp,
                 wire: k,
             });
         }
     }
-    // 3. Unconnected required inputs.
-    for (b, spec) in specs.iter().enumerate() {
-        let Some(spec) = spec else { continue };
-        for (i, p) in spec.inputs.iter().enumerate() {
-            if !p.optional && !driver.contains_key(&(b, i)) && !poisoned_inputs.contains(&(b, i)) {
-                let fb = &flat.blocks[b];
-                let hint = if fb.io.as_ref().is_some_and(|io| io.boundary) {
-                    format!(
-                        "this is a port of subsystem `{}`: wire it inside the part or from outside",
-                        parent(&fb.id)
-                    )
-                } else {
-                    format!(
-                        "wire a signal to it, e.g. `(\"other.y\", \"{}.{}\")`",
-                        fb.id, p.name
-                    )
-                };
-                ck.push(
-                    Diagnostic::new(
-                        "unconnected-input",
-                        format!("input `{}.{}` is not connected", fb.id, p.name),
-                    )
-                    .hint(hint),
-                    fb.origin,
-                );
-            }
-        }
-    }
-    // 6. Algebraic loops: cycles of direct-feedthrough edges.
-    let mut g: DiGraph<usize, usize> = DiGraph::new();
-    let nodes: Vec<NodeIndex> = (0..flat.blocks.len()).map(|i| g.add_node(i)).collect();
-    for (k, w) in ws.iter().enumerate() {
-        if let Some(ds) = &specs[w.dst] {
-            if ds.inputs[w.dp].feedthrough {
-                g.add_edge(nodes[w.src], nodes[w.dst], k);
-            }
-        }
-    }
-    let mut in_loop = vec![false; flat.blocks.len()];
-    // kosaraju_scc is iterative: tarjan_scc recurses once per block of a chain and overflows the stack at ~1e5.
-    for scc in petgraph::algo::kosaraju_scc(&g) {
-        let self_loop = scc.len() == 1 && g.find_edge(scc[0], scc[0]).is_some();
-        if scc.len() < 2 && !self_loop {
-            continue;
-        }
-        for n in &scc {
-            in_loop[g[*n]] = true;
-        }
-        let path = cycle_in(&g, &scc);
-        let mut text = String::new();
-        for (n, &e) in path.iter().enumerate() {
-            let fw = &flat.wires[ws[g[e]].wire];
-            if n == 0 {
-                text.push_str(&format!("{}", fw.src));
-            } else {
-                text.push_str(&format!(" → {}", fw.src));
-            }
-            text.push_str(&format!(" → {}", fw.dst));
-        }
-        let first = &flat.wires[ws[g[path[0]]].wire];
-        ck.push(
-            Diagnostic::new("algebraic-loop", format!("algebraic loop: {text}"))
-                .hint("every block on this loop feeds its input straight through to its output; insert a `UnitDelay` (or a block with state) on one of the wires"),
-            first.dst_origin,
-        );
-    }
-    // 4. Shape inference: a block with inferred ports learns its input shapes from its drivers.
-    let sel_shape = |s: Shape, sel: Option<(usize, usize)>| match sel {
-        Some((a, b)) => Shape::vector(b - a),
-        None => s,
-    };
-    let fixed = |p: &PortSpec| match p.shape {
-        PortShape::Fixed(s) => Some(s),
-        PortShape::Inferred => None,
-    };
-    let mut done: Vec<bool> = specs
-        .iter()
-        .map(|s| {
-            s.as_ref().is_none_or(|s| {
-                s.inputs
-                    .iter()
-                    .chain(s.outputs.iter())
-                    .all(|p| fixed(p).is_some())
-            })
-        })
-        .collect();
-    // Worklist: a block is (re)visited when one of its drivers gets resolved, so a chain declared against the signal
-    // flow costs O(N), not one pass over all blocks per link.
-    let mut consumers: Vec<Vec<usize>> = vec![Vec::new(); specs.len()];
-    for w in &ws {
-        consumers[w.src].push(w.dst);
-    }
-    let mut queue: std::collections::VecDeque<usize> =
-        (0..specs.len()).filter(|&b| !done[b]).collect();
-    while let Some(b) = queue.pop_front() {
-        {
-            if done[b] {
-                continue;
-            }
-            let spec = specs[b].as_ref().expect("not done implies built");
-            // A block fed by a failed block, or missing a required input, is skipped silently: its cause is
-            // already reported and a follow-on shape error would only confuse.
-            let poisoned = spec
-                .inputs
-                .iter()
-                .enumerate()
-                .any(|(i, p)| match driver.get(&(b, i)) {
-                    Some(&w) => specs[ws[w].src].is_none() && done[ws[w].src],
-                    None => !p.optional || poisoned_inputs.contains(&(b, i)),
-                });
-            if poisoned || in_loop[b] {
-                specs[b] = None;
-                done[b] = true;
-                queue.extend(consumers[b].iter().copied().filter(|&c| !done[c]));
-                continue;
-            }
-            let mut shapes = Vec::with_capacity(spec.inputs.len());
-            let mut ready = true;
+
+    /// Every required input of a built block has a wire.
+    fn check_unconnected_inputs(&mut self) {
+        for (b, spec) in self.specs.iter().enumerate() {
+            let Some(spec) = spec else { continue };
             for (i, p) in spec.inputs.iter().enumerate() {
-                let s = match driver.get(&(b, i)) {
-                    Some(&w) => {
-                        let w = &ws[w];
-                        specs[w.src]
-                            .as_ref()
-                            .and_then(|s| fixed(&s.outputs[w.sp]))
-                            .map(|s| sel_shape(s, w.sel))
-                    }
-                    None => Some(fixed(p).unwrap_or(Shape { rows: 0, cols: 0 })),
-                };
-                match s {
-                    Some(s) => shapes.push(s),
-                    None => ready = false,
+                if !p.optional
+                    && !self.driver.contains_key(&(b, i))
+                    && !self.poisoned_inputs.contains(&(b, i))
+                {
+                    self.ck.unconnected_input(&self.flat.blocks[b], p);
                 }
             }
-            if !ready {
+        }
+    }
+
+    /// Cycles of direct-feedthrough edges, each reported once with its path. Their blocks are marked, so that shape
+    /// inference skips them.
+    fn find_algebraic_loops(&mut self) {
+        let n = self.flat.blocks.len();
+        let nodes: Vec<NodeIndex> = (0..n).map(|i| self.graph.add_node(i)).collect();
+        for (k, w) in self.wires.iter().enumerate() {
+            if let Some(ds) = &self.specs[w.dst] {
+                if ds.inputs[w.dp].feedthrough {
+                    self.graph.add_edge(nodes[w.src], nodes[w.dst], k);
+                }
+            }
+        }
+        self.in_loop = vec![false; n];
+        let g = &self.graph;
+        // kosaraju_scc is iterative: tarjan_scc recurses once per block of a chain and overflows the stack at ~1e5.
+        for scc in petgraph::algo::kosaraju_scc(g) {
+            let self_loop = scc.len() == 1 && g.find_edge(scc[0], scc[0]).is_some();
+            if scc.len() < 2 && !self_loop {
                 continue;
             }
-            let blk = blocks[b].as_mut().expect("built");
-            match blk.infer(&shapes) {
-                Ok(()) => {
-                    specs[b] = Some(blk.spec());
-                }
-                Err(msg) => {
-                    let fb = &flat.blocks[b];
-                    ck.push(
-                        Diagnostic::new(
-                            "shape-mismatch",
-                            format!("block `{}` ({}): {msg}", fb.id, fb.kind),
-                        )
-                        .hint("check the sizes of the signals wired to it"),
-                        fb.origin,
-                    );
-                    specs[b] = None;
-                }
+            for n in &scc {
+                self.in_loop[g[*n]] = true;
+            }
+            let path: Vec<&Resolved> = cycle_in(g, &scc)
+                .into_iter()
+                .map(|e| &self.wires[g[e]])
+                .collect();
+            self.ck.algebraic_loop(&path);
+        }
+    }
+
+    /// A block with inferred ports learns its input shapes from its drivers, and then tells its output shapes.
+    ///
+    /// Worklist: a block is (re)visited when one of its drivers gets resolved, so a chain declared against the
+    /// signal flow costs O(N), not one pass over all blocks per link.
+    fn infer_shapes(&mut self) {
+        let n = self.specs.len();
+        let mut done: Vec<bool> = self
+            .specs
+            .iter()
+            .map(|s| {
+                s.as_ref().is_none_or(|s| {
+                    s.inputs
+                        .iter()
+                        .chain(s.outputs.iter())
+                        .all(|p| fixed(p).is_some())
+                })
+            })
+            .collect();
+        let mut consumers: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for w in &self.wires {
+            consumers[w.src].push(w.dst);
+        }
+        let mut queue: VecDeque<usize> = (0..n).filter(|&b| !done[b]).collect();
+        while let Some(b) = queue.pop_front() {
+            if done[b] || !self.infer_block(b, &done) {
+                continue;
             }
             done[b] = true;
             queue.extend(consumers[b].iter().copied().filter(|&c| !done[c]));
         }
-    }
-    for (b, d) in done.iter().enumerate() {
-        if !d {
-            let fb = &flat.blocks[b];
-            ck.push(
-                Diagnostic::new(
-                    "shape-unresolved",
-                    format!("block `{}` ({}): the shapes of its signals cannot be inferred", fb.id, fb.kind),
-                )
-                .hint("it sits in a loop of blocks whose sizes all depend on each other; give one of them an explicit size (e.g. `UnitDelay(initial: [0, 0])`)"),
-                fb.origin,
-            );
-            specs[b] = None;
-        }
-    }
-    // 5. Shapes, selections and units along each wire.
-    for w in &ws {
-        let (Some(ss), Some(ds)) = (&specs[w.src], &specs[w.dst]) else {
-            continue;
-        };
-        let sp = &ss.outputs[w.sp];
-        let dp = &ds.inputs[w.dp];
-        let fw = &flat.wires[w.wire];
-        let (Some(s_shape), Some(d_shape)) = (fixed(sp), fixed(dp)) else {
-            continue;
-        };
-        if let Some((_, end)) = w.sel {
-            if end > s_shape.len() {
-                ck.push(
-                    Diagnostic::new(
-                        "bad-selection",
-                        format!(
-                            "`{}` selects past the end of `{}.{}`, which has shape {s_shape}",
-                            fw.src, fw.src.block, fw.src.port
-                        ),
-                    )
-                    .hint(format!("valid indices are 0..{}", s_shape.len())),
-                    fw.src_origin,
-                );
-                continue;
-            }
-        }
-        let s_eff = sel_shape(s_shape, w.sel);
-        if s_eff != d_shape {
-            ck.push(
-                Diagnostic::new(
-                    "shape-mismatch",
-                    format!("wire `{}` → `{}`: shape mismatch, the source is {s_eff} but the input expects {d_shape}", fw.src, fw.dst),
-                )
-                .hint(if s_eff.len() > d_shape.len() {
-                    format!("select elements on the source, e.g. `\"{}.{}[0..{}]\"`", fw.src.block, fw.src.port, d_shape.len())
-                } else {
-                    "use a `Concat` block to build a larger signal".to_string()
-                }),
-                fw.dst_origin,
-            );
-        }
-        if let (Some(a), Some(b)) = (sp.unit, dp.unit) {
-            if a != b {
-                ck.push(
-                    Diagnostic::new(
-                        "unit-mismatch",
-                        format!("wire `{}` → `{}`: unit mismatch, `{a}` into an input that expects `{b}`", fw.src, fw.dst),
-                    )
-                    .hint("wire a signal of the quantity the input expects, or convert it with a block (e.g. `InputMap` turns an accel into a cmd)"),
-                    fw.dst_origin,
-                );
+        for (b, d) in done.iter().enumerate() {
+            if !d {
+                self.ck.shape_unresolved(&self.flat.blocks[b]);
+                self.specs[b] = None;
             }
         }
     }
-    // 5b. Sizes: a signal or a plan too large to allocate is a diagnostic, not an out-of-memory abort.
-    let mut total = 0usize;
-    for (b, s) in specs.iter().enumerate() {
-        let Some(s) = s else { continue };
-        for p in s.inputs.iter().chain(s.outputs.iter()) {
-            let Some(len) = fixed(p).map(|s| s.rows.saturating_mul(s.cols)) else {
-                continue;
-            };
-            if len > crate::block::MAX_WIDTH {
-                let fb = &flat.blocks[b];
-                ck.push(
-                    Diagnostic::new(
-                        "signal-too-large",
-                        format!(
-                            "`{}.{}` has {len} elements; a signal has at most {}",
-                            fb.id,
-                            p.name,
-                            crate::block::MAX_WIDTH
-                        ),
-                    )
-                    .hint("check the sizes given to this block and to the blocks feeding it"),
-                    fb.origin,
-                );
-            }
-        }
-        total = s.outputs.iter().fold(total, |t, p| {
-            t.saturating_add(fixed(p).map_or(0, |s| s.rows.saturating_mul(s.cols)))
-        });
-    }
-    if total > crate::block::MAX_BUFFER {
-        ck.diags.push(
-            Diagnostic::new(
-                "plan-too-large",
-                format!(
-                    "the diagram's signals add up to {total} elements, more than the limit of {}",
-                    crate::block::MAX_BUFFER
-                ),
-            )
-            .hint("split the diagram, or check for a block size with extra digits"),
-        );
-    }
-    if !ck.diags.is_empty() {
-        return Err(ck.diags);
-    }
-    let blocks: Vec<Box<dyn Block>> = blocks
-        .into_iter()
-        .map(|b| b.expect("no diagnostics"))
-        .collect();
-    let specs: Vec<BlockSpec> = specs
-        .into_iter()
-        .map(|s| s.expect("no diagnostics"))
-        .collect();
-    let order: Vec<usize> = match petgraph::algo::toposort(&g, None) {
-        Ok(o) => o.into_iter().map(|n| g[n]).collect(),
-        Err(_) => unreachable!("cycles were reported above"),
-    };
 
-    // 7. Buffer layout: zeros first (read by unconnected optional inputs), then each block's outputs contiguously.
-    let shape_len = |p: &PortSpec| fixed(p).map_or(0, |s| s.len());
-    let zeros_len = specs
-        .iter()
-        .flat_map(|s| s.inputs.iter().map(shape_len))
-        .max()
-        .unwrap_or(0)
-        .max(1);
-    let mut off = zeros_len;
-    let mut out_region = vec![];
-    let mut out_range = vec![];
-    let mut out_rel = vec![];
-    let mut out_abs = vec![];
-    for s in &specs {
-        let start = off;
-        let r0 = out_rel.len();
-        for p in &s.outputs {
-            let len = shape_len(p);
-            out_rel.push(Slot {
-                offset: off - start,
-                len,
-            });
-            out_abs.push(Slot { offset: off, len });
-            off += len;
+    /// Settles block `b` when it can be: false while a driver's shape is still unknown.
+    fn infer_block(&mut self, b: usize, done: &[bool]) -> bool {
+        // A block fed by a failed block, or missing a required input, is skipped silently: its cause is already
+        // reported and a follow-on shape error would only confuse.
+        if self.in_loop[b] || self.poisoned(b, done) {
+            self.specs[b] = None;
+            return true;
         }
-        out_region.push((start, off));
-        out_range.push((r0, out_rel.len()));
-    }
-    let mut in_range = vec![];
-    let mut in_slots = vec![];
-    for (b, s) in specs.iter().enumerate() {
-        let r0 = in_slots.len();
-        for (i, p) in s.inputs.iter().enumerate() {
-            let slot = match driver.get(&(b, i)) {
-                Some(&w) => {
-                    let w = &ws[w];
-                    let base = out_abs[out_range[w.src].0 + w.sp];
-                    match w.sel {
-                        Some((a, e)) => Slot {
-                            offset: base.offset + a,
-                            len: e - a,
-                        },
-                        None => base,
-                    }
-                }
-                None => Slot {
-                    offset: 0,
-                    len: shape_len(p),
-                },
-            };
-            in_slots.push(slot);
-        }
-        in_range.push((r0, in_slots.len()));
-    }
-    let buf = vec![0.0; off];
-    let mut plan = Plan {
-        blocks,
-        ids: flat.blocks.iter().map(|b| b.id.clone()).collect(),
-        kinds: flat.blocks.iter().map(|b| b.kind.clone()).collect(),
-        every: flat.blocks.iter().map(|b| b.every).collect(),
-        specs,
-        order,
-        in_range,
-        in_slots,
-        out_region,
-        out_range,
-        out_rel,
-        out_abs,
-        initial_buf: buf.clone(),
-        buf,
-        zeros: vec![0.0; zeros_len],
-        base_period: flat.period,
-        tick: 0,
-        probes: vec![],
-        io: vec![],
-        wires: ws
-            .iter()
-            .map(|w| PlanWire {
-                src: w.src,
-                src_port: w.sp,
-                dst: w.dst,
-                dst_port: w.dp,
-                label: flat.wires[w.wire].src.to_string(),
-            })
-            .collect(),
-        name: flat.name.clone(),
-        subsystems: flat.subsystems.iter().map(|s| s.prefix.clone()).collect(),
-    };
-    // 8. Probes and I/O bindings.
-    let mut diags = vec![];
-    for (p, o) in &flat.probes {
-        match plan.probe_slot(p) {
-            Ok(slot) => {
-                let e = Endpoint::parse(p).expect("parsed at flatten");
-                let first = e.sel.map_or(0, |s| s.0);
-                let base = format!("{}.{}", e.block, e.port);
-                plan.probes.push(Probe {
-                    name: p.clone(),
-                    slot,
-                    columns: (0..slot.len)
-                        .map(|k| ProbeColumn {
-                            name: format!("{base}[{}]", first + k),
-                            offset: slot.offset + k,
-                        })
-                        .collect(),
-                });
+        let Some(shapes) = self.input_shapes(b) else {
+            return false;
+        };
+        let blk = self.blocks[b].as_mut().expect("built");
+        match blk.infer(&shapes) {
+            Ok(()) => self.specs[b] = Some(blk.spec()),
+            Err(msg) => {
+                self.ck.infer_failed(&self.flat.blocks[b], &msg);
+                self.specs[b] = None;
             }
-            Err(msg) => diags.push(
-                flat.diag_at(
-                    Diagnostic::new("unknown-port", msg)
-                        .hint("probe an output (`block.y`) or a connected input"),
-                    *o,
-                ),
-            ),
+        }
+        true
+    }
+
+    /// Block `b` (not yet settled) reads a settled failed block, or lacks a required input.
+    fn poisoned(&self, b: usize, done: &[bool]) -> bool {
+        let spec = self.specs[b].as_ref().expect("not done implies built");
+        spec.inputs
+            .iter()
+            .enumerate()
+            .any(|(i, p)| match self.driver.get(&(b, i)) {
+                Some(&w) => self.specs[self.wires[w].src].is_none() && done[self.wires[w].src],
+                None => !p.optional || self.poisoned_inputs.contains(&(b, i)),
+            })
+    }
+
+    /// The shapes arriving at block `b`'s inputs (`0 × 0` for an unconnected inferred one); `None` while one of its
+    /// drivers is not resolved yet.
+    fn input_shapes(&self, b: usize) -> Option<Vec<Shape>> {
+        let spec = self.specs[b].as_ref().expect("not done implies built");
+        spec.inputs
+            .iter()
+            .enumerate()
+            .map(|(i, p)| match self.driver.get(&(b, i)) {
+                Some(&w) => {
+                    let w = &self.wires[w];
+                    self.specs[w.src]
+                        .as_ref()
+                        .and_then(|s| fixed(&s.outputs[w.sp]))
+                        .map(|s| sel_shape(s, w.sel))
+                }
+                None => Some(fixed(p).unwrap_or(Shape { rows: 0, cols: 0 })),
+            })
+            .collect()
+    }
+
+    /// Along each wire between two checked blocks: the selection fits, the shapes and the unit tags agree.
+    fn check_wires(&mut self) {
+        for w in &self.wires {
+            let (Some(ss), Some(ds)) = (&self.specs[w.src], &self.specs[w.dst]) else {
+                continue;
+            };
+            self.ck.check_wire(w, &ss.outputs[w.sp], &ds.inputs[w.dp]);
         }
     }
-    for (b, fb) in flat.blocks.iter().enumerate() {
-        if let Some(io) = &fb.io {
+
+    /// A signal or a plan too large to allocate is a diagnostic, not an out-of-memory abort.
+    fn check_sizes(&mut self) {
+        let mut total = 0usize;
+        for (b, s) in self.specs.iter().enumerate() {
+            let Some(s) = s else { continue };
+            for p in s.inputs.iter().chain(s.outputs.iter()) {
+                let Some(len) = fixed(p).map(elements) else {
+                    continue;
+                };
+                if len > crate::block::MAX_WIDTH {
+                    self.ck.signal_too_large(&self.flat.blocks[b], p, len);
+                }
+            }
+            total = s
+                .outputs
+                .iter()
+                .fold(total, |t, p| t.saturating_add(fixed(p).map_or(0, elements)));
+        }
+        if total > crate::block::MAX_BUFFER {
+            self.ck.plan_too_large(total);
+        }
+    }
+
+    /// Once every check passed: the schedule and the buffer layout, as a plan without probes or I/O bindings.
+    fn into_plan(self) -> Result<Plan, Vec<Diagnostic>> {
+        let Builder {
+            flat,
+            ck,
+            blocks,
+            specs,
+            wires,
+            driver,
+            graph,
+            ..
+        } = self;
+        if !ck.diags.is_empty() {
+            return Err(ck.diags);
+        }
+        let blocks: Vec<Box<dyn Block>> = blocks
+            .into_iter()
+            .map(|b| b.expect("no diagnostics"))
+            .collect();
+        let specs: Vec<BlockSpec> = specs
+            .into_iter()
+            .map(|s| s.expect("no diagnostics"))
+            .collect();
+        let order: Vec<usize> = match petgraph::algo::toposort(&graph, None) {
+            Ok(o) => o.into_iter().map(|n| graph[n]).collect(),
+            Err(_) => unreachable!("cycles were reported above"),
+        };
+        let layout = Layout::new(&specs, &wires, &driver);
+        let buf = vec![0.0; layout.len];
+        Ok(Plan {
+            blocks,
+            ids: flat.blocks.iter().map(|b| b.id.clone()).collect(),
+            kinds: flat.blocks.iter().map(|b| b.kind.clone()).collect(),
+            every: flat.blocks.iter().map(|b| b.every).collect(),
+            specs,
+            order,
+            in_range: layout.in_range,
+            in_slots: layout.in_slots,
+            out_region: layout.out_region,
+            out_range: layout.out_range,
+            out_rel: layout.out_rel,
+            out_abs: layout.out_abs,
+            initial_buf: buf.clone(),
+            buf,
+            zeros: vec![0.0; layout.zeros_len],
+            base_period: flat.period,
+            tick: 0,
+            probes: vec![],
+            io: vec![],
+            wires: wires
+                .iter()
+                .map(|w| PlanWire {
+                    src: w.src,
+                    src_port: w.sp,
+                    dst: w.dst,
+                    dst_port: w.dp,
+                    label: flat.wires[w.wire].src.to_string(),
+                })
+                .collect(),
+            name: flat.name.clone(),
+            subsystems: flat.subsystems.iter().map(|s| s.prefix.clone()).collect(),
+        })
+    }
+}
+
+/// Where every signal lives in the plan's buffer: zeros first (read by unconnected optional inputs), then each
+/// block's outputs contiguously, in block order; an input reads its driver's slot, or a selection of it.
+struct Layout {
+    zeros_len: usize,
+    /// Length of the whole buffer.
+    len: usize,
+    out_region: Vec<(usize, usize)>,
+    out_range: Vec<(usize, usize)>,
+    out_rel: Vec<Slot>,
+    out_abs: Vec<Slot>,
+    in_range: Vec<(usize, usize)>,
+    in_slots: Vec<Slot>,
+}
+
+impl Layout {
+    fn new(
+        specs: &[BlockSpec],
+        wires: &[Resolved],
+        driver: &HashMap<(usize, usize), usize>,
+    ) -> Layout {
+        let zeros_len = specs
+            .iter()
+            .flat_map(|s| s.inputs.iter().map(shape_len))
+            .max()
+            .unwrap_or(0)
+            .max(1);
+        let mut l = Layout {
+            zeros_len,
+            len: zeros_len,
+            out_region: vec![],
+            out_range: vec![],
+            out_rel: vec![],
+            out_abs: vec![],
+            in_range: vec![],
+            in_slots: vec![],
+        };
+        l.lay_out_outputs(specs);
+        l.lay_out_inputs(specs, wires, driver);
+        l
+    }
+
+    fn lay_out_outputs(&mut self, specs: &[BlockSpec]) {
+        for s in specs {
+            let start = self.len;
+            let r0 = self.out_rel.len();
+            for p in &s.outputs {
+                let len = shape_len(p);
+                self.out_rel.push(Slot {
+                    offset: self.len - start,
+                    len,
+                });
+                self.out_abs.push(Slot {
+                    offset: self.len,
+                    len,
+                });
+                self.len += len;
+            }
+            self.out_region.push((start, self.len));
+            self.out_range.push((r0, self.out_rel.len()));
+        }
+    }
+
+    fn lay_out_inputs(
+        &mut self,
+        specs: &[BlockSpec],
+        wires: &[Resolved],
+        driver: &HashMap<(usize, usize), usize>,
+    ) {
+        for (b, s) in specs.iter().enumerate() {
+            let r0 = self.in_slots.len();
+            for (i, p) in s.inputs.iter().enumerate() {
+                let slot = match driver.get(&(b, i)) {
+                    Some(&w) => {
+                        let w = &wires[w];
+                        let base = self.out_abs[self.out_range[w.src].0 + w.sp];
+                        match w.sel {
+                            Some((a, e)) => Slot {
+                                offset: base.offset + a,
+                                len: e - a,
+                            },
+                            None => base,
+                        }
+                    }
+                    None => Slot {
+                        offset: 0,
+                        len: shape_len(p),
+                    },
+                };
+                self.in_slots.push(slot);
+            }
+            self.in_range.push((r0, self.in_slots.len()));
+        }
+    }
+}
+
+impl Plan {
+    /// The ports of each top-level `Io` block, for the I/O adapter.
+    fn bind_io(&mut self, flat: &Flat) {
+        for (b, fb) in flat.blocks.iter().enumerate() {
+            let Some(io) = &fb.io else { continue };
             if io.boundary {
                 continue;
             }
-            let s = &plan.specs[b];
-            let (r0, _) = plan.in_range[b];
-            let (o0, _) = plan.out_range[b];
-            plan.io.push(IoBinding {
+            let s = &self.specs[b];
+            let (r0, _) = self.in_range[b];
+            let (o0, _) = self.out_range[b];
+            let binding = IoBinding {
                 block: fb.id.clone(),
                 inputs: s
                     .inputs
                     .iter()
                     .enumerate()
-                    .map(|(i, p)| (p.name.clone(), plan.in_slots[r0 + i]))
+                    .map(|(i, p)| (p.name.clone(), self.in_slots[r0 + i]))
                     .collect(),
                 outputs: s
                     .outputs
                     .iter()
                     .enumerate()
-                    .map(|(i, p)| (p.name.clone(), plan.out_abs[o0 + i]))
+                    .map(|(i, p)| (p.name.clone(), self.out_abs[o0 + i]))
                     .collect(),
-            });
+            };
+            self.io.push(binding);
         }
     }
-    if !diags.is_empty() {
-        return Err(diags);
+
+    /// One column per element of every probe; reports the probes that name no signal.
+    fn bind_probes(&mut self, flat: &Flat) -> Result<(), Vec<Diagnostic>> {
+        let mut diags = vec![];
+        for (p, o) in &flat.probes {
+            match self.probe_slot(p) {
+                Ok(slot) => {
+                    let e = Endpoint::parse(p).expect("parsed at flatten");
+                    let first = e.sel.map_or(0, |s| s.0);
+                    let base = format!("{}.{}", e.block, e.port);
+                    self.probes.push(Probe {
+                        name: p.clone(),
+                        slot,
+                        columns: (0..slot.len)
+                            .map(|k| ProbeColumn {
+                                name: format!("{base}[{}]", first + k),
+                                offset: slot.offset + k,
+                            })
+                            .collect(),
+                    });
+                }
+                Err(msg) => diags.push(
+                    flat.diag_at(
+                        Diagnostic::new("unknown-port", msg)
+                            .hint("probe an output (`block.y`) or a connected input"),
+                        *o,
+                    ),
+                ),
+            }
+        }
+        if diags.is_empty() {
+            Ok(())
+        } else {
+            Err(diags)
+        }
     }
-    Ok(plan)
+}
+
+/// The shape a port declares, `None` while inferred.
+fn fixed(p: &PortSpec) -> Option<Shape> {
+    match p.shape {
+        PortShape::Fixed(s) => Some(s),
+        PortShape::Inferred => None,
+    }
+}
+
+/// Elements of a port as laid out (0 for an inferred one; every port is fixed by then).
+fn shape_len(p: &PortSpec) -> usize {
+    fixed(p).map_or(0, |s| s.len())
+}
+
+/// Elements of a shape, saturating: sizes are checked against the limits before anything is multiplied for real.
+fn elements(s: Shape) -> usize {
+    s.rows.saturating_mul(s.cols)
+}
+
+/// The shape a wire delivers: its source's, or that of the selection.
+fn sel_shape(s: Shape, sel: Option<(usize, usize)>) -> Shape {
+    match sel {
+        Some((a, b)) => Shape::vector(b - a),
+        None => s,
+    }
 }
 
 fn parent(id: &str) -> &str {
@@ -764,55 +786,10 @@ fn resolve(
     let Some(&b) = index.get(e.block.as_str()) else {
         // A subsystem whose port is not exposed keeps the subsystem's own id.
         if ck.flat.subsystems.iter().any(|s| s.prefix == e.block) {
-            let exposed: Vec<String> = ck
-                .flat
-                .blocks
-                .iter()
-                .filter(|b| {
-                    b.id.starts_with(&format!("{}/", e.block))
-                        && b.io.as_ref().is_some_and(|i| i.boundary)
-                })
-                .flat_map(|b| {
-                    let io = b.io.as_ref().expect("filtered");
-                    let v: &Vec<(String, Shape)> = if source { &io.inputs } else { &io.outputs };
-                    v.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>()
-                })
-                .collect();
-            ck.push(
-                Diagnostic::new(
-                    "unknown-port",
-                    format!(
-                        "unknown {} `{}.{}`: subsystem `{}` exposes {}: {}",
-                        if source { "output" } else { "input" },
-                        e.block,
-                        e.port,
-                        e.block,
-                        if source { "outputs" } else { "inputs" },
-                        if exposed.is_empty() {
-                            "none".into()
-                        } else {
-                            exposed.join(", ")
-                        }
-                    ),
-                )
-                .hint("a part exposes the ports of its `Io` blocks"),
-                o,
-            );
-            return None;
+            ck.unexposed_port(e, o, source);
+        } else {
+            ck.unknown_block(e, o, index);
         }
-        let ids: Vec<&str> = index.keys().copied().collect();
-        let hint = match suggest::closest(&e.block, ids.iter().copied()) {
-            Some(s) => format!("did you mean `{s}`?"),
-            None => "declare the block in `blocks: { … }` first".into(),
-        };
-        ck.push(
-            Diagnostic::new(
-                "unknown-block",
-                format!("wire end `{e}`: no block `{}`", e.block),
-            )
-            .hint(hint),
-            o,
-        );
         return None;
     };
     let spec = specs[b].as_ref()?;
@@ -824,30 +801,296 @@ fn resolve(
     match ports.iter().position(|p| p.name == e.port) {
         Some(i) => Some((b, i)),
         None => {
-            let kind = &ck.flat.blocks[b].kind;
-            let what = if source { "output" } else { "input" };
-            let mut hint = format!("`{kind}` has {what}s: {}", port_list(ports));
-            if other.iter().any(|p| p.name == e.port) {
-                hint = format!(
-                    "`{}.{}` is an {}; wires go from an output to an input. {hint}",
-                    e.block,
-                    e.port,
-                    if source { "input" } else { "output" }
-                );
-            } else if let Some(s) = suggest::closest(&e.port, ports.iter().map(|p| p.name.as_str()))
-            {
-                hint = format!("did you mean `{}.{s}`? {hint}", e.block);
-            }
-            ck.push(
-                Diagnostic::new(
-                    "unknown-port",
-                    format!("unknown {what} `{}.{}`", e.block, e.port),
-                )
-                .hint(hint),
-                o,
-            );
+            ck.unknown_port(b, e, o, ports, other, source);
             None
         }
+    }
+}
+
+/// The diagnostics of planning, one method per kind of problem, in the words the tests and docs quote.
+impl Checker<'_> {
+    fn unknown_kind(&mut self, b: &FlatBlock, reg: &Registry) {
+        let hint = match suggest::closest(&b.kind, reg.names()) {
+            Some(s) => format!("did you mean `{s}`? (`ctrlgraph blocks` lists every kind)"),
+            None => "`ctrlgraph blocks` lists every kind".to_string(),
+        };
+        let o = Origin {
+            file: b.origin.file,
+            span: self.flat.locations[b.origin.file]
+                .block(local_id(&b.id))
+                .map_or(b.origin.span, |x| x.kind_span),
+        };
+        self.push(
+            Diagnostic::new(
+                "unknown-kind",
+                format!("block `{}`: unknown block kind `{}`", b.id, b.kind),
+            )
+            .hint(hint),
+            o,
+        );
+    }
+
+    fn param_error(&mut self, b: &FlatBlock, e: crate::params::ParamError) {
+        let code = if e.message.starts_with("unknown parameter") {
+            "unknown-param"
+        } else if e.message.starts_with("missing parameter") {
+            "missing-param"
+        } else {
+            "bad-param"
+        };
+        let mut d = Diagnostic::new(
+            code,
+            format!("block `{}` ({}): {}", b.id, b.kind, e.message),
+        );
+        if let Some(h) = e.hint {
+            d = d.hint(h);
+        }
+        let o = self.param_origin(b, e.param.as_deref());
+        self.push(d, o);
+    }
+
+    fn driven_twice(&mut self, w: &FlatWire, first: &FlatWire) {
+        self.push(
+            Diagnostic::new(
+                "input-driven-twice",
+                format!(
+                    "input `{}` is driven twice: by `{}` and by `{}`",
+                    w.dst, first.src, w.src
+                ),
+            )
+            .hint("an input takes exactly one wire; add the signals with a `Sum` block first"),
+            w.dst_origin,
+        );
+    }
+
+    fn unconnected_input(&mut self, fb: &FlatBlock, p: &PortSpec) {
+        let hint = if fb.io.as_ref().is_some_and(|io| io.boundary) {
+            format!(
+                "this is a port of subsystem `{}`: wire it inside the part or from outside",
+                parent(&fb.id)
+            )
+        } else {
+            format!(
+                "wire a signal to it, e.g. `(\"other.y\", \"{}.{}\")`",
+                fb.id, p.name
+            )
+        };
+        self.push(
+            Diagnostic::new(
+                "unconnected-input",
+                format!("input `{}.{}` is not connected", fb.id, p.name),
+            )
+            .hint(hint),
+            fb.origin,
+        );
+    }
+
+    /// `path`: the wires of the loop in order, anchored at the destination of the first.
+    fn algebraic_loop(&mut self, path: &[&Resolved]) {
+        let mut text = String::new();
+        for (n, w) in path.iter().enumerate() {
+            let fw = &self.flat.wires[w.wire];
+            if n == 0 {
+                text.push_str(&format!("{}", fw.src));
+            } else {
+                text.push_str(&format!(" → {}", fw.src));
+            }
+            text.push_str(&format!(" → {}", fw.dst));
+        }
+        let first = &self.flat.wires[path[0].wire];
+        self.push(
+            Diagnostic::new("algebraic-loop", format!("algebraic loop: {text}"))
+                .hint("every block on this loop feeds its input straight through to its output; insert a `UnitDelay` (or a block with state) on one of the wires"),
+            first.dst_origin,
+        );
+    }
+
+    fn infer_failed(&mut self, fb: &FlatBlock, msg: &str) {
+        self.push(
+            Diagnostic::new(
+                "shape-mismatch",
+                format!("block `{}` ({}): {msg}", fb.id, fb.kind),
+            )
+            .hint("check the sizes of the signals wired to it"),
+            fb.origin,
+        );
+    }
+
+    fn shape_unresolved(&mut self, fb: &FlatBlock) {
+        self.push(
+            Diagnostic::new(
+                "shape-unresolved",
+                format!("block `{}` ({}): the shapes of its signals cannot be inferred", fb.id, fb.kind),
+            )
+            .hint("it sits in a loop of blocks whose sizes all depend on each other; give one of them an explicit size (e.g. `UnitDelay(initial: [0, 0])`)"),
+            fb.origin,
+        );
+    }
+
+    /// The checks of one wire from output `sp` to input `dp`; a selection past the end is the only report then.
+    fn check_wire(&mut self, w: &Resolved, sp: &PortSpec, dp: &PortSpec) {
+        let fw = &self.flat.wires[w.wire];
+        let (Some(s_shape), Some(d_shape)) = (fixed(sp), fixed(dp)) else {
+            return;
+        };
+        if let Some((_, end)) = w.sel {
+            if end > s_shape.len() {
+                self.push(
+                    Diagnostic::new(
+                        "bad-selection",
+                        format!(
+                            "`{}` selects past the end of `{}.{}`, which has shape {s_shape}",
+                            fw.src, fw.src.block, fw.src.port
+                        ),
+                    )
+                    .hint(format!("valid indices are 0..{}", s_shape.len())),
+                    fw.src_origin,
+                );
+                return;
+            }
+        }
+        let s_eff = sel_shape(s_shape, w.sel);
+        if s_eff != d_shape {
+            self.push(
+                Diagnostic::new(
+                    "shape-mismatch",
+                    format!("wire `{}` → `{}`: shape mismatch, the source is {s_eff} but the input expects {d_shape}", fw.src, fw.dst),
+                )
+                .hint(if s_eff.len() > d_shape.len() {
+                    format!("select elements on the source, e.g. `\"{}.{}[0..{}]\"`", fw.src.block, fw.src.port, d_shape.len())
+                } else {
+                    "use a `Concat` block to build a larger signal".to_string()
+                }),
+                fw.dst_origin,
+            );
+        }
+        if let (Some(a), Some(b)) = (sp.unit, dp.unit) {
+            if a != b {
+                self.push(
+                    Diagnostic::new(
+                        "unit-mismatch",
+                        format!("wire `{}` → `{}`: unit mismatch, `{a}` into an input that expects `{b}`", fw.src, fw.dst),
+                    )
+                    .hint("wire a signal of the quantity the input expects, or convert it with a block (e.g. `InputMap` turns an accel into a cmd)"),
+                    fw.dst_origin,
+                );
+            }
+        }
+    }
+
+    fn signal_too_large(&mut self, fb: &FlatBlock, p: &PortSpec, len: usize) {
+        self.push(
+            Diagnostic::new(
+                "signal-too-large",
+                format!(
+                    "`{}.{}` has {len} elements; a signal has at most {}",
+                    fb.id,
+                    p.name,
+                    crate::block::MAX_WIDTH
+                ),
+            )
+            .hint("check the sizes given to this block and to the blocks feeding it"),
+            fb.origin,
+        );
+    }
+
+    /// Not anchored: the whole diagram is too large, not one place in it.
+    fn plan_too_large(&mut self, total: usize) {
+        self.diags.push(
+            Diagnostic::new(
+                "plan-too-large",
+                format!(
+                    "the diagram's signals add up to {total} elements, more than the limit of {}",
+                    crate::block::MAX_BUFFER
+                ),
+            )
+            .hint("split the diagram, or check for a block size with extra digits"),
+        );
+    }
+
+    /// `e` names a subsystem, but none of the ports that subsystem exposes.
+    fn unexposed_port(&mut self, e: &Endpoint, o: Origin, source: bool) {
+        let prefix = format!("{}/", e.block);
+        let exposed: Vec<String> = self
+            .flat
+            .blocks
+            .iter()
+            .filter(|b| b.id.starts_with(&prefix) && b.io.as_ref().is_some_and(|i| i.boundary))
+            .flat_map(|b| {
+                let io = b.io.as_ref().expect("filtered");
+                let v: &Vec<(String, Shape)> = if source { &io.inputs } else { &io.outputs };
+                v.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>()
+            })
+            .collect();
+        self.push(
+            Diagnostic::new(
+                "unknown-port",
+                format!(
+                    "unknown {} `{}.{}`: subsystem `{}` exposes {}: {}",
+                    if source { "output" } else { "input" },
+                    e.block,
+                    e.port,
+                    e.block,
+                    if source { "outputs" } else { "inputs" },
+                    if exposed.is_empty() {
+                        "none".into()
+                    } else {
+                        exposed.join(", ")
+                    }
+                ),
+            )
+            .hint("a part exposes the ports of its `Io` blocks"),
+            o,
+        );
+    }
+
+    fn unknown_block(&mut self, e: &Endpoint, o: Origin, index: &HashMap<&str, usize>) {
+        let ids: Vec<&str> = index.keys().copied().collect();
+        let hint = match suggest::closest(&e.block, ids.iter().copied()) {
+            Some(s) => format!("did you mean `{s}`?"),
+            None => "declare the block in `blocks: { … }` first".into(),
+        };
+        self.push(
+            Diagnostic::new(
+                "unknown-block",
+                format!("wire end `{e}`: no block `{}`", e.block),
+            )
+            .hint(hint),
+            o,
+        );
+    }
+
+    /// Block `b` has no port `e.port` among `ports` (its outputs when `source`); `other` are the rest.
+    fn unknown_port(
+        &mut self,
+        b: usize,
+        e: &Endpoint,
+        o: Origin,
+        ports: &[PortSpec],
+        other: &[PortSpec],
+        source: bool,
+    ) {
+        let kind = &self.flat.blocks[b].kind;
+        let what = if source { "output" } else { "input" };
+        let mut hint = format!("`{kind}` has {what}s: {}", port_list(ports));
+        if other.iter().any(|p| p.name == e.port) {
+            hint = format!(
+                "`{}.{}` is an {}; wires go from an output to an input. {hint}",
+                e.block,
+                e.port,
+                if source { "input" } else { "output" }
+            );
+        } else if let Some(s) = suggest::closest(&e.port, ports.iter().map(|p| p.name.as_str())) {
+            hint = format!("did you mean `{}.{s}`? {hint}", e.block);
+        }
+        self.push(
+            Diagnostic::new(
+                "unknown-port",
+                format!("unknown {what} `{}.{}`", e.block, e.port),
+            )
+            .hint(hint),
+            o,
+        );
     }
 }
 
