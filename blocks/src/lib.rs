@@ -9,6 +9,7 @@ pub mod estimation;
 pub mod generic;
 pub mod neural;
 pub mod quad;
+mod validate;
 
 use ctrlgraph_core::Registry;
 

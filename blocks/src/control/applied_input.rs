@@ -2,7 +2,7 @@
 //! actually applies, whatever controller produced it (used by the Kalman filter of S7.1).
 
 use crate::quad::model::{applied_u, v4};
-use crate::quad::{finish, gamma_param};
+use crate::validate::{finish, gamma_param};
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };

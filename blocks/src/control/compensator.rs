@@ -4,9 +4,8 @@
 //! `u_dist = α K_com d̂_a + ϱ(d̂_a + T d̂_b)` (law "literal", S7.4). `K_com = −Ξ` by default (S7.3 run-time rule);
 //! `kcom: "dc"` evaluates the discrete DC-gain formula of S7.3 once, at build time, for a given gain K at ψ = 0.
 
-use super::disc_param;
 use crate::quad::model::{discretise, gd_matrix, v4, xi_diag, M4, M48, M8, M84, V4};
-use crate::quad::{finish, gamma_param, positive};
+use crate::validate::{disc_param, finish, finite, gamma_param, positive, row, row_count};
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
@@ -76,14 +75,8 @@ impl Compensator {
         positive("mass", p.mass, &mut errs);
         positive("iz", p.iz, &mut errs);
         positive("period", period, &mut errs);
-        for (name, v) in [("alpha", p.alpha), ("rho", p.rho)] {
-            if !v.is_finite() {
-                errs.push(ParamError::new(
-                    name,
-                    format!("`{name}` must be a finite number"),
-                ));
-            }
-        }
+        finite("alpha", p.alpha, &mut errs);
+        finite("rho", p.rho, &mut errs);
         let gamma = gamma_param("gamma", &p.gamma, &mut errs);
         let disc = disc_param(&p.disc, &mut errs);
         let law = match p.law.as_str() {
@@ -121,28 +114,21 @@ impl Compensator {
             }
             "dc" => {
                 let mut k = M48::zeros();
-                let mut ok = p.k.len() == 4;
-                if !ok {
-                    errs.push(
-                        ParamError::new("k", format!("`k` must have 4 rows, got {}", p.k.len()))
-                            .hint("write K (u = Kx) as 4 rows of 8 numbers"),
-                    );
-                }
-                for (i, row) in p.k.iter().enumerate().take(4) {
-                    if row.len() != 8 {
-                        ok = false;
-                        errs.push(ParamError::new(
-                            "k",
-                            format!(
-                                "row {} of `k` must have 8 entries, got {}",
-                                i + 1,
-                                row.len()
-                            ),
-                        ));
-                    } else {
-                        for (j, v) in row.iter().enumerate() {
-                            k[(i, j)] = *v;
+                let mut ok = row_count::<4>(
+                    "k",
+                    &p.k,
+                    "write K (u = Kx) as 4 rows of 8 numbers",
+                    &mut errs,
+                );
+                // The rows present are checked even when their number is wrong, to report them all at once.
+                for (i, r) in p.k.iter().enumerate().take(4) {
+                    match row::<8>("k", i, r, &mut errs) {
+                        Some(r) => {
+                            for (j, v) in r.iter().enumerate() {
+                                k[(i, j)] = *v;
+                            }
                         }
+                        None => ok = false,
                     }
                 }
                 if ok && errs.is_empty() {

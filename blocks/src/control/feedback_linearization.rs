@@ -3,7 +3,7 @@
 
 use super::laws::fl_law;
 use crate::quad::model::{v4, V4};
-use crate::quad::{finish, fixed, gamma_param};
+use crate::validate::{finish, fixed, gamma_param};
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };

@@ -2,7 +2,7 @@
 //! `ν = Γ(ψ)⁻¹(u + q̈ᵈ + D(ψ)q̇ᵈ)`, so that the error dynamics become `ẍ̃ = −D x̃̇ + u + Ξd`.
 
 use crate::quad::model::{eq4_nu, v4};
-use crate::quad::{finish, gamma_param};
+use crate::validate::{finish, gamma_param};
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };

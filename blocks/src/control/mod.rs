@@ -11,8 +11,7 @@ pub mod pid;
 pub mod recursive_lqr;
 pub mod rlqr;
 
-use crate::quad::model::Disc;
-use ctrlgraph_core::{ParamError, Registry};
+use ctrlgraph_core::Registry;
 
 /// Registers the family's kinds.
 pub fn register(r: &mut Registry) {
@@ -24,17 +23,6 @@ pub fn register(r: &mut Registry) {
     recursive_lqr::register(r);
     rlqr::register(r);
     compensator::register(r);
-}
-
-/// Reads the `disc` parameter (S2.3).
-pub(crate) fn disc_param(s: &str, errs: &mut Vec<ParamError>) -> Disc {
-    Disc::parse(s).unwrap_or_else(|| {
-        errs.push(
-            ParamError::new("disc", format!("unknown discretisation `{s}`"))
-                .hint("use \"euler\" or \"zoh\""),
-        );
-        Disc::Euler
-    })
 }
 
 /// Ports shared by the online gain recursions (`Rlqr`, `RecursiveLqr`): error state and yaw in, u = K_i x_i and

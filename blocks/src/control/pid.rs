@@ -3,7 +3,7 @@
 
 use super::laws::{pid_integrate, pid_w};
 use crate::quad::model::{eq4_nu, v4, v8, V4};
-use crate::quad::{finish, fixed, gamma_param, positive};
+use crate::validate::{finish, fixed, gamma_param, positive};
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };

@@ -1,11 +1,12 @@
 //! `RecursiveLqr`: the online recursive LQR of S4/S3.7: at each tick one Riccati step from the stored P with
 //! `F_i = F(ψ_i)`, `u_i = K_i x_i`, then P ← P_i; P₀ = p0_scale·I₈.
 
-use super::disc_param;
 use super::gain_recursion_spec;
 use super::laws::{dare, lqr_step};
 use crate::quad::model::{discretise, v8, Disc, M4, M48, M8, V4, V8};
-use crate::quad::{finish, fixed, fixed_or_scalar, gamma_param, positive};
+use crate::validate::{
+    broadcast_len_ok, disc_param, entries, finish, fixed, fixed_or_scalar, gamma_param, positive,
+};
 use ctrlgraph_core::{Block, BlockSpec, Inputs, Outputs, ParamError, Registry, Tick};
 
 ctrlgraph_core::params! {
@@ -55,14 +56,24 @@ impl RecursiveLqr {
         positive("q_scale", p.q_scale, &mut errs);
         positive("p0_scale", p.p0_scale, &mut errs);
         positive("period", period, &mut errs);
-        if (p.r.len() == 4 || p.r.len() == 1) && r.iter().any(|&v| v.is_nan() || v <= 0.0) {
-            errs.push(ParamError::new("r", "`r` entries must be positive (R ≻ 0)"));
+        if broadcast_len_ok::<4>(&p.r) {
+            entries(
+                "r",
+                &r,
+                |v| v > 0.0,
+                "`r` entries must be positive (R ≻ 0)",
+                &mut errs,
+            );
         }
-        if p.q.len() == 8 && q.iter().any(|&v| v < 0.0) {
-            errs.push(ParamError::new(
+        if p.q.len() == 8 {
+            // NaN is left to the executor's NaN guard, as it always was here.
+            entries(
                 "q",
+                &q,
+                |v| v >= 0.0 || v.is_nan(),
                 "`q` entries must be zero or positive (Q ⪰ 0)",
-            ));
+                &mut errs,
+            );
         }
         finish(errs, || {
             let qm = M8::from_diagonal(&V8::from(q)) * p.q_scale;

@@ -2,11 +2,13 @@
 //! of the closed form S3.3 from the stored P with `F_i = F(ψ_i)`, or of the exact μ → ∞ limit S3.5
 //! (`limit: true`); `u_i = K_i x_i`, then P ← P_i.
 
-use super::disc_param;
 use super::gain_recursion_spec;
 use super::laws::{h_choice, rlqr_limit_gain, rlqr_limit_step, rlqr_step, RlqrData};
 use crate::quad::model::{discretise, v8, Disc, M4, M48, M8, V4, V8};
-use crate::quad::{finish, fixed, fixed_or_scalar, gamma_param, positive};
+use crate::validate::{
+    broadcast_len_ok, disc_param, entries, finish, fixed, fixed_or_scalar, gamma_param, positive,
+    row, row_count,
+};
 use ctrlgraph_core::{Block, BlockSpec, Inputs, Outputs, ParamError, Registry, Tick};
 
 ctrlgraph_core::params! {
@@ -77,24 +79,15 @@ impl Rlqr {
             );
         }
         let mut ef = M48::zeros();
-        if p.ef.len() != 4 {
-            errs.push(
-                ParamError::new("ef", format!("`ef` must have 4 rows, got {}", p.ef.len()))
-                    .hint("write E_F as 4 rows of 8 numbers (S3.8)"),
-            );
-        } else {
-            for (i, row) in p.ef.iter().enumerate() {
-                if row.len() != 8 {
-                    errs.push(ParamError::new(
-                        "ef",
-                        format!(
-                            "row {} of `ef` must have 8 entries, got {}",
-                            i + 1,
-                            row.len()
-                        ),
-                    ));
-                } else {
-                    for (j, v) in row.iter().enumerate() {
+        if row_count::<4>(
+            "ef",
+            &p.ef,
+            "write E_F as 4 rows of 8 numbers (S3.8)",
+            &mut errs,
+        ) {
+            for (i, r) in p.ef.iter().enumerate() {
+                if let Some(r) = row::<8>("ef", i, r, &mut errs) {
+                    for (j, v) in r.iter().enumerate() {
                         ef[(i, j)] = *v;
                     }
                 }
@@ -107,8 +100,14 @@ impl Rlqr {
                     .hint("use \"velocity\", \"group\" or \"identity\""),
             );
         }
-        if (p.r.len() == 4 || p.r.len() == 1) && r.iter().any(|&v| v.is_nan() || v <= 0.0) {
-            errs.push(ParamError::new("r", "`r` entries must be positive (R ≻ 0)"));
+        if broadcast_len_ok::<4>(&p.r) {
+            entries(
+                "r",
+                &r,
+                |v| v > 0.0,
+                "`r` entries must be positive (R ≻ 0)",
+                &mut errs,
+            );
         }
         if p.limit && (p.eg.len() == 4 || p.eg.len() == 1) && eg.contains(&0.0) {
             errs.push(

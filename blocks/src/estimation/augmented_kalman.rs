@@ -9,11 +9,13 @@
 //! in the same tick; `update` commits it and stores `ψ_i` for the next prediction. The first tick only sets
 //! `x̂ = z_{1:8}`, `d̂_a = d̂_b = 0`, `P = P₀` (S7.1).
 
-use crate::control::disc_param;
 use crate::quad::model::{
     discretise, gd_matrix, v4, v8, wrap_angle, xi_diag, Disc, M8, M84, V4, V8,
 };
-use crate::quad::{finish, fixed_or_scalar, gamma_param, non_negative, positive};
+use crate::validate::{
+    broadcast_len_ok, disc_param, entries, finish, fixed_or_scalar, gamma_param, non_negative,
+    positive,
+};
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
@@ -174,13 +176,14 @@ impl AugmentedKalman {
     pub fn new(p: &AugmentedKalmanParams, period: f64) -> Result<Self, Vec<ParamError>> {
         let mut errs = Vec::new();
         let s_j: [f64; 4] = fixed_or_scalar("s_j", &p.s_j, &mut errs);
-        if (p.s_j.len() == 1 || p.s_j.len() == 4)
-            && s_j.iter().any(|v| !(*v >= 0.0 && v.is_finite()))
-        {
-            errs.push(ParamError::new(
+        if broadcast_len_ok::<4>(&p.s_j) {
+            entries(
                 "s_j",
+                &s_j,
+                |v| v >= 0.0 && v.is_finite(),
                 "`s_j` entries must be zero or positive",
-            ));
+                &mut errs,
+            );
         }
         non_negative("sigma_a", p.sigma_a, &mut errs);
         non_negative("sigma_pos", p.sigma_pos, &mut errs);

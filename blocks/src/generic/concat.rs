@@ -1,6 +1,6 @@
 //! `Concat`: stacks vectors into one.
 
-use super::routing::check_sizes;
+use crate::validate::check_sizes;
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };

@@ -1,6 +1,7 @@
 //! `DiscreteIntegrator`: accumulates its input over time by forward or backward Euler, with optional limits.
 
 use super::values::{check_input_shape, Array, Dense};
+use crate::validate::{limits, number};
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
@@ -45,12 +46,7 @@ impl DiscreteIntegrator {
     /// Checks the parameters.
     pub fn new(p: DiscreteIntegratorParams) -> Result<Self, Vec<ParamError>> {
         let mut errs = Vec::new();
-        if !p.gain.is_finite() {
-            errs.push(
-                ParamError::new("gain", format!("`gain` is {}", p.gain))
-                    .hint("use a finite number"),
-            );
-        }
+        number("gain", p.gain, false, "use a finite number", &mut errs);
         let method = match p.method.as_str() {
             "forward" => Some(Method::Forward),
             "backward" => Some(Method::Backward),
@@ -66,21 +62,16 @@ impl DiscreteIntegrator {
             }
         };
         for (name, x) in [("lower", p.lower), ("upper", p.upper)] {
-            if x.is_nan() {
-                errs.push(
-                    ParamError::new(name, format!("`{name}` is NaN"))
-                        .hint("use a number, or inf/-inf for no limit"),
-                );
-            }
-        }
-        if p.lower > p.upper {
-            errs.push(
-                ParamError::block(format!(
-                    "`lower` ({}) is above `upper` ({})",
-                    p.lower, p.upper
-                ))
-                .hint("swap the limits"),
+            number(
+                name,
+                x,
+                true,
+                "use a number, or inf/-inf for no limit",
+                &mut errs,
             );
+        }
+        if let Err(e) = limits(&[p.lower], &[p.upper]) {
+            errs.push(e);
         }
         let initial = p
             .initial

@@ -24,7 +24,6 @@ pub mod integrator;
 mod nary;
 pub mod probe;
 pub mod product;
-mod routing;
 pub mod saturation;
 pub mod select;
 pub mod sine;

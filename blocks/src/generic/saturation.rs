@@ -1,6 +1,7 @@
 //! `Saturation`: clamps its input between lower and upper limits.
 
 use super::values::{check_input_shape, common_shape, Array, Dense};
+use crate::validate::limits;
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
@@ -40,18 +41,7 @@ impl Saturation {
         let shape = common_shape(&[("lower", &lower), ("upper", &upper)]).map_err(|e| vec![e])?;
         let n = shape.map_or(1, |s| s.len());
         let (lo, hi) = (lower.expand(n), upper.expand(n));
-        if let Some(i) = (0..n).find(|&i| lo[i] > hi[i]) {
-            let at = if n > 1 {
-                format!(" at element {i}")
-            } else {
-                String::new()
-            };
-            return Err(vec![ParamError::block(format!(
-                "`lower` ({}) is above `upper` ({}){at}",
-                lo[i], hi[i]
-            ))
-            .hint("swap the limits")]);
-        }
+        limits(&lo, &hi).map_err(|e| vec![e])?;
         let mut b = Saturation {
             lower,
             upper,

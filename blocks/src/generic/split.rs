@@ -1,6 +1,6 @@
 //! `Split`: cuts a vector into consecutive parts.
 
-use super::routing::check_sizes;
+use crate::validate::check_sizes;
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };

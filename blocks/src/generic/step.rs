@@ -1,6 +1,7 @@
 //! `Step`: a source that switches from one value to another at a given time.
 
 use super::values::{common_shape, Array};
+use crate::validate::number;
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
@@ -30,12 +31,13 @@ impl Step {
     /// Checks the parameters.
     pub fn new(p: StepParams) -> Result<Self, Vec<ParamError>> {
         let mut errs = Vec::new();
-        if !p.time.is_finite() {
-            errs.push(
-                ParamError::new("time", format!("`time` is {}", p.time))
-                    .hint("use a finite time in seconds"),
-            );
-        }
+        number(
+            "time",
+            p.time,
+            false,
+            "use a finite time in seconds",
+            &mut errs,
+        );
         let before = p
             .before
             .dense("before", false)

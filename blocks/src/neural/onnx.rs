@@ -7,6 +7,7 @@
 
 use super::dense::DenseChain;
 use super::export::{parse_list, KEY_IN_MEAN, KEY_IN_STD, KEY_OUT_MEAN, KEY_OUT_STD};
+use crate::validate::at_least_one;
 use ctrlgraph_core::{
     Block, BlockSpec, BuildCtx, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
@@ -578,12 +579,8 @@ impl Onnx {
     /// Loads, checks and optimises the model (`ctx.dir.join(model)`).
     pub fn new(p: &OnnxParams, ctx: &BuildCtx) -> Result<Self, Vec<ParamError>> {
         let mut errs = Vec::new();
-        if p.inputs == 0 {
-            errs.push(ParamError::new("inputs", "`inputs` must be at least 1"));
-        }
-        if p.outputs == 0 {
-            errs.push(ParamError::new("outputs", "`outputs` must be at least 1"));
-        }
+        at_least_one("inputs", p.inputs as u64, None, &mut errs);
+        at_least_one("outputs", p.outputs as u64, None, &mut errs);
         let want = match p.dtype.as_deref().map(|s| (s, Dtype::parse(s))) {
             Some((_, Some(d))) => Some(d),
             Some((s, None)) => {

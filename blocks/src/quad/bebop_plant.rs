@@ -2,7 +2,7 @@
 //! the runtime's simulation adapter integrate the same model the same way (RK4, ν held, S11.0 step 7).
 
 use super::world::{BebopWorld, Gust, PlantConfig, WindConfig, WorldConfig};
-use super::{finish, fixed, gamma_param, non_negative, positive};
+use crate::validate::{at_least_one, finish, fixed, gamma_param, non_negative, positive};
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
@@ -69,12 +69,7 @@ impl BebopPlant {
         ] {
             non_negative(n, v, &mut errs);
         }
-        if p.substeps == 0 {
-            errs.push(
-                ParamError::new("substeps", "`substeps` must be at least 1")
-                    .hint("the spec uses 10"),
-            );
-        }
+        at_least_one("substeps", p.substeps, Some("the spec uses 10"), &mut errs);
         finish(errs, || {
             let cfg = WorldConfig {
                 plant: PlantConfig {

@@ -2,7 +2,7 @@
 //! trajectory topic (S2.4 `traj_hold_steps`).
 
 use super::model::Circle;
-use super::{finish, fixed, non_negative};
+use crate::validate::{at_least_one, finish, fixed, non_negative};
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
@@ -39,12 +39,7 @@ impl CircleTrajectory {
         let mut errs = Vec::new();
         let center: [f64; 3] = fixed("center", &p.center, &mut errs);
         non_negative("radius", p.radius, &mut errs);
-        if p.hold_steps == 0 {
-            errs.push(
-                ParamError::new("hold_steps", "`hold_steps` must be at least 1")
-                    .hint("1 = no hold"),
-            );
-        }
+        at_least_one("hold_steps", p.hold_steps, Some("1 = no hold"), &mut errs);
         finish(errs, || CircleTrajectory {
             circle: Circle {
                 radius: p.radius,

@@ -2,7 +2,7 @@
 //! sharing [`Wind`] with the simulated world.
 
 use super::world::{Gust, Wind, WindConfig};
-use super::{finish, non_negative, positive};
+use crate::validate::{finish, non_negative, positive};
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
