@@ -6,8 +6,8 @@
 //! `cargo bench -p ctrlgraph --bench diagrams` (numbers in docs/performance.md).
 
 use criterion::{black_box, criterion_group, criterion_main, BatchSize, Criterion, Throughput};
-use ctrlgraph::adapter::{Adapter, SimBebop};
-use ctrlgraph::experiment::{self, Campaign};
+use ctrlgraph::campaign::experiment::{self, Campaign};
+use ctrlgraph::world::{Adapter, SimBebop};
 use std::path::Path;
 
 const TICKS: u64 = 2513;
@@ -21,7 +21,7 @@ fn per_diagram(c: &mut Criterion) {
     g.sample_size(10);
     for cfg in &exp.exp.configs {
         let file = exp.diagram(cfg);
-        let plan = ctrlgraph::run::load(&file, &[], 0).expect("diagram").plan;
+        let plan = ctrlgraph::load::load(&file, &[], 0).expect("diagram").plan;
         let sc = ctrlgraph::scenario::load("gusts_turbulence", &file).expect("scenario");
         g.bench_function(format!("{}/{}", cfg.arch, cfg.controller), |b| {
             b.iter_batched(

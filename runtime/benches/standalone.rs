@@ -22,8 +22,8 @@
 use criterion::{
     black_box, criterion_group, criterion_main, BatchSize, Criterion, SamplingMode, Throughput,
 };
-use ctrlgraph::adapter::{Adapter, SimBebop};
 use ctrlgraph::scenario::{self, Scenario};
+use ctrlgraph::world::{Adapter, SimBebop};
 use ctrlgraph_blocks::control::laws::{
     fl_law, h_choice, lqr_step, pid_integrate, pid_w, rlqr_step, RlqrData,
 };
@@ -73,7 +73,7 @@ impl Framework {
         let file = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
             .join("../graphs/standalone")
             .join(format!("{}.ron", c.file()));
-        let plan = match ctrlgraph::run::load(&file, &[], SEED) {
+        let plan = match ctrlgraph::load::load(&file, &[], SEED) {
             Ok(l) => l.plan,
             Err(d) => panic!("{}:\n{}", file.display(), d.render(false)),
         };

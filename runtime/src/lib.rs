@@ -1,23 +1,24 @@
-//! `ctrlgraph` runtime: everything that touches the outside world. I/O adapters ([`adapter`]), scenarios,
-//! running and recording ([`run`]), metrics, drawing ([`dot`]), the block catalog, and a testing API for users'
-//! own diagrams ([`testing`]). The `ctrlgraph` binary is a thin CLI over this library.
+//! `ctrlgraph` runtime: everything that touches the outside world, in layers that each import only the ones
+//! below (checked by `cargo test -p ctrlgraph-tests --test architecture`):
+//!
+//! | layer | modules | what |
+//! |---|---|---|
+//! | 5 | `main.rs` (the CLI) | parses the command line, calls one function below |
+//! | 4 | [`campaign`], [`tools`] | experiments, sweeps, reports, datasets, figures; bench, dot, catalog, nn |
+//! | 3 | [`run`], [`replay`], [`flight`], [`testing`] | a run of N seeds, an open-loop replay, the real-time flight loop, the testing API |
+//! | 2 | [`episode`] | the one tick loop (sense → output → check finite → observe → act → update) |
+//! | 1 | [`world`], [`record`] | the simulated Bebop; the CSV log and the metrics |
+//! | 0 | [`load`], [`scenario`], [`stats`] | loading a diagram; scenarios, faults and safety settings (data); percentiles |
 
-pub mod adapter;
-pub mod bench;
-pub mod catalog;
-pub mod dataset;
-pub mod dot;
-pub mod experiment;
-pub mod figures;
-pub mod metrics;
-pub mod nn;
-pub mod realtime;
+pub mod campaign;
+pub mod episode;
+pub mod flight;
+pub mod load;
+pub mod record;
 pub mod replay;
-pub mod report;
-#[cfg(feature = "ros1")]
-pub mod ros1;
 pub mod run;
 pub mod scenario;
-pub mod simflight;
-pub mod sweep;
+pub mod stats;
 pub mod testing;
+pub mod tools;
+pub mod world;

@@ -1,14 +1,15 @@
 //! Running a diagram: load and check it, bind its `Io` block to a world, tick it, record the probes to
 //! `log.csv`, compute the metrics and write `summary.json`.
 
-use crate::adapter::{Adapter, SimBebop};
-use crate::metrics::Metrics;
+use crate::episode::{self, NoWorld, Observer, Stop, Timing};
+use crate::load::{load, locate_io, Loaded};
+use crate::record::summary::TickTiming;
+use crate::record::{Metrics, Recorder, Summary};
 use crate::scenario::{self, Scenario};
-use ctrlgraph_core::flatten::{self, Flat};
-use ctrlgraph_core::{plan, Diagnostic, Diagnostics, Overrides, Plan};
+use crate::world::SimBebop;
+use ctrlgraph_core::Plan;
+use ctrlgraph_core::{Diagnostic, Diagnostics};
 use serde_json::{json, Map, Value};
-use sha2::{Digest, Sha256};
-use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -72,35 +73,11 @@ impl std::fmt::Display for RunError {
 #[derive(Debug)]
 pub struct RunResult {
     /// `summary.json` content.
-    pub summary: Value,
+    pub summary: Summary,
     /// Output folder.
     pub out_dir: PathBuf,
     /// The one-line result printed by the CLI.
     pub line: String,
-}
-
-/// A loaded diagram: the flattened model (for metrics and drawing) and its plan.
-pub struct Loaded {
-    /// Flattened diagram.
-    pub flat: Flat,
-    /// Checked plan.
-    pub plan: Plan,
-    /// SHA-256 of every file the diagram is made of, in load order.
-    pub sha256: String,
-}
-
-/// Loads and checks a diagram file with the full block library.
-pub fn load(file: &Path, sets: &[String], seed: u64) -> Result<Loaded, Diagnostics> {
-    let overrides = Overrides::parse(sets).map_err(|d| Diagnostics(vec![d]))?;
-    let flat = flatten::load(file, &overrides).map_err(Diagnostics)?;
-    let reg = ctrlgraph_blocks::registry();
-    let plan = plan::build(&flat, &reg, seed).map_err(Diagnostics)?;
-    let mut h = Sha256::new();
-    for f in &flat.files {
-        h.update(f.text.as_bytes());
-    }
-    let sha256 = format!("{:x}", h.finalize());
-    Ok(Loaded { flat, plan, sha256 })
 }
 
 fn load_err(d: Diagnostic) -> RunError {
@@ -170,6 +147,8 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
     let mut tick_ns: Vec<f64> = Vec::with_capacity(ticks * runs as usize);
     let wall = Instant::now();
     let mut failure: Option<String> = None;
+    // Ticks per run, as written to the summary: the failing run's count when a signal became non-finite.
+    let mut ticks_done = ticks;
     for r in 0..runs {
         let seed = opts.seed + u64::from(r);
         if r > 0 {
@@ -184,8 +163,8 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
                 }
             }
         }
-        let mut adapter: Option<SimBebop> = match &scenario {
-            Some(s) => SimBebop::bind(&plan, s, seed).map_err(load_err)?,
+        let mut world: Option<SimBebop> = match &scenario {
+            Some(s) => SimBebop::bind(&plan, s, seed).map_err(|d| load_err(locate_io(&flat, d)))?,
             None => None,
         };
         let log_name = if runs == 1 {
@@ -198,35 +177,29 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
         } else {
             None
         };
-        for _ in 0..ticks {
-            let t0 = Instant::now();
-            if let Some(a) = adapter.as_mut() {
-                a.sense(&mut plan);
+        let mut observer = Record {
+            metrics: &mut metrics,
+            rec: rec.as_mut(),
+        };
+        let timing = Timing::Ticks(&mut tick_ns);
+        let ran = match world.as_mut() {
+            Some(w) => episode::run(&mut plan, w, ticks, &mut observer, timing),
+            None => episode::run(&mut plan, &mut NoWorld, ticks, &mut observer, timing),
+        };
+        match ran.stop {
+            None => {}
+            Some(Stop::NonFinite { error, .. }) => {
+                failure = Some(format!("{error} (seed {seed})"));
+                ticks_done = ran.ticks;
             }
-            plan.output_phase();
-            if let Err(nf) = plan.check_finite() {
-                failure = Some(format!("{nf} (seed {seed})"));
-                if let Some(r) = rec.as_mut() {
-                    r.row(&plan).map_err(RunError::Io)?;
-                }
-                break;
-            }
-            metrics.record(&plan);
-            if let Some(r) = rec.as_mut() {
-                r.row(&plan).map_err(RunError::Io)?;
-            }
-            if let Some(a) = adapter.as_mut() {
-                a.act(&plan);
-            }
-            plan.update_phase();
-            tick_ns.push(t0.elapsed().as_nanos() as f64);
+            Some(Stop::Observer { message, .. }) => return Err(RunError::Io(message)),
         }
         if let Some(r) = rec {
             r.finish().map_err(RunError::Io)?;
         }
         let mut m = metrics.finish_run();
         m.insert("seed".into(), json!(seed));
-        per_run.push(Value::Object(m));
+        per_run.push(m);
         if failure.is_some() {
             break;
         }
@@ -238,38 +211,34 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
     } else {
         tick_ns.iter().sum::<f64>() / tick_ns.len() as f64 / 1e3
     };
-    let mut summary = Map::new();
-    summary.insert("diagram".into(), json!(flat.name));
-    summary.insert("file".into(), json!(opts.file.display().to_string()));
-    summary.insert("diagram_sha256".into(), json!(sha256));
-    summary.insert(
-        "scenario".into(),
-        json!(scenario.as_ref().map(|s| s.name.clone())),
-    );
-    summary.insert("io".into(), json!(if uses_world { "sim" } else { "none" }));
-    summary.insert("seed".into(), json!(opts.seed));
-    summary.insert("runs".into(), json!(runs));
-    summary.insert("ticks".into(), json!(ticks));
-    summary.insert("period_s".into(), json!(plan.period()));
-    summary.insert("duration_s".into(), json!(ticks as f64 * plan.period()));
-    summary.insert("sets".into(), json!(opts.sets));
-    summary.insert("wall_s".into(), json!(wall_s));
-    let mut pct = |p: f64| crate::bench::pct(&mut tick_ns, p) / 1e3;
-    summary.insert(
-        "tick_us".into(),
-        json!({"mean": mean_us, "p50": pct(0.5), "p99": pct(0.99), "max": pct(1.0)}),
-    );
-    summary.insert("metrics".into(), Value::Object(agg.clone()));
-    if runs > 1 {
-        summary.insert("per_run".into(), Value::Array(per_run));
-    }
-    if let Some(f) = &failure {
-        summary.insert("error".into(), json!(f));
-    }
-    let summary = Value::Object(summary);
-    let text = serde_json::to_string_pretty(&summary).expect("json") + "\n";
-    std::fs::write(out_dir.join("summary.json"), text)
-        .map_err(|e| RunError::Io(format!("cannot write summary.json: {e}")))?;
+    let mut pct = |p: f64| crate::stats::pct(&mut tick_ns, p) / 1e3;
+    let tick_us = TickTiming {
+        mean: mean_us,
+        p50: pct(0.5),
+        p99: pct(0.99),
+        max: pct(1.0),
+    };
+    let summary = Summary {
+        diagram: flat.name.clone(),
+        file: opts.file.display().to_string(),
+        diagram_sha256: sha256,
+        scenario: scenario.as_ref().map(|s| s.name.clone()),
+        io: if uses_world { "sim" } else { "none" }.into(),
+        seed: opts.seed,
+        runs,
+        ticks: ticks_done,
+        period_s: plan.period(),
+        duration_s: ticks_done as f64 * plan.period(),
+        sets: opts.sets.clone(),
+        wall_s,
+        tick_us,
+        metrics: agg.clone(),
+        per_run: (runs > 1).then_some(per_run),
+        error: failure.clone(),
+    };
+    summary
+        .write(&out_dir.join("summary.json"))
+        .map_err(RunError::Io)?;
     if let Some(message) = failure {
         return Err(RunError::NonFinite { message, out_dir });
     }
@@ -344,52 +313,22 @@ fn one_line(
     s
 }
 
-/// Writes `log.csv`: a `t` column and one column per probed element, one row per tick.
-pub struct Recorder {
-    w: BufWriter<std::fs::File>,
-    offsets: Vec<usize>,
-    path: PathBuf,
+/// The run's observer: metrics of every finite tick, and the CSV row of every tick (the non-finite one too, so the
+/// log shows the bad values).
+struct Record<'a> {
+    metrics: &'a mut Metrics,
+    rec: Option<&'a mut Recorder>,
 }
 
-impl Recorder {
-    /// Creates the file and writes the header.
-    pub fn create(path: &Path, plan: &Plan) -> Result<Recorder, String> {
-        let f = std::fs::File::create(path)
-            .map_err(|e| format!("cannot create {}: {e}", path.display()))?;
-        let mut w = BufWriter::with_capacity(1 << 16, f);
-        let mut header = String::from("t");
-        let mut offsets = vec![];
-        for p in plan.probes() {
-            for c in &p.columns {
-                header.push(',');
-                header.push_str(&c.name);
-                offsets.push(c.offset);
-            }
-        }
-        writeln!(w, "{header}").map_err(|e| e.to_string())?;
-        Ok(Recorder {
-            w,
-            offsets,
-            path: path.to_path_buf(),
-        })
+impl Observer for Record<'_> {
+    fn observe(&mut self, _k: usize, plan: &Plan) -> Result<(), String> {
+        self.metrics.record(plan);
+        self.non_finite(_k, plan)
     }
-
-    /// Appends the current tick.
-    #[inline]
-    pub fn row(&mut self, plan: &Plan) -> Result<(), String> {
-        let buf = plan.buffer();
-        let io = |e: std::io::Error| e.to_string();
-        write!(self.w, "{}", plan.time()).map_err(io)?;
-        for &o in &self.offsets {
-            write!(self.w, ",{}", buf[o]).map_err(io)?;
+    fn non_finite(&mut self, _k: usize, plan: &Plan) -> Result<(), String> {
+        match self.rec.as_mut() {
+            Some(r) => r.row(plan),
+            None => Ok(()),
         }
-        writeln!(self.w).map_err(io)
-    }
-
-    /// Flushes the file.
-    pub fn finish(mut self) -> Result<(), String> {
-        self.w
-            .flush()
-            .map_err(|e| format!("cannot write {}: {e}", self.path.display()))
     }
 }

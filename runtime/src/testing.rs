@@ -9,20 +9,21 @@
 //! assert!(pose[2].abs() < 1.0);
 //! ```
 
-use crate::adapter::{Adapter, SimBebop};
+use crate::episode::{self, NoWorld, Nothing, Observer, Stop, Timing};
 use crate::scenario;
+use crate::world::SimBebop;
 use ctrlgraph_core::{Diagnostic, Diagnostics, Plan};
 use std::path::Path;
 
 /// Loads and checks a diagram; on failure returns every diagnostic (render them with `.render(false)`).
 pub fn load(path: impl AsRef<Path>) -> Result<Plan, Diagnostics> {
-    Ok(crate::run::load(path.as_ref(), &[], 0)?.plan)
+    Ok(crate::load::load(path.as_ref(), &[], 0)?.plan)
 }
 
 /// Loads with `--set` style overrides and a seed.
 pub fn load_with(path: impl AsRef<Path>, sets: &[&str], seed: u64) -> Result<Plan, Diagnostics> {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-    Ok(crate::run::load(path.as_ref(), &sets, seed)?.plan)
+    Ok(crate::load::load(path.as_ref(), &sets, seed)?.plan)
 }
 
 /// A diagram bound to the simulated world (when it has an `Io` block), stepped tick by tick.
@@ -63,43 +64,37 @@ impl Sim {
 
     /// One tick: sense, outputs, act, updates. Returns an error naming the signal if anything became NaN/inf.
     pub fn step(&mut self) -> Result<(), String> {
-        if let Some(a) = self.adapter.as_mut() {
-            a.sense(&mut self.plan);
-        }
-        self.plan.output_phase();
-        self.plan.check_finite().map_err(|e| e.to_string())?;
-        if let Some(a) = self.adapter.as_mut() {
-            a.act(&self.plan);
-        }
-        self.plan.update_phase();
-        Ok(())
+        self.run(1)
     }
 
     /// `n` ticks.
     pub fn run(&mut self, n: u64) -> Result<(), String> {
-        for _ in 0..n {
-            self.step()?;
-        }
-        Ok(())
+        self.episode(n, &mut Nothing)
     }
 
     /// Runs `n` ticks and returns the value of `signal` after each tick's output phase.
     pub fn trace(&mut self, signal: &str, n: u64) -> Result<Vec<Vec<f64>>, String> {
         let slot = self.plan.probe_slot(signal)?;
         let mut out = Vec::with_capacity(n as usize);
-        for _ in 0..n {
-            if let Some(a) = self.adapter.as_mut() {
-                a.sense(&mut self.plan);
-            }
-            self.plan.output_phase();
-            self.plan.check_finite().map_err(|e| e.to_string())?;
-            out.push(self.plan.read(slot).to_vec());
-            if let Some(a) = self.adapter.as_mut() {
-                a.act(&self.plan);
-            }
-            self.plan.update_phase();
-        }
+        self.episode(n, &mut |_k: usize, plan: &Plan| {
+            out.push(plan.read(slot).to_vec());
+            Ok(())
+        })?;
         Ok(out)
+    }
+
+    fn episode(&mut self, n: u64, observer: &mut dyn Observer) -> Result<(), String> {
+        let n = usize::try_from(n)
+            .map_err(|_| format!("{n} ticks is more than this machine can count"))?;
+        let ran = match self.adapter.as_mut() {
+            Some(w) => episode::run(&mut self.plan, w, n, observer, Timing::Off),
+            None => episode::run(&mut self.plan, &mut NoWorld, n, observer, Timing::Off),
+        };
+        match ran.stop {
+            None => Ok(()),
+            Some(Stop::NonFinite { error, .. }) => Err(error.to_string()),
+            Some(Stop::Observer { message, .. }) => Err(message),
+        }
     }
 
     /// Current value of a signal (`block.port`, optionally `[i]`/`[a..b]`), as of the last output phase.

@@ -301,3 +301,181 @@ fn fault_scenarios_fly_the_flight_loop_and_exit_3_on_failsafe() {
     assert!(err.contains("--io simflight"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A scratch folder for one test.
+fn scratch(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("cg-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn a_run_stopped_by_a_non_finite_signal_counts_the_ticks_that_ran() {
+    let dir = scratch("nan-ticks");
+    let f = dir.join("unstable.ron");
+    // x⁺ = 2x from x0 = 1 overflows at tick 1024 (0-based): 1025 ticks ran, not the 2000 asked for.
+    std::fs::write(
+        &f,
+        r#"Diagram(name: "unstable", period: 0.01,
+            blocks: { "g": DiscreteStateSpace(a: [[2.0]], b: [[0.0]], c: [[1.0]], x0: [1.0]), "zero": Constant(value: 0.0) },
+            wires: [("zero.y", "g.u")], probes: ["g.y"])"#,
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let (c, _, _) = ctrlgraph(&[
+        "run",
+        f.to_str().unwrap(),
+        "--duration",
+        "20",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(c, 1);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["ticks"], 1025, "{s}");
+    assert_eq!(s["duration_s"], 10.25, "{s}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn huge_and_tiny_numbers_are_logged_short_and_read_back_exactly() {
+    let dir = scratch("numbers");
+    let f = dir.join("numbers.ron");
+    std::fs::write(
+        &f,
+        r#"Diagram(name: "numbers", period: 0.5,
+            blocks: { "c": Constant(value: [1e302, -3.2e-7, 0.0616, 12345678.5, 0.0]) },
+            wires: [], probes: ["c.y"])"#,
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let (c, _, err) = ctrlgraph(&[
+        "run",
+        f.to_str().unwrap(),
+        "--duration",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(c, 0, "{err}");
+    let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
+    let rows: Vec<&str> = log.lines().collect();
+    assert_eq!(rows[0], "t,c.y[0],c.y[1],c.y[2],c.y[3],c.y[4]");
+    assert_eq!(rows[1], "0,1e302,-3.2e-7,0.0616,12345678.5,0");
+    assert_eq!(rows[2], "0.5,1e302,-3.2e-7,0.0616,12345678.5,0");
+    let back: Vec<f64> = rows[1].split(',').map(|v| v.parse().unwrap()).collect();
+    assert_eq!(back, [0.0, 1e302, -3.2e-7, 0.0616, 12345678.5, 0.0]);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn validate_with_a_world_checks_the_io_binding_at_its_line() {
+    let dir = scratch("validate-io");
+    let f = dir.join("io.ron");
+    std::fs::write(
+        &f,
+        r#"Diagram(name: "io", period: 0.01,
+            blocks: { "drone": Io(inputs: { "cmd": 4 }, outputs: { "pose": 4, "battery": 1 }), "z": Constant(value: [0, 0, 0, 0]) },
+            wires: [("z.y", "drone.cmd")])"#,
+    )
+    .unwrap();
+    let file = f.to_str().unwrap();
+    // Without a world the diagram is fine: nothing says where it will fly.
+    let (c, out, _) = ctrlgraph(&["validate", file]);
+    assert_eq!(c, 0, "{out}");
+    for args in [vec!["--scenario", "gusts"], vec!["--io", "sim"]] {
+        let mut a = vec!["validate", file];
+        a.extend(args);
+        let (c, _, err) = ctrlgraph(&a);
+        assert_eq!(c, 1, "{a:?}");
+        assert!(
+            err.contains("error[io-binding]") || err.contains("io-binding"),
+            "{err}"
+        );
+        assert!(err.contains("declares output `battery`"), "{err}");
+        assert!(
+            err.contains("io.ron:2:23"),
+            "located at the Io block's id: {err}"
+        );
+    }
+    // A real vehicle gives pose and vel only; the shipped RLQR binds to it.
+    let (c, _, err) = ctrlgraph(&["validate", file, "--io", "ros1"]);
+    assert_eq!(c, 1);
+    assert!(
+        err.contains("a real vehicle cannot provide this signal"),
+        "{err}"
+    );
+    let (c, out, err) = ctrlgraph(&["validate", "graphs/standalone/rlqr.ron", "--io", "ros1"]);
+    assert_eq!(c, 0, "{err}");
+    assert!(out.contains("binds to --io ros1"), "{out}");
+    let (c, _, err) = ctrlgraph(&[
+        "validate",
+        "graphs/standalone/rlqr.ron",
+        "--scenario",
+        "gust",
+    ]);
+    assert_eq!(c, 1);
+    assert!(err.contains("did you mean `gusts`?"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn compare_tells_two_set_variants_of_one_diagram_apart() {
+    let dir = scratch("compare-sets");
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    for (out, set) in [(&a, "ctrl.r=[0.15]"), (&b, "ctrl.r=[0.3]")] {
+        let (c, _, err) = ctrlgraph(&[
+            "run",
+            "graphs/standalone/lqr.ron",
+            "--duration",
+            "3",
+            "--no-log",
+            "--set",
+            set,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(c, 0, "{err}");
+    }
+    let (c, out, err) = ctrlgraph(&["compare", a.to_str().unwrap(), b.to_str().unwrap()]);
+    assert_eq!(c, 0, "{err}");
+    assert!(
+        out.contains("reference lqr --set ctrl.r=[0.15]: MAE"),
+        "{out}"
+    );
+    assert!(out.contains("\nlqr --set ctrl.r=[0.3]: MAE"), "{out}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn dot_keeps_range_selections_in_edge_labels() {
+    let (c, dot, err) = ctrlgraph(&["dot", "graphs/arch2/rlqr_dnn.ron"]);
+    assert_eq!(c, 0, "{err}");
+    assert!(dot.contains("x[4..6] → "), "{dot}");
+    assert!(!dot.contains("\"6] → "), "{dot}");
+}
+
+#[test]
+fn blocks_list_brackets_inferred_shapes() {
+    let (c, out, _) = ctrlgraph(&["blocks"]);
+    assert_eq!(c, 0);
+    assert!(out.contains("[inferred]"), "{out}");
+    assert!(
+        !out.contains("uinferred") && !out.contains("yinferred"),
+        "{out}"
+    );
+}
+
+#[test]
+fn unknown_io_is_a_usage_error() {
+    let (c, _, err) = ctrlgraph(&[
+        "run",
+        "graphs/standalone/rlqr.ron",
+        "--io",
+        "carrier-pigeon",
+    ]);
+    assert_eq!(c, 2);
+    assert!(err.contains("unknown --io `carrier-pigeon`"), "{err}");
+    assert!(err.contains("replay:DIR"), "{err}");
+}

@@ -42,7 +42,7 @@ fn num(r: &HashMap<String, String>, k: &str) -> f64 {
 }
 
 fn reproduce(out: &Path, threads: usize) {
-    ctrlgraph::report::reproduce(
+    ctrlgraph::campaign::report::reproduce(
         &root().join("graphs/experiments/paper.ron"),
         out,
         true,

@@ -8,7 +8,7 @@
 use std::f64::consts::PI;
 use std::path::{Path, PathBuf};
 
-use ctrlgraph::figures::{self, Series, Series3};
+use ctrlgraph::campaign::figures::{self, Series, Series3};
 
 const CONTROLLERS: [&str; 4] = ["RLQR", "LQR", "PID", "FL"];
 

@@ -3,7 +3,8 @@
 //! same lock-free [`Latest`] slot the ROS adapter uses. Each test asserts the command stream the "vehicle" saw.
 //! (The same scenarios through real ROS topics are in `tests/ros1.rs`, behind the `ros1` feature.)
 
-use ctrlgraph::realtime::{fly, Latest, Link, Safety};
+use ctrlgraph::flight::realtime::{fly, Latest, Link};
+use ctrlgraph::scenario::Safety;
 use ctrlgraph_blocks::quad::world::BebopWorld;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
@@ -154,8 +155,8 @@ fn quick_safety() -> Safety {
     }
 }
 
-fn load(file: &str) -> ctrlgraph::run::Loaded {
-    ctrlgraph::run::load(&root().join(file), &[], 0).unwrap()
+fn load(file: &str) -> ctrlgraph::load::Loaded {
+    ctrlgraph::load::load(&root().join(file), &[], 0).unwrap()
 }
 
 #[test]
@@ -190,7 +191,7 @@ fn nominal_flight_tracks_like_the_simulated_adapter() {
         ..Default::default()
     })
     .unwrap();
-    let sim_mae = sim.summary["metrics"]["mae_m"].as_f64().unwrap();
+    let sim_mae = sim.summary.metric("mae_m").unwrap();
     assert!(
         (mae - sim_mae).abs() <= 0.3 * sim_mae,
         "real-time MAE {mae} vs simulated {sim_mae}"

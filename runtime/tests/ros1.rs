@@ -233,7 +233,7 @@ fn flies_rlqr_like_the_simulated_adapter() {
         ..Default::default()
     })
     .unwrap();
-    let sim_mae = sim.summary["metrics"]["mae_m"].as_f64().unwrap();
+    let sim_mae = sim.summary.metric("mae_m").unwrap();
     eprintln!("ROS 1: MAE {mae:.4} m (simulated adapter {sim_mae:.4} m), {on_time:.2} % on time, timing {}", s["timing"]);
     assert!(
         (mae - sim_mae).abs() <= 0.3 * sim_mae,

@@ -3,7 +3,8 @@
 //! in a panic or a log of garbage: the reason, the time it fired, the zero command after it and the completeness
 //! of the log are asserted here.
 
-use ctrlgraph::simflight::{run, Fault, SimFlightRun};
+use ctrlgraph::flight::simflight::{run, SimFlightRun};
+use ctrlgraph::scenario::Fault;
 use std::path::{Path, PathBuf};
 
 fn root() -> PathBuf {
@@ -54,7 +55,7 @@ fn fly_with(diagram: &str, sc: ctrlgraph::scenario::Scenario, tag: &str) -> Flig
         N.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
     ));
     let duration = sc.duration;
-    let (code, line) = run(&SimFlightRun {
+    let outcome = run(&SimFlightRun {
         file: root().join(diagram),
         sets: vec![],
         scenario: sc,
@@ -64,6 +65,7 @@ fn fly_with(diagram: &str, sc: ctrlgraph::scenario::Scenario, tag: &str) -> Flig
         realtime: false,
     })
     .unwrap_or_else(|e| panic!("{e}"));
+    let (code, line) = (i32::from(outcome.exit_code()), outcome.to_string());
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
@@ -312,7 +314,7 @@ fn bad_faults_are_clear_errors() {
 
 #[test]
 fn latency_fault_delays_commands_in_order() {
-    use ctrlgraph::realtime::{Clock, Link};
+    use ctrlgraph::flight::realtime::{Clock, Link};
     use ctrlgraph_blocks::quad::world::BebopWorld;
     let sc = scenario("nominal");
     let clock = Clock::new_virtual();
@@ -323,7 +325,8 @@ fn latency_fault_delays_commands_in_order() {
         duration: 0.02,
         delay: 0.05,
     }];
-    let mut link = ctrlgraph::simflight::SimLink::new(world, faults, clock.clone(), 0.01, "test");
+    let mut link =
+        ctrlgraph::flight::simflight::SimLink::new(world, faults, clock.clone(), 0.01, "test");
     let at = |k: u32| t0 + std::time::Duration::from_millis(10) * k;
     link.takeoff();
     // Ticks 0 and 1 fall in the fault window: their commands arrive 50 ms late. Tick 2's is sent after the window

@@ -25,7 +25,7 @@ fn metrics(file: &str, scenario: &str) -> serde_json::Value {
     })
     .unwrap_or_else(|e| panic!("{file}: {e}"));
     std::fs::remove_dir_all(out).ok();
-    r.summary["metrics"].clone()
+    serde_json::Value::Object(r.summary.metrics.clone())
 }
 
 #[test]

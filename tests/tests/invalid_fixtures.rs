@@ -128,7 +128,7 @@ fn every_invalid_fixture_fails_with_the_expected_diagnostics() {
         max_distinct_codes = max_distinct_codes.max(distinct.len());
         codes.extend(distinct.iter().map(|c| c.to_string()));
 
-        let diags = match ctrlgraph::run::load(path, &[], 0) {
+        let diags = match ctrlgraph::load::load(path, &[], 0) {
             Ok(_) => {
                 failures.push(format!("{name}: loaded successfully, but it must fail"));
                 continue;

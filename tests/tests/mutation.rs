@@ -14,8 +14,8 @@
 //!
 //! A panic is caught with `catch_unwind`; the failure names the panic's `file:line` and the input that caused it.
 
-use ctrlgraph::adapter::{Adapter, SimBebop};
 use ctrlgraph::scenario;
+use ctrlgraph::world::{Adapter, SimBebop};
 use ctrlgraph_core::flatten::{self, Overrides};
 use ctrlgraph_core::{plan, Diagnostic};
 use proptest::prelude::*;

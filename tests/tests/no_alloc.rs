@@ -2,8 +2,8 @@
 //! shipped flight diagram (standalone, Arch 1, Arch 2, Arch 1+2) against the simulated Bebop (recording off,
 //! metrics on).
 
-use ctrlgraph::adapter::{Adapter, SimBebop};
-use ctrlgraph::metrics::Metrics;
+use ctrlgraph::record::metrics::Metrics;
+use ctrlgraph::world::{Adapter, SimBebop};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
@@ -47,7 +47,7 @@ fn ticking_allocates_nothing() {
     files.push(root.join("graphs/examples/mass_spring_pid.ron"));
     files.sort();
     for f in files {
-        let loaded = ctrlgraph::run::load(&f, &[], 3).unwrap();
+        let loaded = ctrlgraph::load::load(&f, &[], 3).unwrap();
         let mut plan = loaded.plan;
         let sc = ctrlgraph::scenario::load("gusts_turbulence", &f).unwrap();
         let mut sim = SimBebop::bind(&plan, &sc, 3).unwrap();

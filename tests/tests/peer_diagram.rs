@@ -117,8 +117,8 @@ fn peer_diagram_matches_an_independent_loop() {
     })
     .unwrap_or_else(|e| panic!("{e}"));
     std::fs::remove_dir_all(&out).ok();
-    assert_eq!(r.summary["ticks"], TICKS);
-    let m = &r.summary["metrics"];
+    assert_eq!(r.summary.ticks, TICKS);
+    let m = &r.summary.metrics;
     let got = (
         m["mae_m"].as_f64().unwrap(),
         m["peak_m"].as_f64().unwrap(),

@@ -21,7 +21,7 @@ fn metrics(diagram: &str, scenario: &str, sets: &[&str]) -> (f64, f64, f64) {
         ..Default::default()
     })
     .unwrap_or_else(|e| panic!("{e}"));
-    let m = &r.summary["metrics"];
+    let m = &r.summary.metrics;
     (
         m["mae_m"].as_f64().unwrap(),
         m["peak_m"].as_f64().unwrap(),

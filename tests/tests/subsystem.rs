@@ -46,9 +46,9 @@ fn part_constants_are_overridable() {
 
 #[test]
 fn dot_draws_the_part_as_a_cluster() {
-    let l =
-        ctrlgraph::run::load(&graphs().join("examples/mass_spring_subsystem.ron"), &[], 0).unwrap();
-    let dot = ctrlgraph::dot::to_dot(&l.plan);
+    let l = ctrlgraph::load::load(&graphs().join("examples/mass_spring_subsystem.ron"), &[], 0)
+        .unwrap();
+    let dot = ctrlgraph::tools::dot::to_dot(&l.plan);
     assert!(dot.contains("subgraph \"cluster_pid\""), "{dot}");
     assert!(dot.contains("\"pid/p\""));
 }

@@ -58,7 +58,7 @@ enum Cmd {
     /// One Architecture-1 model (Table 1), for one standalone controller.
     Arch1 {
         /// Controller: rlqr, lqr, pid or fl.
-        #[arg(long, value_parser = ctrlgraph::dataset::CONTROLLERS)]
+        #[arg(long, value_parser = ctrlgraph::campaign::dataset::CONTROLLERS)]
         controller: String,
         #[command(flatten)]
         common: Common,

@@ -1,7 +1,7 @@
 //! Data set → training → ONNX → round-trip check → manifest entry.
 
 use crate::trainer::{self, Errors, TrainConfig, Trained};
-use ctrlgraph::dataset::{self, Arch1Config, Arch2Config, Dataset};
+use ctrlgraph::campaign::dataset::{self, Arch1Config, Arch2Config, Dataset};
 use ctrlgraph_blocks::neural::export::mlp_to_onnx;
 use ctrlgraph_blocks::neural::onnx::OnnxModel;
 use serde_json::{json, Value};

@@ -3,7 +3,7 @@
 use crate::model::Mlp;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, RmsPropConfig};
 use burn::prelude::*;
-use ctrlgraph::dataset::Dataset;
+use ctrlgraph::campaign::dataset::Dataset;
 use ctrlgraph_blocks::neural::export::Normalization;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rand::seq::SliceRandom;

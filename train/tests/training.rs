@@ -1,6 +1,6 @@
 //! Small, fast checks of the training pipeline (a few epochs on a few hundred samples).
 
-use ctrlgraph::dataset::{arch1, arch2, Arch1Config, Arch2Config, Dataset};
+use ctrlgraph::campaign::dataset::{arch1, arch2, Arch1Config, Arch2Config, Dataset};
 use ctrlgraph_blocks::neural::export::mlp_to_onnx;
 use ctrlgraph_blocks::neural::onnx::OnnxModel;
 use ctrlgraph_train::pipeline::{round_trip, ROUND_TRIP_TOLERANCE};

@@ -4,14 +4,14 @@
 //! each run a deterministic slice, and `merge` joins the slices into exactly the file one machine would have
 //! written (docs/scaling.md).
 
-use crate::experiment::{run_job, Job, Trace};
+use crate::campaign::experiment::{run_job, Job, Trace};
 use crate::scenario::{self, Scenario};
 use ctrlgraph_core::source::SourceFile;
 use ctrlgraph_core::{Diagnostic, Diagnostics, SourceFileExt};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -230,7 +230,7 @@ pub fn load(path: &Path) -> Result<Plan, Diagnostics> {
     };
     // The diagram must load with the first point's values, and every scenario must exist.
     let d = plan.diagram();
-    crate::run::load(&d, &plan.sets_of(0), 0)?;
+    crate::load::load(&d, &plan.sets_of(0), 0)?;
     for s in &plan.sweep.scenarios {
         scenario::load(s, &d).map_err(one)?;
     }
@@ -302,7 +302,7 @@ pub fn run(plan: &Plan, shard: Option<Shard>, threads: usize, out: &Path) -> Res
     bar.finish_and_clear();
     let rows: Vec<Row> = rows.into_iter().collect::<Result<_, _>>()?;
     // Metric columns from the diagram's declarations: the same in every shard.
-    let probe = crate::run::load(&d, &plan.sets_of(0), 0).map_err(|e| e.render(false))?;
+    let probe = crate::load::load(&d, &plan.sets_of(0), 0).map_err(|e| e.render(false))?;
     let metric_names = metric_columns(&probe)?;
     let mut text = header(plan, &metric_names);
     for (j, m) in &rows {
@@ -320,25 +320,58 @@ pub fn run(plan: &Plan, shard: Option<Shard>, threads: usize, out: &Path) -> Res
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     std::fs::write(out.join("results.csv"), text)
         .map_err(|e| format!("cannot write results.csv: {e}"))?;
-    let meta = serde_json::json!({
-        "sweep": plan.sweep.name,
-        "file": plan.path.display().to_string(),
-        "jobs": plan.jobs(),
-        "shard": shard.map(|s| format!("{}/{}", s.k, s.n)),
-    });
-    std::fs::write(
-        out.join("sweep.json"),
-        serde_json::to_string_pretty(&meta).expect("json") + "\n",
-    )
-    .map_err(|e| format!("cannot write sweep.json: {e}"))?;
+    SweepMeta {
+        sweep: plan.sweep.name.clone(),
+        file: plan.path.display().to_string(),
+        jobs: plan.jobs(),
+        shard: shard.map(|s| format!("{}/{}", s.k, s.n)),
+    }
+    .write(out)?;
     Ok(rows.len())
+}
+
+/// `sweep.json` beside a shard's (or a whole sweep's) results.csv: which sweep, how many jobs in all, which shard.
+/// Fields in alphabetical order, as serde_json writes a map.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SweepMeta {
+    /// The sweep file as given.
+    pub file: String,
+    /// Jobs of the whole sweep (all shards).
+    pub jobs: usize,
+    /// `K/N` for a shard; `null` for a whole or merged sweep.
+    pub shard: Option<String>,
+    /// The sweep's name.
+    pub sweep: String,
+}
+
+impl SweepMeta {
+    /// Reads `dir/sweep.json`.
+    pub fn read(dir: &Path) -> Result<SweepMeta, String> {
+        std::fs::read_to_string(dir.join("sweep.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+            .ok_or_else(|| {
+                format!(
+                    "{}: no readable sweep.json (is it a `ctrlgraph sweep` output folder?)",
+                    dir.display()
+                )
+            })
+    }
+
+    fn write(&self, dir: &Path) -> Result<(), String> {
+        std::fs::write(
+            dir.join("sweep.json"),
+            serde_json::to_string_pretty(self).expect("plain data") + "\n",
+        )
+        .map_err(|e| format!("cannot write sweep.json: {e}"))
+    }
 }
 
 /// A finished job: its index and metrics.
 type Row = (usize, serde_json::Map<String, serde_json::Value>);
 
-fn metric_columns(l: &crate::run::Loaded) -> Result<Vec<String>, String> {
-    let m = crate::metrics::Metrics::new(&l.flat.metrics, &l.plan, 0)
+fn metric_columns(l: &crate::load::Loaded) -> Result<Vec<String>, String> {
+    let m = crate::record::metrics::Metrics::new(&l.flat.metrics, &l.plan, 0)
         .map_err(|d| Diagnostics(d).render(false))?;
     let mut acc = m;
     let keys: Vec<String> = acc.finish_run().keys().cloned().collect();
@@ -361,21 +394,13 @@ fn header(plan: &Plan, metrics: &[String]) -> String {
 /// come from the same sweep, share one header, and together hold every job exactly once.
 pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<usize, String> {
     let mut header: Option<String> = None;
-    let mut meta: Option<serde_json::Value> = None;
+    let mut meta: Option<SweepMeta> = None;
     let mut rows: BTreeMap<usize, String> = BTreeMap::new();
     for dir in shards {
         let f = dir.join("results.csv");
         let text =
             std::fs::read_to_string(&f).map_err(|e| format!("cannot read {}: {e}", f.display()))?;
-        let m: serde_json::Value = std::fs::read_to_string(dir.join("sweep.json"))
-            .ok()
-            .and_then(|t| serde_json::from_str(&t).ok())
-            .ok_or_else(|| {
-                format!(
-                    "{}: no readable sweep.json (is it a `ctrlgraph sweep` output folder?)",
-                    dir.display()
-                )
-            })?;
+        let m = SweepMeta::read(dir)?;
         let mut lines = text.lines();
         let h = lines
             .next()
@@ -392,14 +417,14 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<usize, String> {
         }
         match &meta {
             None => meta = Some(m),
-            Some(x) if x["sweep"] != m["sweep"] || x["jobs"] != m["jobs"] => {
+            Some(x) if x.sweep != m.sweep || x.jobs != m.jobs => {
                 return Err(format!(
-                    "{}: sweep `{}` with {} jobs, the first shard is `{}` with {}",
+                    "{}: sweep \"{}\" with {} jobs, the first shard is \"{}\" with {}",
                     dir.display(),
-                    m["sweep"],
-                    m["jobs"],
-                    x["sweep"],
-                    x["jobs"]
+                    m.sweep,
+                    m.jobs,
+                    x.sweep,
+                    x.jobs
                 ))
             }
             _ => {}
@@ -422,7 +447,7 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<usize, String> {
         (Some(h), Some(m)) => (h, m),
         _ => return Err("no shard folders given".into()),
     };
-    let total = meta["jobs"].as_u64().unwrap_or(0) as usize;
+    let total = meta.jobs;
     let missing: Vec<usize> = (0..total).filter(|j| !rows.contains_key(j)).collect();
     if !missing.is_empty() {
         let shown: Vec<String> = missing.iter().take(10).map(usize::to_string).collect();
@@ -440,11 +465,7 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<usize, String> {
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     std::fs::write(out.join("results.csv"), text)
         .map_err(|e| format!("cannot write results.csv: {e}"))?;
-    meta["shard"] = serde_json::Value::Null;
-    std::fs::write(
-        out.join("sweep.json"),
-        serde_json::to_string_pretty(&meta).expect("json") + "\n",
-    )
-    .map_err(|e| format!("cannot write sweep.json: {e}"))?;
+    meta.shard = None;
+    meta.write(out)?;
     Ok(total)
 }

@@ -77,7 +77,7 @@ const NOTE: RGBColor = RGBColor(0x80, 0x80, 0x80);
 /// Values of larger magnitude are skipped like non-finite ones: axis ranges built on them would overflow.
 const MAX_MAGNITUDE: f64 = 1e300;
 
-static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 static REGISTER_FONT: Once = Once::new();
 
 /// Curves on one set of axes (e.g. ℓ1 tracking error vs time, paper Figs 10/13/16).

@@ -3,8 +3,8 @@
 //! SVG. Tables are keyed by the architecture labels `standalone`, `arch1`, `arch2`, `arch12`; an experiment without
 //! one of them simply lacks that table.
 
-use crate::experiment::{improvement, Figure, Loaded, Results};
-use crate::figures::{self, Series, Series3};
+use crate::campaign::experiment::{improvement, Figure, Loaded, Results};
+use crate::campaign::figures::{self, Series, Series3};
 use serde::Deserialize;
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -151,7 +151,7 @@ pub fn reproduce(
     threads: usize,
     command: &str,
 ) -> Result<Written, String> {
-    let loaded = crate::experiment::load(experiment).map_err(|d| {
+    let loaded = crate::campaign::experiment::load(experiment).map_err(|d| {
         let mut s = d.render(false);
         if !experiment.exists() {
             s.push_str("  hint: run from the repository root, or pass --experiment PATH\n");
@@ -160,17 +160,17 @@ pub fn reproduce(
     })?;
     let e = &loaded.exp;
     let campaign = if quick {
-        crate::experiment::Campaign {
+        crate::campaign::experiment::Campaign {
             scenarios: e.quick.scenarios.clone(),
             seeds: e.quick.seeds,
         }
     } else {
-        crate::experiment::Campaign {
+        crate::campaign::experiment::Campaign {
             scenarios: e.scenarios.clone(),
             seeds: e.seeds,
         }
     };
-    let res = crate::experiment::run(&loaded, &campaign, threads)?;
+    let res = crate::campaign::experiment::run(&loaded, &campaign, threads)?;
     write(&loaded, &res, out, command)
 }
 
@@ -542,7 +542,7 @@ fn draw(v: &View, out: &Path) -> Result<Vec<(String, PathBuf)>, String> {
     let dir = out.join("figures");
     let mut made = vec![];
     // Configurations of one architecture that have a trace, in controller order.
-    let of_arch = |a: &str| -> Vec<(String, &crate::experiment::TraceData)> {
+    let of_arch = |a: &str| -> Vec<(String, &crate::campaign::experiment::TraceData)> {
         v.ctrls
             .iter()
             .filter_map(|k| {

@@ -1,16 +1,17 @@
 //! Experiments: many simulated runs described in one RON file (diagrams × scenarios × seeds), run in parallel, and
 //! aggregated as spec S9 asks. `ctrlgraph reproduce` runs `graphs/experiments/paper.ron` and writes the paper's
-//! tables and figures ([`crate::report`]); `ctrlgraph sweep` ([`crate::sweep`]) reuses the same job runner.
+//! tables and figures ([`crate::campaign::report`]); `ctrlgraph sweep` ([`crate::campaign::sweep`]) reuses the same job runner.
 //!
 //! Every job is independent and seeded on its own (the seed goes to the diagram's random blocks and to the
 //! simulated world), and results are joined in job order, never in completion order, so the numbers are identical
 //! whatever the thread count. Only the measured tick times (Table 7) vary from run to run.
 
-use crate::adapter::{Adapter, SimBebop};
-use crate::metrics::Metrics;
+use crate::episode::{self, Stop, Timing};
+use crate::record::Metrics;
 use crate::scenario::{self, Scenario};
+use crate::world::SimBebop;
 use ctrlgraph_core::source::SourceFile;
-use ctrlgraph_core::{Diagnostic, Diagnostics, SourceFileExt};
+use ctrlgraph_core::{Diagnostic, Diagnostics, Plan, SourceFileExt};
 use rayon::prelude::*;
 use serde::Deserialize;
 use serde_json::{Map, Value};
@@ -224,7 +225,7 @@ pub fn load(path: &Path) -> Result<Loaded, Diagnostics> {
             );
         }
         let d = loaded.diagram(c);
-        if let Err(ds) = crate::run::load(&d, &c.sets, 0) {
+        if let Err(ds) = crate::load::load(&d, &c.sets, 0) {
             for mut x in ds.0 {
                 x.message = format!("configuration {} / {}: {}", c.controller, c.arch, x.message);
                 diags.push(x);
@@ -300,7 +301,7 @@ pub fn run_job(
     trace: &Trace,
 ) -> Result<JobOut, String> {
     let shown = diagram.display();
-    let loaded = crate::run::load(diagram, sets, job.seed).map_err(|d| d.render(false))?;
+    let loaded = crate::load::load(diagram, sets, job.seed).map_err(|d| d.render(false))?;
     let mut plan = loaded.plan;
     let mut world = SimBebop::bind(&plan, scenario, job.seed)
         .map_err(|d| d.to_string())?
@@ -326,25 +327,25 @@ pub fn run_job(
     };
     let mut data = TraceData::default();
     let mut spent = 0.0f64;
-    for _ in 0..ticks {
-        world.sense(&mut plan);
-        let t0 = Instant::now();
-        plan.output_phase();
-        spent += t0.elapsed().as_secs_f64();
-        if let Err(nf) = plan.check_finite() {
-            return Err(format!("{shown} (seed {}): {nf}", job.seed));
-        }
-        metrics.record(&plan);
+    let mut observe = |_k: usize, plan: &Plan| -> Result<(), String> {
+        metrics.record(plan);
         if let Some((p, r)) = slots {
             let four = |s: &[f64]| [s[0], s[1], s[2], s[3]];
             data.t.push(plan.time());
             data.pose.push(four(plan.read(p)));
             data.reference.push(four(plan.read(r)));
         }
-        world.act(&plan);
-        let t1 = Instant::now();
-        plan.update_phase();
-        spent += t1.elapsed().as_secs_f64();
+        Ok(())
+    };
+    let ran = episode::run(
+        &mut plan,
+        &mut world,
+        ticks,
+        &mut observe,
+        Timing::Phases(&mut spent),
+    );
+    if let Some(Stop::NonFinite { error, .. }) = ran.stop {
+        return Err(format!("{shown} (seed {}): {error}", job.seed));
     }
     if job.trace {
         data.error = metrics.error_series(0).to_vec();

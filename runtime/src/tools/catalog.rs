@@ -41,6 +41,16 @@ fn shape(p: &PortSpec) -> String {
     }
 }
 
+/// A port as the terminal list shows it: `x[4]`, `u[inferred]` (the name and its shape in brackets).
+fn port_text(p: &PortSpec) -> String {
+    let sh = shape(p);
+    if sh.starts_with('[') {
+        format!("{}{sh}", p.name)
+    } else {
+        format!("{}[{sh}]", p.name)
+    }
+}
+
 /// Markdown catalog of every registered kind.
 pub fn markdown(reg: &Registry) -> String {
     let mut s = String::from(
@@ -129,16 +139,8 @@ pub fn text(reg: &Registry) -> String {
         let first = k.doc.trim().lines().next().unwrap_or("");
         let _ = writeln!(s, "{:<24} {:<10} {}", k.name, k.family, first);
         if let Ok(spec) = k.example_spec() {
-            let ins: Vec<String> = spec
-                .inputs
-                .iter()
-                .map(|p| format!("{}{}", p.name, shape(p)))
-                .collect();
-            let outs: Vec<String> = spec
-                .outputs
-                .iter()
-                .map(|p| format!("{}{}", p.name, shape(p)))
-                .collect();
+            let ins: Vec<String> = spec.inputs.iter().map(port_text).collect();
+            let outs: Vec<String> = spec.outputs.iter().map(port_text).collect();
             let _ = writeln!(
                 s,
                 "{:<24}   in: {}  out: {}",
@@ -150,4 +152,23 @@ pub fn text(reg: &Registry) -> String {
     }
     s.push_str("\n`ctrlgraph blocks --markdown` prints the full catalog with parameters (docs/blocks.md).\n");
     s
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn terminal_list_brackets_every_shape() {
+        let t = super::text(&ctrlgraph_blocks::registry());
+        for line in t.lines().filter(|l| l.trim_start().starts_with("in:")) {
+            for word in line
+                .split_whitespace()
+                .filter(|w| *w != "in:" && *w != "out:")
+            {
+                assert!(
+                    word.ends_with(']') && word.contains('['),
+                    "`{word}` in `{line}`"
+                );
+            }
+        }
+    }
 }

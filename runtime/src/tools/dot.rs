@@ -8,6 +8,16 @@ fn quote(s: &str) -> String {
     format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\""))
 }
 
+/// The source side of a wire label without its block: `err.x[4..6]` → `x[4..6]` (a range has dots of its own,
+/// so the split is at the end of the block id, not at the last dot).
+fn source_port<'a>(label: &'a str, block: &str) -> &'a str {
+    label
+        .strip_prefix(block)
+        .and_then(|r| r.strip_prefix('.'))
+        .or_else(|| label.split_once('.').map(|(_, p)| p))
+        .unwrap_or(label)
+}
+
 /// Renders a plan as DOT.
 pub fn to_dot(plan: &Plan) -> String {
     let mut s = String::new();
@@ -88,11 +98,23 @@ pub fn to_dot(plan: &Plan) -> String {
             quote(&ids[w.dst]),
             quote(&format!(
                 "{} → {}",
-                w.label.rsplit('.').next().unwrap_or(""),
+                source_port(&w.label, &ids[w.src]),
                 dst_port.name
             ))
         );
     }
     s.push_str("}\n");
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::source_port;
+
+    #[test]
+    fn edge_labels_keep_range_selections() {
+        assert_eq!(source_port("err.x[4..6]", "err"), "x[4..6]");
+        assert_eq!(source_port("err.x", "err"), "x");
+        assert_eq!(source_port("dobc/lp.y[0]", "dobc/lp"), "y[0]");
+    }
 }

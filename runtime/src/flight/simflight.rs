@@ -1,4 +1,4 @@
-//! Simulated flight: a diagram flown through the real-flight loop of [`crate::realtime`] (takeoff, the safety
+//! Simulated flight: a diagram flown through the real-flight loop of [`crate::flight::realtime`] (takeoff, the safety
 //! state machine, failsafe, landing, the flight log) against a simulated Bebop 2 whose tracker and command link
 //! fail on a schedule given in the scenario (`faults: [...]`, docs/scenarios.md). It answers "what does my
 //! architecture do when the tracker drops out, freezes or sends NaN, when commands arrive late, or when the plant
@@ -10,126 +10,15 @@
 //! by the vehicle until the next one arrives, and the world steps only between takeoff and landing. Times in a
 //! scenario (gusts and faults) are the world's, counted from takeoff.
 
-use crate::realtime::{self, Clock, Link, Safety};
+use super::FlightOutcome;
+use crate::flight::realtime::{self, Clock, Link};
 use crate::scenario::Scenario;
+use crate::scenario::{Fault, Safety};
 use ctrlgraph_blocks::quad::world::BebopWorld;
-use serde::Deserialize;
 use std::cell::RefCell;
 use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
-
-/// A fault injected into a simulated flight, at world time `at` (s after takeoff).
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub enum Fault {
-    /// The tracker publishes nothing in `[at, at + duration)` (lost markers, a dead tracker): the pose goes
-    /// stale, and the failsafe starts once it is older than `pose_timeout_s`.
-    Dropout {
-        /// Start (s).
-        at: f64,
-        /// Length (s).
-        duration: f64,
-    },
-    /// The tracker republishes its last pose with fresh timestamps in `[at, at + duration)` (a hung tracker
-    /// process): caught by `frozen_pose_s`.
-    Freeze {
-        /// Start (s).
-        at: f64,
-        /// Length (s).
-        duration: f64,
-    },
-    /// The tracker publishes NaN poses in `[at, at + duration)`: failsafe at the first one.
-    NanBurst {
-        /// Start (s).
-        at: f64,
-        /// Length (s).
-        duration: f64,
-    },
-    /// Commands sent in `[at, at + duration)` reach the vehicle `delay` seconds late (a congested Wi-Fi link);
-    /// delivery stays in order, as over TCP, so later commands queue behind them.
-    Latency {
-        /// Start (s).
-        at: f64,
-        /// Length (s).
-        duration: f64,
-        /// Extra delay (s).
-        delay: f64,
-    },
-    /// From `at` on the plant's command gains change sign (Γ → −Γ: e.g. a motor mapping wrong after a repair),
-    /// which turns every feedback loop unstable: caught by `max_speed_mps` / `max_distance_m` (with both set to
-    /// 0 nothing stops it: keep them on).
-    Diverge {
-        /// Start (s).
-        at: f64,
-    },
-}
-
-impl Fault {
-    /// Is the fault active at world time `t`?
-    fn active(&self, t: f64) -> bool {
-        match *self {
-            Fault::Dropout { at, duration }
-            | Fault::Freeze { at, duration }
-            | Fault::NanBurst { at, duration }
-            | Fault::Latency { at, duration, .. } => t >= at && t < at + duration,
-            Fault::Diverge { at } => t >= at,
-        }
-    }
-
-    /// `Err(why)` for a fault whose numbers make no sense.
-    pub fn check(&self) -> Result<(), String> {
-        let finite_pos = |name: &str, v: f64, zero_ok: bool| {
-            if v.is_finite() && (v > 0.0 || (zero_ok && v == 0.0)) {
-                Ok(())
-            } else {
-                Err(format!(
-                    "`{name}` must be a finite number {}, got {v}",
-                    if zero_ok { "≥ 0" } else { "> 0" }
-                ))
-            }
-        };
-        match *self {
-            Fault::Dropout { at, duration }
-            | Fault::Freeze { at, duration }
-            | Fault::NanBurst { at, duration } => {
-                finite_pos("at", at, true)?;
-                finite_pos("duration", duration, false)
-            }
-            Fault::Latency {
-                at,
-                duration,
-                delay,
-            } => {
-                finite_pos("at", at, true)?;
-                finite_pos("duration", duration, false)?;
-                finite_pos("delay", delay, true)?;
-                if delay > 10.0 {
-                    return Err(format!(
-                        "`delay` of {delay} s is more than the 10 s the simulated link queues"
-                    ));
-                }
-                Ok(())
-            }
-            Fault::Diverge { at } => finite_pos("at", at, true),
-        }
-    }
-
-    /// Short name for summaries.
-    pub fn describe(&self) -> String {
-        match *self {
-            Fault::Dropout { at, duration } => format!("dropout {at}–{} s", at + duration),
-            Fault::Freeze { at, duration } => format!("frozen pose {at}–{} s", at + duration),
-            Fault::NanBurst { at, duration } => format!("NaN poses {at}–{} s", at + duration),
-            Fault::Latency {
-                at,
-                duration,
-                delay,
-            } => format!("+{delay} s command latency {at}–{} s", at + duration),
-            Fault::Diverge { at } => format!("Γ → −Γ from {at} s"),
-        }
-    }
-}
 
 struct SimState {
     world: BebopWorld,
@@ -296,9 +185,9 @@ pub struct SimFlightRun {
 }
 
 /// Flies a simulated flight. Exit status as a real flight: 0 completed, 3 ended in failsafe, 130 interrupted;
-/// returns the result line (and, after a newline, the failsafe line for stderr).
-pub fn run(r: &SimFlightRun) -> Result<(i32, String), String> {
-    let loaded = crate::run::load(&r.file, &r.sets, r.seed).map_err(|d| d.render(false))?;
+/// the outcome owns its exit code and messages.
+pub fn run(r: &SimFlightRun) -> Result<FlightOutcome, String> {
+    let loaded = crate::load::load(&r.file, &r.sets, r.seed).map_err(|d| d.render(false))?;
     for f in &r.scenario.faults {
         f.check().map_err(|e| {
             format!(
@@ -391,23 +280,5 @@ pub fn run(r: &SimFlightRun) -> Result<(i32, String), String> {
         ));
     }
     line.push_str(&format!(" → {}", rep.out_dir.display()));
-    let code = if rep.interrupted {
-        line.push_str("\ninterrupted: zero command sent, landing requested, log complete");
-        130
-    } else if let Some(f) = &rep.failsafe {
-        let at = summary["states"]
-            .as_array()
-            .and_then(|s| s.iter().find(|x| x["state"] == "failsafe"))
-            .and_then(|x| x["t"].as_f64())
-            .unwrap_or(f64::NAN);
-        line.push_str(&format!(
-            "\nerror[failsafe]: at {at:.2} s: {f}; zero command held {} s, then landed (log complete: {})",
-            safety.hold_s,
-            rep.out_dir.join("log.csv").display()
-        ));
-        3
-    } else {
-        0
-    };
-    Ok((code, line))
+    Ok(FlightOutcome::new(&rep, line, safety.hold_s))
 }

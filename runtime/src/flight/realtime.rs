@@ -1,5 +1,5 @@
 //! Real-time flight: a diagram ticked by the monotonic clock at its period against a real vehicle link (the ROS 1
-//! adapter, [`crate::ros1`], or a test double), with the safety state machine of docs/adapters.md:
+//! adapter, [`crate::flight::ros1`], or a test double), with the safety state machine of docs/adapters.md:
 //!
 //! ```text
 //! WaitPose ──first pose──▶ Takeoff ──takeoff_s──▶ Flying ──duration──▶ Landing ──land_s──▶ Done (exit 0)
@@ -17,17 +17,18 @@
 //! crash loses at most the last second; `summary.json` holds latency, jitter and missed deadlines.
 //!
 //! The loop reads time from a [`Clock`]: the wall clock for a real flight, or a virtual clock that jumps to each
-//! deadline, so that the simulated flight of [`crate::simflight`] (faults injected into a simulated Bebop) runs
+//! deadline, so that the simulated flight of [`crate::flight::simflight`] (faults injected into a simulated Bebop) runs
 //! the very same state machine deterministically and as fast as the CPU allows.
 
-use crate::bench::pct;
-use crate::metrics::Metrics;
+use crate::episode::{self, Stop, Timing};
+use crate::record::{Metrics, Recorder};
+use crate::scenario::Safety;
+use crate::stats::pct;
+use crate::world::Adapter;
 use ctrlgraph_blocks::quad::velocity::VelocityFilter;
 use ctrlgraph_core::{Plan, Slot};
-use serde::Deserialize;
 use serde_json::{json, Value};
 use std::cell::Cell;
-use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -156,48 +157,6 @@ pub trait Link {
     fn describe(&self) -> String;
 }
 
-/// Timing and safety settings (part of the adapter RON file, docs/adapters.md).
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Safety {
-    /// A pose older than this is stale: failsafe (s).
-    pub pose_timeout_s: f64,
-    /// How long to wait for the first pose before giving up (s).
-    pub first_pose_timeout_s: f64,
-    /// Time between takeoff and the first control tick (s).
-    pub takeoff_s: f64,
-    /// Zero command held in failsafe before landing (s).
-    pub hold_s: f64,
-    /// Zero command after the land request, before exiting (s).
-    pub land_s: f64,
-    /// Low-pass time constant of the velocity estimate (s).
-    pub velocity_tau_s: f64,
-    /// A pose that stays bit-identical for this long while its timestamps advance is frozen (a tracker that
-    /// republishes its last value): failsafe (s; 0 turns the check off). A real tracker's pose always carries
-    /// sub-millimetre noise; a noise-free simulation hovering at rest can trip it, so set 0 there.
-    pub frozen_pose_s: f64,
-    /// Speed above this is divergence: failsafe (m/s, from the link's velocity or the estimate; 0 = off).
-    pub max_speed_mps: f64,
-    /// Distance from the takeoff point above this is divergence: failsafe (m; 0 = off).
-    pub max_distance_m: f64,
-}
-
-impl Default for Safety {
-    fn default() -> Self {
-        Safety {
-            pose_timeout_s: 0.05,
-            first_pose_timeout_s: 5.0,
-            takeoff_s: 3.0,
-            hold_s: 2.0,
-            land_s: 1.0,
-            velocity_tau_s: 0.03,
-            frozen_pose_s: 0.3,
-            max_speed_mps: 3.0,
-            max_distance_m: 5.0,
-        }
-    }
-}
-
 /// The states of docs/adapters.md.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum State {
@@ -241,67 +200,16 @@ pub struct FlightReport {
     pub out_dir: PathBuf,
 }
 
-struct LogWriter {
-    w: BufWriter<std::fs::File>,
-    offsets: Vec<usize>,
-    last_flush: Instant,
-}
-
-impl LogWriter {
-    fn create(path: &Path, plan: &Plan) -> Result<LogWriter, String> {
-        let f = std::fs::File::create(path)
-            .map_err(|e| format!("cannot create {}: {e}", path.display()))?;
-        let mut w = BufWriter::with_capacity(1 << 16, f);
-        let mut header = String::from(
-            "t,wall_s,state,pose_age_s,sent.cmd[0],sent.cmd[1],sent.cmd[2],sent.cmd[3]",
-        );
-        let mut offsets = vec![];
-        for p in plan.probes() {
-            for c in &p.columns {
-                header.push(',');
-                header.push_str(&c.name);
-                offsets.push(c.offset);
-            }
-        }
-        writeln!(w, "{header}").map_err(|e| e.to_string())?;
-        Ok(LogWriter {
-            w,
-            offsets,
-            last_flush: Instant::now(),
-        })
-    }
-
-    fn row(
-        &mut self,
-        t: f64,
-        wall: f64,
-        state: State,
-        age: f64,
-        cmd: [f64; 4],
-        plan: &Plan,
-    ) -> std::io::Result<()> {
-        write!(
-            self.w,
-            "{t},{wall},{},{age},{},{},{},{}",
-            state.code(),
-            cmd[0],
-            cmd[1],
-            cmd[2],
-            cmd[3]
-        )?;
-        let buf = plan.buffer();
-        for &o in &self.offsets {
-            write!(self.w, ",{}", buf[o])?;
-        }
-        writeln!(self.w)?;
-        // At most the last second is lost if the process dies.
-        if self.last_flush.elapsed() >= Duration::from_secs(1) {
-            self.w.flush()?;
-            self.last_flush = Instant::now();
-        }
-        Ok(())
-    }
-}
+/// The flight log's own columns, between `t` and the probes.
+const FLIGHT_COLUMNS: [&str; 7] = [
+    "wall_s",
+    "state",
+    "pose_age_s",
+    "sent.cmd[0]",
+    "sent.cmd[1]",
+    "sent.cmd[2]",
+    "sent.cmd[3]",
+];
 
 /// What the flight loop tracks about the pose stream in `Flying`: the velocity estimate, the frozen-pose detector
 /// and the divergence guards.
@@ -390,6 +298,39 @@ struct IoSlots {
     cmd: Slot,
 }
 
+/// The vehicle during one flying tick, as the episode's world: senses the checked pose (and velocity estimate),
+/// acts by sending the command, clamped to the Bebop's ±1.
+struct Vehicle<'a> {
+    io: &'a IoSlots,
+    pose: [f64; 4],
+    vel: [f64; 4],
+    link: &'a mut dyn Link,
+    sent: [f64; 4],
+}
+
+impl Adapter for Vehicle<'_> {
+    fn sense(&mut self, plan: &mut Plan) {
+        plan.write(self.io.pose, &self.pose);
+        if let Some(vs) = self.io.vel {
+            plan.write(vs, &self.vel);
+        }
+    }
+    fn act(&mut self, plan: &Plan) {
+        let c = plan.read(self.io.cmd);
+        self.sent = [c[0], c[1], c[2], c[3]].map(|v| v.clamp(-1.0, 1.0));
+        self.link.send_cmd(self.sent);
+    }
+    fn describe(&self) -> String {
+        self.link.describe()
+    }
+}
+
+/// `Err(why)` when the diagram's `Io` block is not one a vehicle link (ROS 1 or simulated flight) can bind: one
+/// `Io` block with output `pose` [4], optional `vel` [4], input `cmd` [4], nothing else.
+pub fn check_io(plan: &Plan) -> Result<(), String> {
+    io_slots(plan).map(|_| ())
+}
+
 fn io_slots(plan: &Plan) -> Result<IoSlots, String> {
     let io = match plan.io() {
         [io] => io,
@@ -472,7 +413,13 @@ pub fn fly_with_clock(
     let ticks = (duration / period).round() as usize;
     let mut metrics = Metrics::new(metrics_decl, &plan, ticks)
         .map_err(|d| ctrlgraph_core::Diagnostics(d).render(false))?;
-    let mut log = LogWriter::create(&out.join("log.csv"), &plan)?;
+    // Flushed every second: a crash loses at most the last second.
+    let mut log = Recorder::with_columns(
+        &out.join("log.csv"),
+        &plan,
+        &FLIGHT_COLUMNS,
+        Some(Duration::from_secs(1)),
+    )?;
     let mut monitor = PoseMonitor::new(safety);
     let t_period = Duration::from_secs_f64(period);
     let start = clock.now();
@@ -487,14 +434,13 @@ pub fn fly_with_clock(
         / period)
         .clamp(0.0, 1e7) as usize
         + 16;
-    let mut late_ns = crate::metrics::prefaulted(ticks + extra);
-    let mut work_ns = crate::metrics::prefaulted(ticks + extra);
+    let mut late_ns = crate::stats::prefaulted(ticks + extra);
+    let mut work_ns = crate::stats::prefaulted(ticks + extra);
     let mut missed = 0usize;
     let mut flying_ticks = 0usize;
     let mut k: u64 = 0;
     let mut finished = false;
     let zero = [0.0; 4];
-    let io_err = |e: std::io::Error| format!("cannot write the log: {e}");
     let set = |s: State, now: Instant, st: &mut State, since: &mut Instant, tr: &mut Vec<Value>| {
         *st = s;
         *since = now;
@@ -574,20 +520,31 @@ pub fn fly_with_clock(
                             match monitor.check(q, at, link.velocity(), safety, period, k) {
                                 Err(why) => Some(why),
                                 Ok(v) => {
-                                    plan.write(io.pose, &q);
-                                    if let Some(vs) = io.vel {
-                                        plan.write(vs, &v);
-                                    }
-                                    plan.output_phase();
-                                    match plan.check_finite() {
-                                        Err(nf) => Some(format!("{nf}")),
+                                    let mut vehicle = Vehicle {
+                                        io: &io,
+                                        pose: q,
+                                        vel: v,
+                                        link: &mut *link,
+                                        sent: zero,
+                                    };
+                                    let mut record = |_k: usize, p: &Plan| {
+                                        metrics.record(p);
+                                        Ok(())
+                                    };
+                                    let r = episode::tick(
+                                        flying_ticks,
+                                        &mut plan,
+                                        &mut vehicle,
+                                        &mut record,
+                                        &mut Timing::Off,
+                                    );
+                                    sent = vehicle.sent;
+                                    match r {
+                                        Err(Stop::NonFinite { error, .. }) => {
+                                            Some(format!("{error}"))
+                                        }
+                                        Err(Stop::Observer { message, .. }) => Some(message),
                                         Ok(()) => {
-                                            let c = plan.read(io.cmd);
-                                            sent = [c[0], c[1], c[2], c[3]]
-                                                .map(|v| v.clamp(-1.0, 1.0));
-                                            link.send_cmd(sent);
-                                            metrics.record(&plan);
-                                            plan.update_phase();
                                             flying_ticks += 1;
                                             None
                                         }
@@ -638,8 +595,16 @@ pub fn fly_with_clock(
                 finished = (t0 - state_since).as_secs_f64() >= safety.land_s;
             }
         }
-        log.row(plan.time(), wall, state, age, sent, &plan)
-            .map_err(io_err)?;
+        let own = [
+            wall,
+            f64::from(state.code()),
+            age,
+            sent[0],
+            sent[1],
+            sent[2],
+            sent[3],
+        ];
+        log.row_with(plan.time(), &own, &plan)?;
         let done = clock.now();
         work_ns.push((done - t0).as_secs_f64() * 1e9);
         if done > deadline + t_period {
@@ -650,7 +615,7 @@ pub fn fly_with_clock(
             break;
         }
     }
-    log.w.flush().map_err(io_err)?;
+    log.finish()?;
     let ticks_run = late_ns.len();
     let on_time = 100.0 * (ticks_run - missed) as f64 / ticks_run.max(1) as f64;
     let m = metrics.finish_run();

@@ -11,10 +11,12 @@
 //! Every row carries its split (`train`/`test`): a deterministic shuffle of the row indices by the seed puts the
 //! first `round(test_fraction · n)` of them in the test split.
 
-use crate::adapter::{Adapter, SimBebop};
+use crate::episode::{self, Stop, Timing};
 use crate::scenario::Scenario;
 use crate::testing::Sim;
+use crate::world::SimBebop;
 use ctrlgraph_blocks::quad::world::{Gust, WindConfig, WorldConfig};
+use ctrlgraph_core::Plan;
 use serde_json::{json, Value};
 use sha2::{Digest, Sha256};
 use std::fmt::Write as _;
@@ -24,7 +26,7 @@ use std::path::{Path, PathBuf};
 pub const CONTROLLERS: [&str; 4] = ["rlqr", "lqr", "pid", "fl"];
 
 /// Version tag written into every `meta.json` (bump when the generator's output changes).
-pub const GENERATOR: &str = "ctrlgraph::dataset v1";
+pub const GENERATOR: &str = "ctrlgraph::campaign::dataset v1";
 
 /// An in-memory data set: named input and target columns, one split flag per row.
 #[derive(Clone, Debug)]
@@ -404,7 +406,7 @@ pub fn arch2(cfg: &Arch2Config) -> Result<Dataset, String> {
     let mut targets = Vec::with_capacity(cfg.samples);
     for (&(f, (_, beta, ux, uy)), n) in flights.iter().zip(share(cfg.samples, flights.len())) {
         let sets = vec!["traj.radius=0".to_string()];
-        let mut plan = crate::run::load(&diagram, &sets, cfg.seed)
+        let mut plan = crate::load::load(&diagram, &sets, cfg.seed)
             .map_err(|d| d.render(false))?
             .plan;
         let sc = Scenario {
@@ -428,16 +430,17 @@ pub fn arch2(cfg: &Arch2Config) -> Result<Dataset, String> {
             ));
         }
         let mut rows = Vec::with_capacity(ticks - first);
-        for t in 0..ticks {
-            world.sense(&mut plan);
-            plan.output_phase();
-            plan.check_finite().map_err(|e| e.to_string())?;
+        let mut observe = |t: usize, plan: &Plan| -> Result<(), String> {
             if t >= first {
                 let x = plan.read(err);
                 rows.push([x[4], x[5]]);
             }
-            world.act(&plan);
-            plan.update_phase();
+            Ok(())
+        };
+        if let Some(Stop::NonFinite { error, .. }) =
+            episode::run(&mut plan, &mut world, ticks, &mut observe, Timing::Off).stop
+        {
+            return Err(error.to_string());
         }
         for i in even_pick(rows.len(), n) {
             inputs.push(rows[i].to_vec());

@@ -3,7 +3,8 @@
 //! the median and 99th percentile are taken over all ticks of all repetitions, for the whole tick and for the
 //! diagram's part of it (output + update phases, without the world).
 
-use crate::adapter::{Adapter, SimBebop};
+use crate::stats::pct;
+use crate::world::{Adapter, SimBebop};
 use std::path::Path;
 use std::time::Instant;
 
@@ -26,14 +27,6 @@ pub struct BenchResult {
     pub world: bool,
 }
 
-/// The `p`-quantile (0 ≤ p ≤ 1, nearest rank) of `v`, which it sorts; 0 for an empty slice.
-pub fn pct(v: &mut [f64], p: f64) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v.get(((v.len() as f64 - 1.0) * p).round() as usize)
-        .copied()
-        .unwrap_or(0.0)
-}
-
 /// Times `ticks` ticks, `repeats` times.
 pub fn bench(
     file: &Path,
@@ -41,7 +34,7 @@ pub fn bench(
     ticks: usize,
     repeats: usize,
 ) -> Result<BenchResult, String> {
-    let loaded = crate::run::load(file, &[], 0).map_err(|d| d.render(false))?;
+    let loaded = crate::load::load(file, &[], 0).map_err(|d| d.render(false))?;
     let plan0 = loaded.plan;
     let world = !plan0.io().is_empty();
     let sc = if world {

@@ -2,9 +2,11 @@
 //! pose from a motion-capture tracker (`geometry_msgs/TransformStamped`), commands to bebop_autonomy
 //! (`geometry_msgs/Twist` on `/bebop/cmd_vel`, `std_msgs/Empty` on `/bebop/takeoff` and `/bebop/land`), through
 //! rosrust (pure Rust; the message definitions are vendored in `runtime/msg`). The diagram is the same file that
-//! flies the simulated Bebop; [`crate::realtime`] paces it and runs the safety state machine.
+//! flies the simulated Bebop; [`crate::flight::realtime`] paces it and runs the safety state machine.
 
-use crate::realtime::{self, Latest, Link, Safety};
+use super::FlightOutcome;
+use crate::flight::realtime::{self, Latest, Link};
+use crate::scenario::Safety;
 use ctrlgraph_blocks::quad::velocity::yaw_of_quaternion;
 use serde::Deserialize;
 use std::net::{TcpStream, ToSocketAddrs};
@@ -255,12 +257,12 @@ pub struct Ros1Run {
 }
 
 /// Exit status of a flight: 0 completed, 3 ended in failsafe, 130 interrupted.
-pub fn run(r: &Ros1Run) -> Result<(i32, String), String> {
+pub fn run(r: &Ros1Run) -> Result<FlightOutcome, String> {
     let cfg = match &r.adapter {
         Some(p) => load_config(p)?,
         None => Ros1Config::default(),
     };
-    let loaded = crate::run::load(&r.file, &r.sets, 0).map_err(|d| d.render(false))?;
+    let loaded = crate::load::load(&r.file, &r.sets, 0).map_err(|d| d.render(false))?;
     let stop = realtime::stop_on_signals()?;
     let mut link = RosLink::connect(&cfg, r.master.as_deref())?;
     let rep = realtime::fly(
@@ -289,17 +291,5 @@ pub fn run(r: &Ros1Run) -> Result<(i32, String), String> {
         line.push_str(&format!(", MAE {m:.4} m"));
     }
     line.push_str(&format!(" → {}", rep.out_dir.display()));
-    let code = if rep.interrupted {
-        line.push_str("\ninterrupted: zero command sent, landing requested, log complete");
-        130
-    } else if let Some(f) = &rep.failsafe {
-        line.push_str(&format!(
-            "\nerror[failsafe]: {f}; zero command held {} s, then landed",
-            cfg.safety.hold_s
-        ));
-        3
-    } else {
-        0
-    };
-    Ok((code, line))
+    Ok(FlightOutcome::new(&rep, line, cfg.safety.hold_s))
 }

@@ -1,21 +1,10 @@
-//! I/O adapters bind a diagram's top-level `Io` block to a world. The simulated Bebop (plant + wind + sensor
-//! model, deterministic, as fast as possible) is the default; the same controller diagram runs unchanged against
-//! any adapter.
+//! The simulated Bebop 2 world: plant, wind and sensor model of the scenario, bound to the diagram's `Io` block.
 
+use super::Adapter;
 use crate::scenario::Scenario;
 use ctrlgraph_blocks::quad::world::BebopWorld;
 use ctrlgraph_core::block::Slot;
 use ctrlgraph_core::{Diagnostic, Plan};
-
-/// A world the diagram talks to through its `Io` block.
-pub trait Adapter {
-    /// Writes the world's signals (pose, velocity…) into the plan before the output phase of a tick.
-    fn sense(&mut self, plan: &mut Plan);
-    /// Reads the diagram's commands after the output phase and advances the world by one period.
-    fn act(&mut self, plan: &Plan);
-    /// One line for the run summary.
-    fn describe(&self) -> String;
-}
 
 /// The simulated Bebop 2 (spec S1, S10): binds `Io` outputs `pose`[4], `vel`[4], optionally `force`[4] (the true
 /// disturbance, for oracle estimators) and `time`[1]; reads input `cmd`[4].

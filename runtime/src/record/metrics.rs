@@ -3,6 +3,7 @@
 //! Per-tick values are kept in buffers sized before the run so that several runs can be averaged as S9 asks
 //! (E(i) is the mean over runs of the per-tick error; MAE and peak are taken on that mean).
 
+use crate::stats::prefaulted;
 use ctrlgraph_core::block::Slot;
 use ctrlgraph_core::diagram::KindDecl;
 use ctrlgraph_core::params::FromParams;
@@ -389,15 +390,4 @@ impl Metrics {
         }
         out
     }
-}
-
-/// An empty vector with room for `n` values whose memory is already written once, so that filling it during a run
-/// neither allocates nor page-faults: a long real-time flight keeps a flat resident set and no first-touch latency
-/// on the hot path. (`vec![x; n]` would not do: a clone of an empty vector has no capacity, and a zeroed
-/// allocation is mapped lazily.)
-pub fn prefaulted(n: usize) -> Vec<f64> {
-    let mut v = Vec::with_capacity(n);
-    v.resize(n, 0.0);
-    v.clear();
-    v
 }

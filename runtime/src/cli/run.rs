@@ -1,0 +1,212 @@
+//! `ctrlgraph run FILE`: one diagram against a world (`--io`): the simulated Bebop, a simulated flight through
+//! the real-flight loop, a recorded log (replay) or a real Bebop 2 over ROS 1.
+
+use super::{Failure, Outcome};
+use ctrlgraph::flight::FlightOutcome;
+use ctrlgraph::run::{RunError, RunOptions};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::str::FromStr;
+
+/// The world a run is bound to (`--io`).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Io {
+    /// The simulated Bebop of the scenario, as fast as possible (a scenario with faults flies as `simflight`).
+    Sim,
+    /// The simulated Bebop flown through the real-flight loop (takeoff, failsafe, landing, faults).
+    SimFlight,
+    /// Open loop, fed from the pose stream of a recorded run's `DIR/log.csv`.
+    Replay(PathBuf),
+    /// A real Bebop 2 over ROS 1.
+    Ros1,
+}
+
+impl FromStr for Io {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Io, String> {
+        match s {
+            "sim" => Ok(Io::Sim),
+            "simflight" => Ok(Io::SimFlight),
+            "ros1" => Ok(Io::Ros1),
+            _ => match s.strip_prefix("replay:") {
+                Some(dir) if !dir.is_empty() => Ok(Io::Replay(PathBuf::from(dir))),
+                _ => Err(format!(
+                    "unknown --io `{s}`; use `sim` (default), `simflight`, `replay:DIR` (a folder holding a recorded log.csv) or `ros1`"
+                )),
+            },
+        }
+    }
+}
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Diagram file.
+    file: PathBuf,
+    /// Scenario name (graphs/scenarios/NAME.ron) or path; default gusts_turbulence.
+    #[arg(long)]
+    scenario: Option<String>,
+    /// Seed of the (first) run.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Number of runs with seeds seed, seed+1, … (files log-seedK.csv); metrics averaged as in docs/model.md S9.
+    #[arg(long, default_value_t = 1)]
+    runs: u32,
+    /// Run length in seconds (default: the scenario's, or 10 s without a world).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Override a parameter or constant: `--set ctrl.alpha=0.3`, `--set alpha=0.3`.
+    #[arg(long = "set", value_name = "ID.PARAM=VALUE")]
+    sets: Vec<String>,
+    /// Record an extra signal (`block.port`), in addition to the diagram's probes.
+    #[arg(long = "probe", value_name = "BLOCK.PORT")]
+    probes: Vec<String>,
+    /// Output folder (default runs/<diagram name>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Do not write log.csv.
+    #[arg(long)]
+    no_log: bool,
+    /// The world: `sim` (the simulated Bebop of the scenario, default), `simflight` (the same Bebop flown
+    /// through the real-flight loop: takeoff, failsafe, landing, the scenario's faults; chosen by itself when
+    /// the scenario has faults), `replay:DIR` (open loop, fed from the pose stream of a recorded run's
+    /// DIR/log.csv) or `ros1` (a real Bebop 2).
+    #[arg(
+        long,
+        default_value = "sim",
+        value_name = "sim|simflight|replay:DIR|ros1"
+    )]
+    io: Io,
+    /// With `--io simflight`: pace the flight by the wall clock, as a real one (default: a virtual clock, as
+    /// fast as the CPU allows, same results).
+    #[arg(long)]
+    realtime: bool,
+    /// With `--io ros1`: the ROS master URI (default: the adapter file's, then ROS_MASTER_URI).
+    #[arg(long)]
+    master: Option<String>,
+    /// With `--io ros1`: adapter file (topics, watchdog and failsafe timings; docs/adapters.md).
+    #[arg(long)]
+    adapter: Option<PathBuf>,
+}
+
+/// A flight's outcome as the command line reports it: the result line on stdout, the failsafe or interruption
+/// (if any) on stderr, the flight's exit status.
+fn flight_exit(o: FlightOutcome) -> ExitCode {
+    println!("{}", o.line);
+    if let Some(m) = o.message() {
+        eprintln!("{m}");
+    }
+    ExitCode::from(o.exit_code())
+}
+
+fn stem(file: &Path) -> String {
+    file.file_stem()
+        .map_or("flight".into(), |s| s.to_string_lossy().into_owned())
+}
+
+impl Args {
+    pub fn execute(self) -> Outcome {
+        if self.realtime && self.io != Io::SimFlight {
+            return Err(Failure::usage(
+                "`--realtime` paces a simulated flight",
+                "add `--io simflight`",
+            ));
+        }
+        match &self.io {
+            Io::Ros1 => return self.ros1(),
+            Io::Sim | Io::SimFlight => {
+                if let Some(outcome) = self.simflight()? {
+                    return Ok(flight_exit(outcome));
+                }
+            }
+            Io::Replay(_) => {}
+        }
+        let opts = RunOptions {
+            file: self.file,
+            scenario: self.scenario,
+            seed: self.seed,
+            runs: self.runs,
+            duration: self.duration,
+            sets: self.sets,
+            out: self.out,
+            record: !self.no_log,
+            probes: self.probes,
+        };
+        let line = match &self.io {
+            Io::Replay(dir) => {
+                ctrlgraph::replay::run(&opts, dir)
+                    .map_err(Failure::Error)?
+                    .line
+            }
+            _ => match ctrlgraph::run::run(&opts) {
+                Ok(r) => r.line,
+                Err(RunError::Load(d)) => return Err(Failure::Diagnostics(d)),
+                Err(e) => return Err(Failure::Error(e.to_string())),
+            },
+        };
+        println!("{line}");
+        Ok(ExitCode::SUCCESS)
+    }
+
+    /// `--io simflight`, or `--io sim` with a scenario that has faults; `None` to go on with the plain simulation.
+    fn simflight(&self) -> Result<Option<FlightOutcome>, Failure> {
+        let asked = self.io == Io::SimFlight;
+        let name = self
+            .scenario
+            .as_deref()
+            .unwrap_or(ctrlgraph::scenario::DEFAULT_SCENARIO);
+        let sc = match ctrlgraph::scenario::load(name, &self.file) {
+            Ok(s) => s,
+            // The plain run reports a bad scenario with its full diagnostic.
+            Err(_) if !asked => return Ok(None),
+            Err(d) => return Err(Failure::Diagnostics(ctrlgraph_core::Diagnostics(vec![d]))),
+        };
+        if !asked && sc.faults.is_empty() {
+            return Ok(None);
+        }
+        if self.runs > 1 {
+            return Err(Failure::usage(
+                "a simulated flight flies one seed",
+                "drop `--runs`, or loop over `--seed`",
+            ));
+        }
+        let r = ctrlgraph::flight::simflight::SimFlightRun {
+            file: self.file.clone(),
+            sets: self.sets.clone(),
+            duration: self.duration.unwrap_or(sc.duration),
+            out: self.out.clone().unwrap_or_else(|| {
+                PathBuf::from("runs").join(format!("{}-{}", stem(&self.file), sc.name))
+            }),
+            scenario: sc,
+            seed: self.seed,
+            realtime: self.realtime,
+        };
+        ctrlgraph::flight::simflight::run(&r)
+            .map(Some)
+            .map_err(Failure::Error)
+    }
+
+    #[cfg(feature = "ros1")]
+    fn ros1(self) -> Outcome {
+        let r = ctrlgraph::flight::ros1::Ros1Run {
+            out: self.out.unwrap_or_else(|| {
+                PathBuf::from("runs").join(format!("{}-ros1", stem(&self.file)))
+            }),
+            file: self.file,
+            sets: self.sets,
+            // Two laps of the circle, as in simulation.
+            duration: self.duration.unwrap_or(4.0 * std::f64::consts::PI / 0.5),
+            master: self.master,
+            adapter: self.adapter,
+        };
+        let o = ctrlgraph::flight::ros1::run(&r).map_err(Failure::Error)?;
+        Ok(flight_exit(o))
+    }
+
+    #[cfg(not(feature = "ros1"))]
+    fn ros1(self) -> Outcome {
+        Err(Failure::usage(
+            "this ctrlgraph was built without ROS 1 support",
+            "rebuild with the `ros1` feature: cargo run --release --features ros1 -- run FILE --io ros1 (docs/adapters.md)",
+        ))
+    }
+}

@@ -1,0 +1,105 @@
+//! Flights: the real-time loop with its safety state machine ([`realtime`]), the same loop against a simulated
+//! vehicle with injected faults ([`simflight`]), and a real Bebop 2 over ROS 1 ([`ros1`]).
+
+pub mod realtime;
+#[cfg(feature = "ros1")]
+pub mod ros1;
+pub mod simflight;
+
+use realtime::FlightReport;
+use std::fmt;
+use std::path::PathBuf;
+
+/// How a flight ended, as a pilot would say it.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Ending {
+    /// Flew the whole duration and landed.
+    Completed,
+    /// The safety machine stopped the flight: zero command held, then landed.
+    Failsafe {
+        /// What tripped it (stale pose, NaN, link lost…).
+        reason: String,
+        /// Flight time at which it tripped (s), when the flight log has it.
+        at_s: Option<f64>,
+    },
+    /// SIGINT/SIGTERM: zero command sent, landing requested.
+    Interrupted,
+}
+
+/// The outcome of a flight (ROS 1 or simulated): the result line, how it ended, and from that the exit code and
+/// the message for stderr. One type for both, so the command line reports every flight the same way.
+#[derive(Clone, Debug)]
+pub struct FlightOutcome {
+    /// How it ended.
+    pub ending: Ending,
+    /// The one-line result (ticks, timing, MAE, output folder).
+    pub line: String,
+    /// Zero command held before landing, for the failsafe message (s).
+    pub hold_s: f64,
+    /// The flight log.
+    pub log: PathBuf,
+}
+
+impl FlightOutcome {
+    /// Reads the ending off a flight report.
+    pub fn new(rep: &FlightReport, line: String, hold_s: f64) -> FlightOutcome {
+        let ending = if rep.interrupted {
+            Ending::Interrupted
+        } else if let Some(reason) = &rep.failsafe {
+            let at_s = rep.summary["states"]
+                .as_array()
+                .and_then(|s| s.iter().find(|x| x["state"] == "failsafe"))
+                .and_then(|x| x["t"].as_f64());
+            Ending::Failsafe {
+                reason: reason.clone(),
+                at_s,
+            }
+        } else {
+            Ending::Completed
+        };
+        FlightOutcome {
+            ending,
+            line,
+            hold_s,
+            log: rep.out_dir.join("log.csv"),
+        }
+    }
+
+    /// The process exit status: 0 completed, 3 failsafe, 130 interrupted (128 + SIGINT, as a shell reports it).
+    pub fn exit_code(&self) -> u8 {
+        match self.ending {
+            Ending::Completed => 0,
+            Ending::Failsafe { .. } => 3,
+            Ending::Interrupted => 130,
+        }
+    }
+
+    /// What goes to stderr, if anything.
+    pub fn message(&self) -> Option<String> {
+        match &self.ending {
+            Ending::Completed => None,
+            Ending::Interrupted => {
+                Some("interrupted: zero command sent, landing requested, log complete".into())
+            }
+            Ending::Failsafe { reason, at_s } => {
+                let at = at_s.map(|t| format!("at {t:.2} s: ")).unwrap_or_default();
+                Some(format!(
+                    "error[failsafe]: {at}{reason}; zero command held {} s, then landed (log complete: {})",
+                    self.hold_s,
+                    self.log.display()
+                ))
+            }
+        }
+    }
+}
+
+/// The result line, then the message on its own line.
+impl fmt::Display for FlightOutcome {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.line)?;
+        if let Some(m) = self.message() {
+            write!(f, "\n{m}")?;
+        }
+        Ok(())
+    }
+}

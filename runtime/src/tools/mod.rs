@@ -1,0 +1,7 @@
+//! Tools over one diagram: per-tick timing ([`bench`]), Graphviz drawing ([`dot`]), the block catalog
+//! ([`catalog`]) and ONNX network inspection ([`nn`]).
+
+pub mod bench;
+pub mod catalog;
+pub mod dot;
+pub mod nn;
