@@ -1,7 +1,9 @@
-//! `InputMap`: eq 4, sign-corrected (S2.1): maps the virtual acceleration input `u` to the Bebop command
-//! `ν = Γ(ψ)⁻¹(u + q̈ᵈ + D(ψ)q̇ᵈ)`, so that the error dynamics become `ẍ̃ = −D x̃̇ + u + Ξd`.
+//! Eq 4, sign-corrected (S2.1), as one block in both directions: `InputMap` maps the virtual acceleration input
+//! `u` to the Bebop command `ν = Γ(ψ)⁻¹(u + q̈ᵈ + D(ψ)q̇ᵈ)`, so that the error dynamics become
+//! `ẍ̃ = −D x̃̇ + u + Ξd`; `AppliedInput` ([`super::applied_input`]) is its inverse. Both kinds share [`Eq4Map`]:
+//! the same γ check, the same q̈ᵈ, q̇ᵈ, ψ inputs, and only the direction of the map differs.
 
-use crate::quad::model::{eq4_nu, v4};
+use crate::quad::model::{applied_u, eq4_nu, v4};
 use crate::validate::{finish, gamma_param};
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
@@ -15,28 +17,54 @@ ctrlgraph_core::params! {
     }
 }
 
-/// Eq 4 (S2.1).
+/// Which way an [`Eq4Map`] applies eq 4.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Direction {
+    /// `InputMap`: ν = Γ(ψ)⁻¹(u + q̈ᵈ + D(ψ)q̇ᵈ).
+    Command,
+    /// `AppliedInput`: u_eq = Γ(ψ)ν − q̈ᵈ − D(ψ)q̇ᵈ.
+    Applied,
+}
+
+/// Eq 4 (S2.1) or its inverse, with model γ.
 #[derive(Clone, Debug)]
-pub struct InputMap {
+pub struct Eq4Map {
+    direction: Direction,
     gamma: [f64; 8],
 }
 
-impl InputMap {
-    /// Builds the map.
-    pub fn new(p: &InputMapParams) -> Result<Self, Vec<ParamError>> {
+impl Eq4Map {
+    /// Builds the map; `gamma` is checked as the `gamma` parameter.
+    pub fn new(direction: Direction, gamma: &[f64]) -> Result<Self, Vec<ParamError>> {
         let mut errs = Vec::new();
-        let gamma = gamma_param("gamma", &p.gamma, &mut errs);
-        finish(errs, || InputMap { gamma })
+        let gamma = gamma_param("gamma", gamma, &mut errs);
+        finish(errs, || Eq4Map { direction, gamma })
     }
 }
 
-impl Block for InputMap {
+impl Block for Eq4Map {
     fn spec(&self) -> BlockSpec {
-        BlockSpec {
-            inputs: vec![
+        let (from, to) = match self.direction {
+            Direction::Command => (
                 PortSpec::input("u", Shape::vector(4))
                     .unit("accel")
                     .doc("virtual input u"),
+                PortSpec::output("nu", Shape::vector(4))
+                    .unit("cmd")
+                    .doc("Bebop command ν"),
+            ),
+            Direction::Applied => (
+                PortSpec::input("nu", Shape::vector(4))
+                    .unit("cmd")
+                    .doc("Bebop command ν"),
+                PortSpec::output("u_eq", Shape::vector(4))
+                    .unit("accel")
+                    .doc("applied virtual input Γν − q̈ᵈ − Dq̇ᵈ"),
+            ),
+        };
+        BlockSpec {
+            inputs: vec![
+                from,
                 PortSpec::input("ddqd", Shape::vector(4))
                     .unit("accel")
                     .doc("desired acceleration"),
@@ -47,32 +75,89 @@ impl Block for InputMap {
                     .unit("rad")
                     .doc("measured yaw"),
             ],
-            outputs: vec![PortSpec::output("nu", Shape::vector(4))
-                .unit("cmd")
-                .doc("Bebop command ν")],
+            outputs: vec![to],
         }
     }
 
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
-        let nu = eq4_nu(
-            &v4(u.get(0)),
-            &v4(u.get(1)),
-            &v4(u.get(2)),
-            u.scalar(3),
-            &self.gamma,
-        );
-        y.set(0, nu.as_slice());
+        let (x, ddqd, dqd, psi) = (v4(u.get(0)), v4(u.get(1)), v4(u.get(2)), u.scalar(3));
+        let v = match self.direction {
+            Direction::Command => eq4_nu(&x, &ddqd, &dqd, psi, &self.gamma),
+            Direction::Applied => applied_u(&x, &ddqd, &dqd, psi, &self.gamma),
+        };
+        y.set(0, v.as_slice());
     }
 }
 
 /// Registers `InputMap`.
 pub fn register(r: &mut Registry) {
-    r.register::<InputMapParams, InputMap, _>(
+    r.register::<InputMapParams, Eq4Map, _>(
         "InputMap",
         "control",
         "Eq 4, sign-corrected (S2.1): ν = Γ(ψ)⁻¹(u + q̈ᵈ + D(ψ)q̇ᵈ), D = Λ(ψ)R(ψ)ᵀ; with it the error dynamics are \
          ẋ = A(ψ)x + Bu + B_d d.",
         "",
-        |p, _| InputMap::new(&p),
+        |p, _| Eq4Map::new(Direction::Command, &p.gamma),
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use ctrlgraph_core::{BuildCtx, Inputs, Outputs, ParamMap, Registry, Slot, Tick};
+
+    /// Runs kind `kind` of the shared block once on inputs (x, q̈ᵈ, q̇ᵈ, ψ).
+    fn map(kind: &str, x: [f64; 4], ddqd: [f64; 4], dqd: [f64; 4], psi: f64) -> [f64; 4] {
+        let mut r = Registry::new();
+        super::register(&mut r);
+        super::super::applied_input::register(&mut r);
+        let mut b = r
+            .get(kind)
+            .unwrap()
+            .build(&ParamMap::default(), &BuildCtx::for_tests(0.01))
+            .ok()
+            .unwrap();
+        let buf: Vec<f64> = [&x[..], &ddqd, &dqd, &[psi]].concat();
+        let slots = [0, 4, 8, 12].map(|o| Slot {
+            offset: o,
+            len: if o == 12 { 1 } else { 4 },
+        });
+        let mut y = [0.0; 4];
+        let out = [Slot { offset: 0, len: 4 }];
+        let tick = Tick {
+            index: 0,
+            t: 0.0,
+            dt: 0.01,
+        };
+        b.output(
+            &tick,
+            &Inputs::new(&buf, &slots, &[0.0; 4]),
+            &mut Outputs::new(&mut y, &out),
+        );
+        y
+    }
+
+    /// The two kinds are one map in two directions: AppliedInput undoes InputMap, with their own port names.
+    #[test]
+    fn applied_input_inverts_input_map() {
+        let (u, ddqd, dqd, psi) = (
+            [0.3, -0.2, 0.1, 0.05],
+            [0.01, 0.02, -0.03, 0.0],
+            [0.1, 0.0, 0.2, -0.1],
+            0.7,
+        );
+        let nu = map("InputMap", u, ddqd, dqd, psi);
+        let back = map("AppliedInput", nu, ddqd, dqd, psi);
+        for j in 0..4 {
+            assert!((back[j] - u[j]).abs() < 1e-12, "{back:?} vs {u:?}");
+        }
+        let mut r = Registry::new();
+        super::register(&mut r);
+        super::super::applied_input::register(&mut r);
+        let names = |kind: &str| {
+            let s = r.get(kind).unwrap().example_spec().unwrap();
+            (s.inputs[0].name.clone(), s.outputs[0].name.clone())
+        };
+        assert_eq!(names("InputMap"), ("u".into(), "nu".into()));
+        assert_eq!(names("AppliedInput"), ("nu".into(), "u_eq".into()));
+    }
 }
