@@ -1,6 +1,7 @@
 //! Diagnostics: every problem found in a diagram, with the file, line and column it comes from, the `block.port`
 //! involved and a hint. Loading reports all problems at once, never only the first.
 
+use crate::code::Code;
 use crate::source::{SourceFile, Span};
 use std::fmt;
 
@@ -8,7 +9,7 @@ use std::fmt;
 #[derive(Clone, Debug)]
 pub struct Diagnostic {
     /// Stable machine-readable kind (`unknown-kind`, `algebraic-loop`…); listed in `docs/diagram-language.md`.
-    pub code: &'static str,
+    pub code: Code,
     /// What is wrong, naming the block, port or parameter.
     pub message: String,
     /// What to do about it.
@@ -19,9 +20,9 @@ pub struct Diagnostic {
 
 impl Diagnostic {
     /// A diagnostic without a location yet.
-    pub fn new(code: &'static str, message: impl Into<String>) -> Self {
+    pub fn new(code: impl Into<Code>, message: impl Into<String>) -> Self {
         Diagnostic {
-            code,
+            code: code.into(),
             message: message.into(),
             hint: None,
             at: None,
@@ -171,7 +172,7 @@ pub trait SourceFileExt {
 impl SourceFileExt for SourceFile {
     fn ron_error(&self, e: &ron::error::SpannedError, hint: &str) -> Diagnostic {
         let offset = self.offset_of(e.span.start.line, e.span.start.col);
-        Diagnostic::new("syntax", format!("{}", e.code))
+        Diagnostic::new(Code::Syntax, format!("{}", e.code))
             .hint(hint.to_string())
             .at(self, Some(Span { offset, len: 1 }))
     }

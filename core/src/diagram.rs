@@ -4,6 +4,7 @@
 //! parameter map are captured generically and resolved against the [`Registry`](crate::Registry) later, so a new
 //! block kind needs no change here.
 
+use crate::code::Code;
 use crate::diag::Diagnostic;
 use crate::params::ParamMap;
 use crate::source::{Locations, SourceFile, Span};
@@ -211,7 +212,7 @@ fn syntax_diagnostic(source: &SourceFile, e: &ron::error::SpannedError) -> Diagn
     } else {
         "check the RON syntax near this position (strings in double quotes, `,` between items, `key: value` in parentheses)".to_string()
     };
-    Diagnostic::new("syntax", format!("RON syntax error: {msg}"))
+    Diagnostic::new(Code::Syntax, format!("RON syntax error: {msg}"))
         .hint(hint)
         .at(source, Some(Span { offset, len: 1 }))
 }

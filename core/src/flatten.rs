@@ -5,6 +5,7 @@
 //! is an input port of the `Subsystem` block, an `Io` input (a signal leaving it) is an output port. Inlined, each
 //! such `Io` block becomes a pass-through, so shapes, units and algebraic loops are checked across the boundary.
 
+use crate::code::Code;
 use crate::diag::Diagnostic;
 use crate::diagram::{Diagram, KindDecl};
 use crate::params::ParamMap;
@@ -201,7 +202,7 @@ impl Overrides {
         let mut o = Overrides::default();
         for it in items {
             let (k, v) = it.split_once('=').ok_or_else(|| {
-                Diagnostic::new("bad-set", format!("`--set {it}` has no `=`"))
+                Diagnostic::new(Code::BadSet, format!("`--set {it}` has no `=`"))
                     .hint("write `--set block.param=value` or `--set const=value`")
             })?;
             let word = v.trim();
@@ -214,7 +215,7 @@ impl Overrides {
                 Ok(v) => v,
                 Err(e) => {
                     return Err(Diagnostic::new(
-                        "bad-set",
+                        Code::BadSet,
                         format!("`--set {it}`: the value is not valid RON: {e}"),
                     )
                     .hint("numbers as `0.3`, lists as `[1, 2]`, strings as `\"eq4\"`"))
@@ -238,7 +239,7 @@ pub fn load(path: &Path, overrides: &Overrides) -> Result<Flat, Vec<Diagnostic>>
         Ok(t) => t,
         Err(e) => {
             return Err(vec![Diagnostic::new(
-                "file-unreadable",
+                Code::FileUnreadable,
                 format!("cannot read diagram `{}`: {e}", path.display()),
             )
             .hint(
@@ -271,7 +272,7 @@ pub fn load_str(path: &Path, text: &str, overrides: &Overrides) -> Result<Flat, 
     if !(d.period.is_finite() && (MIN_PERIOD..=MAX_PERIOD).contains(&d.period)) {
         cx.diags.push(
             Diagnostic::new(
-                "bad-period",
+                Code::BadPeriod,
                 format!(
                     "`period` must be a positive number of seconds, got {} (accepted: {MIN_PERIOD} to {MAX_PERIOD} s)",
                     d.period
@@ -289,7 +290,7 @@ pub fn load_str(path: &Path, text: &str, overrides: &Overrides) -> Result<Flat, 
                 Some(c) => c.1 = v.clone(),
                 None => cx.diags.push(
                     Diagnostic::new(
-                        "bad-set",
+                        Code::BadSet,
                         format!("`--set {k}=…`: the diagram has no constant `{k}`"),
                     )
                     .hint(const_hint(k, &consts)),
@@ -305,7 +306,7 @@ pub fn load_str(path: &Path, text: &str, overrides: &Overrides) -> Result<Flat, 
                 Some(b) if param == "every" => match every_of(v) {
                     Some(e) => b.every = e,
                     None => cx.diags.push(Diagnostic::new(
-                        "bad-every",
+                        Code::BadEvery,
                         format!("`--set {k}`: `every` must be a positive integer"),
                     )),
                 },
@@ -318,7 +319,7 @@ pub fn load_str(path: &Path, text: &str, overrides: &Overrides) -> Result<Flat, 
                     };
                     cx.diags.push(
                         Diagnostic::new(
-                            "bad-set",
+                            Code::BadSet,
                             format!("`--set {k}=…`: the diagram has no block `{id}`"),
                         )
                         .hint(hint),
@@ -427,7 +428,7 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
         for u in undef {
             cx.diags.push(
                 Diagnostic::new(
-                    "undefined-const",
+                    Code::UndefinedConst,
                     format!("constant `{name}` refers to undefined constant `{u}`"),
                 )
                 .hint(const_hint(&u[1..], &resolved))
@@ -444,7 +445,7 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
         if seen.contains(&b.id.as_str()) {
             cx.diags.push(
                 Diagnostic::new(
-                    "duplicate-block",
+                    Code::DuplicateBlock,
                     format!("block id `{}` is declared twice", b.id),
                 )
                 .hint("block ids must be unique within a diagram; rename one of them")
@@ -456,7 +457,7 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
         if b.id.is_empty() || b.id.contains(['.', '/', '[', ']', ' ', ':']) {
             cx.diags.push(
                 Diagnostic::new(
-                    "bad-block-id",
+                    Code::BadBlockId,
                     format!("block id `{}` is not usable in wires", b.id),
                 )
                 .hint("use letters, digits, `_` and `-` only (no `.`, `/`, `[`, spaces)")
@@ -477,7 +478,7 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
         for u in &undef {
             cx.diags.push(
                 Diagnostic::new(
-                    "undefined-const",
+                    Code::UndefinedConst,
                     format!("block `{}` uses undefined constant `{u}`", b.id),
                 )
                 .hint(const_hint(&u[1..], &resolved))
@@ -490,7 +491,7 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
         {
             cx.diags.push(
                 Diagnostic::new(
-                    "non-finite-param",
+                    Code::NonFiniteParam,
                     format!(
                         "block `{}`: parameter `{k}` contains NaN or an infinite number",
                         b.id
@@ -507,7 +508,7 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
                 None => {
                     cx.diags.push(
                         Diagnostic::new(
-                            "bad-every",
+                            Code::BadEvery,
                             format!("block `{}`: `every` must be a positive integer, got `{}`", b.id, show(&v)),
                         )
                         .hint("`every: N` runs the block on every N-th base tick and holds its outputs in between")
@@ -590,7 +591,7 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
                 if dst.sel.is_some() {
                     cx.diags.push(
                         Diagnostic::new(
-                            "bad-endpoint",
+                            Code::BadEndpoint,
                             format!("`{t}`: element selection is only allowed on the source"),
                         )
                         .hint("select on the producer (`a.y[0..2]`) and wire it to a whole input")
@@ -616,7 +617,7 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
                 for (e, sp) in [(a.err(), ss), (b.err(), ts)] {
                     if let Some(e) = e {
                         cx.diags.push(
-                            Diagnostic::new("bad-endpoint", e)
+                            Diagnostic::new(Code::BadEndpoint, e)
                                 .hint("wires are written `(\"source_block.output\", \"dest_block.input\")`")
                                 .at(&d.source, Some(sp)),
                         );
@@ -636,7 +637,7 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
                 cx.out.probes.push((e.to_string(), origin_of(sp)));
             }
             Err(e) => cx.diags.push(
-                Diagnostic::new("bad-endpoint", e)
+                Diagnostic::new(Code::BadEndpoint, e)
                     .hint("probes are written `\"block.port\"`, optionally with `[i]` or `[a..b]`")
                     .at(&d.source, sp),
             ),
@@ -694,7 +695,7 @@ fn io_decl(p: &ParamMap, top: bool) -> Result<IoDecl, Diagnostic> {
             "outputs" => &mut io.outputs,
             other => {
                 return Err(Diagnostic::new(
-                    "unknown-param",
+                    Code::UnknownParam,
                     format!("unknown parameter `{other}` of `Io`"),
                 )
                 .hint("`Io` takes `inputs: {\"name\": size}` and `outputs: {\"name\": size}`"))
@@ -702,7 +703,7 @@ fn io_decl(p: &ParamMap, top: bool) -> Result<IoDecl, Diagnostic> {
         };
         let Value::Map(m) = v else {
             return Err(Diagnostic::new(
-                "bad-param",
+                Code::BadParam,
                 format!("`Io.{k}` must be a map `{{\"name\": size}}`"),
             )
             .hint("e.g. `outputs: {\"pose\": 4, \"vel\": 4}`"));
@@ -710,7 +711,7 @@ fn io_decl(p: &ParamMap, top: bool) -> Result<IoDecl, Diagnostic> {
         for (name, size) in m.iter() {
             let Value::String(name) = name else {
                 return Err(Diagnostic::new(
-                    "bad-param",
+                    Code::BadParam,
                     format!("`Io.{k}`: port names must be strings"),
                 ));
             };
@@ -744,7 +745,7 @@ fn io_decl(p: &ParamMap, top: bool) -> Result<IoDecl, Diagnostic> {
 
 fn bad_size(k: &str, name: &str) -> Diagnostic {
     Diagnostic::new(
-        "bad-param",
+        Code::BadParam,
         format!(
             "`Io.{k}`: the size of `{name}` must be a positive integer or [rows, cols], at most {} elements",
             crate::block::MAX_WIDTH
@@ -766,7 +767,7 @@ fn inline_subsystem(
     let Some(Value::String(rel)) = p.remove("file") else {
         cx.diags.push(
             Diagnostic::new(
-                "bad-param",
+                Code::BadParam,
                 format!("subsystem `{local_id}` needs `file: \"path/to/part.ron\"`"),
             )
             .hint("the path is relative to this diagram's folder")
@@ -786,7 +787,7 @@ fn inline_subsystem(
         Some(_) => {
             cx.diags.push(
                 Diagnostic::new(
-                    "bad-param",
+                    Code::BadParam,
                     format!("subsystem `{local_id}`: `params` must be a map"),
                 )
                 .hint("e.g. `params: {\"alpha\": 0.25}` overrides the part's constants")
@@ -798,7 +799,7 @@ fn inline_subsystem(
     for (k, _) in &p.entries {
         cx.diags.push(
             Diagnostic::new(
-                "unknown-param",
+                Code::UnknownParam,
                 format!("unknown parameter `{k}` of subsystem `{local_id}`"),
             )
             .hint("`Subsystem` takes `file`, `params` and `every`")
@@ -826,7 +827,7 @@ fn inline_subsystem(
             .collect();
         cx.diags.push(
             Diagnostic::new(
-                "subsystem-cycle",
+                Code::SubsystemCycle,
                 format!(
                     "subsystem `{local_id}` includes itself: {}",
                     chain.join(" → ")
@@ -842,7 +843,7 @@ fn inline_subsystem(
         Err(e) => {
             cx.diags.push(
                 Diagnostic::new(
-                    "subsystem-file",
+                    Code::SubsystemFile,
                     format!(
                         "subsystem `{local_id}`: cannot read `{}`: {e}",
                         path.display()
@@ -864,7 +865,7 @@ fn inline_subsystem(
     if (inner.period - cx.out.period).abs() > 1e-12 * cx.out.period.abs() {
         cx.diags.push(
             Diagnostic::new(
-                "period-mismatch",
+                Code::PeriodMismatch,
                 format!(
                     "subsystem `{local_id}` has period {} s but the diagram has {} s",
                     inner.period, cx.out.period
@@ -884,7 +885,7 @@ fn inline_subsystem(
         for u in undef {
             cx.diags.push(
                 Diagnostic::new(
-                    "undefined-const",
+                    Code::UndefinedConst,
                     format!("subsystem `{local_id}` uses undefined constant `{u}`"),
                 )
                 .hint(const_hint(&u[1..], &outer))
@@ -898,7 +899,7 @@ fn inline_subsystem(
             Some(c) => c.1 = v,
             None => cx.diags.push(
                 Diagnostic::new(
-                    "unknown-param",
+                    Code::UnknownParam,
                     format!("subsystem `{local_id}`: part `{rel}` has no constant `{k}`"),
                 )
                 .hint(const_hint(&k, &inner.consts))

@@ -5,6 +5,7 @@
 //! knows nothing of quadrotors, files other than diagrams, or the outside world.
 
 pub mod block;
+pub mod code;
 pub mod diag;
 pub mod diagram;
 pub mod exec;
@@ -21,10 +22,11 @@ pub use block::{
     Block, BlockSpec, Inputs, Outputs, PortShape, PortSpec, Slot, Tick, MAX_BUFFER, MAX_PORTS,
     MAX_WIDTH,
 };
+pub use code::Code;
 pub use diag::{Diagnostic, Diagnostics, SourceFileExt};
 pub use exec::NonFinite;
 pub use flatten::Overrides;
-pub use params::{FromParams, ParamDoc, ParamError, ParamMap};
+pub use params::{FromParams, ParamDoc, ParamError, ParamErrorKind, ParamMap};
 pub use plan::Plan;
 pub use registry::{BuildCtx, Registry};
 pub use shape::Shape;

@@ -5,6 +5,7 @@
 //! rejected, like serde's `deny_unknown_fields`, but reporting every bad parameter at once with the list of valid
 //! names) and the catalog entry (name, type, default, description) from one declaration.
 
+use crate::code::Code;
 use ron::Value;
 use serde::de::DeserializeOwned;
 
@@ -15,9 +16,25 @@ pub struct ParamMap {
     pub entries: Vec<(String, Value)>,
 }
 
+/// What kind of problem a [`ParamError`] is; it decides the diagnostic's [`Code`].
+#[derive(Clone, Debug, PartialEq)]
+pub enum ParamErrorKind {
+    /// A parameter the block kind does not take, with the closest valid name when one is close enough.
+    Unknown {
+        /// The valid parameter the author probably meant.
+        suggestion: Option<String>,
+    },
+    /// A required parameter that was not given.
+    Missing,
+    /// A parameter of the wrong type or value, or parameters inconsistent with each other.
+    Invalid,
+}
+
 /// One problem with one parameter.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ParamError {
+    /// Unknown, missing or invalid.
+    pub kind: ParamErrorKind,
     /// The parameter concerned, if any.
     pub param: Option<String>,
     /// What is wrong.
@@ -27,9 +44,10 @@ pub struct ParamError {
 }
 
 impl ParamError {
-    /// An error about parameter `param`.
+    /// Parameter `param` is invalid (ill-typed, out of range, inconsistent with another).
     pub fn new(param: &str, message: impl Into<String>) -> Self {
         ParamError {
+            kind: ParamErrorKind::Invalid,
             param: Some(param.to_string()),
             message: message.into(),
             hint: None,
@@ -38,9 +56,34 @@ impl ParamError {
     /// An error about the block as a whole (e.g. inconsistent sizes).
     pub fn block(message: impl Into<String>) -> Self {
         ParamError {
+            kind: ParamErrorKind::Invalid,
             param: None,
             message: message.into(),
             hint: None,
+        }
+    }
+    /// The block kind takes no parameter `param`; `suggestion` is the valid one probably meant.
+    pub fn unknown(param: &str, suggestion: Option<&str>) -> Self {
+        ParamError {
+            kind: ParamErrorKind::Unknown {
+                suggestion: suggestion.map(str::to_string),
+            },
+            ..ParamError::new(param, format!("unknown parameter `{param}`"))
+        }
+    }
+    /// Required parameter `param` is not given.
+    pub fn missing(param: &str) -> Self {
+        ParamError {
+            kind: ParamErrorKind::Missing,
+            ..ParamError::new(param, format!("missing parameter `{param}`"))
+        }
+    }
+    /// The diagnostic code of this kind of problem.
+    pub fn code(&self) -> Code {
+        match self.kind {
+            ParamErrorKind::Unknown { .. } => Code::UnknownParam,
+            ParamErrorKind::Missing => Code::MissingParam,
+            ParamErrorKind::Invalid => Code::BadParam,
         }
     }
     /// Adds a hint.
@@ -111,13 +154,13 @@ impl ParamMap {
     pub fn check_unknown(&self, known: &[&str], errs: &mut Vec<ParamError>) {
         for (k, _) in &self.entries {
             if !known.contains(&k.as_str()) {
-                let e = ParamError::new(k, format!("unknown parameter `{k}`"));
-                let hint = match crate::suggest::closest(k, known.iter().copied()) {
+                let suggestion = crate::suggest::closest(k, known.iter().copied());
+                let hint = match suggestion {
                     Some(s) => format!("did you mean `{s}`? valid parameters: {}", list(known)),
                     None if known.is_empty() => "this block kind takes no parameters".to_string(),
                     None => format!("valid parameters: {}", list(known)),
                 };
-                errs.push(e.hint(hint));
+                errs.push(ParamError::unknown(k, suggestion).hint(hint));
             }
         }
     }
@@ -162,7 +205,7 @@ impl ParamMap {
                 Some(d) => Some(d),
                 None => {
                     errs.push(
-                        ParamError::new(name, format!("missing parameter `{name}`"))
+                        ParamError::missing(name)
                             .hint(format!("add `{name}: …` (a {})", describe_type(ty))),
                     );
                     None
@@ -187,13 +230,13 @@ fn plain_serde(msg: &str) -> String {
 pub fn dedupe(errs: &mut Vec<ParamError>) {
     let suggested: Vec<String> = errs
         .iter()
-        .filter(|e| e.message.starts_with("unknown parameter"))
-        .filter_map(|e| e.hint.as_ref())
-        .filter_map(|h| h.strip_prefix("did you mean `"))
-        .filter_map(|h| h.split('`').next().map(str::to_string))
+        .filter_map(|e| match &e.kind {
+            ParamErrorKind::Unknown { suggestion } => suggestion.clone(),
+            _ => None,
+        })
         .collect();
     errs.retain(|e| {
-        !(e.message.starts_with("missing parameter")
+        !(e.kind == ParamErrorKind::Missing
             && e.param.as_ref().is_some_and(|p| suggested.contains(p)))
     });
 }

@@ -4,6 +4,7 @@
 //! Validation collects *all* problems before giving up, so a user fixes a diagram in one pass.
 
 use crate::block::{Block, BlockSpec, Inputs, Outputs, PortShape, PortSpec, Slot, Tick};
+use crate::code::Code;
 use crate::diag::Diagnostic;
 use crate::flatten::{Endpoint, Flat, FlatBlock, FlatWire, IoDecl, Origin};
 use crate::registry::{BuildCtx, Registry};
@@ -729,7 +730,7 @@ impl Plan {
                 }
                 Err(msg) => diags.push(
                     flat.diag_at(
-                        Diagnostic::new("unknown-port", msg)
+                        Diagnostic::new(Code::UnknownPort, msg)
                             .hint("probe an output (`block.y`) or a connected input"),
                         *o,
                     ),
@@ -822,7 +823,7 @@ impl Checker<'_> {
         };
         self.push(
             Diagnostic::new(
-                "unknown-kind",
+                Code::UnknownKind,
                 format!("block `{}`: unknown block kind `{}`", b.id, b.kind),
             )
             .hint(hint),
@@ -831,15 +832,9 @@ impl Checker<'_> {
     }
 
     fn param_error(&mut self, b: &FlatBlock, e: crate::params::ParamError) {
-        let code = if e.message.starts_with("unknown parameter") {
-            "unknown-param"
-        } else if e.message.starts_with("missing parameter") {
-            "missing-param"
-        } else {
-            "bad-param"
-        };
+        // The code follows the error's kind, never its wording.
         let mut d = Diagnostic::new(
-            code,
+            e.code(),
             format!("block `{}` ({}): {}", b.id, b.kind, e.message),
         );
         if let Some(h) = e.hint {
@@ -852,7 +847,7 @@ impl Checker<'_> {
     fn driven_twice(&mut self, w: &FlatWire, first: &FlatWire) {
         self.push(
             Diagnostic::new(
-                "input-driven-twice",
+                Code::InputDrivenTwice,
                 format!(
                     "input `{}` is driven twice: by `{}` and by `{}`",
                     w.dst, first.src, w.src
@@ -877,7 +872,7 @@ impl Checker<'_> {
         };
         self.push(
             Diagnostic::new(
-                "unconnected-input",
+                Code::UnconnectedInput,
                 format!("input `{}.{}` is not connected", fb.id, p.name),
             )
             .hint(hint),
@@ -899,7 +894,7 @@ impl Checker<'_> {
         }
         let first = &self.flat.wires[path[0].wire];
         self.push(
-            Diagnostic::new("algebraic-loop", format!("algebraic loop: {text}"))
+            Diagnostic::new(Code::AlgebraicLoop, format!("algebraic loop: {text}"))
                 .hint("every block on this loop feeds its input straight through to its output; insert a `UnitDelay` (or a block with state) on one of the wires"),
             first.dst_origin,
         );
@@ -908,7 +903,7 @@ impl Checker<'_> {
     fn infer_failed(&mut self, fb: &FlatBlock, msg: &str) {
         self.push(
             Diagnostic::new(
-                "shape-mismatch",
+                Code::ShapeMismatch,
                 format!("block `{}` ({}): {msg}", fb.id, fb.kind),
             )
             .hint("check the sizes of the signals wired to it"),
@@ -919,7 +914,7 @@ impl Checker<'_> {
     fn shape_unresolved(&mut self, fb: &FlatBlock) {
         self.push(
             Diagnostic::new(
-                "shape-unresolved",
+                Code::ShapeUnresolved,
                 format!("block `{}` ({}): the shapes of its signals cannot be inferred", fb.id, fb.kind),
             )
             .hint("it sits in a loop of blocks whose sizes all depend on each other; give one of them an explicit size (e.g. `UnitDelay(initial: [0, 0])`)"),
@@ -937,7 +932,7 @@ impl Checker<'_> {
             if end > s_shape.len() {
                 self.push(
                     Diagnostic::new(
-                        "bad-selection",
+                        Code::BadSelection,
                         format!(
                             "`{}` selects past the end of `{}.{}`, which has shape {s_shape}",
                             fw.src, fw.src.block, fw.src.port
@@ -953,7 +948,7 @@ impl Checker<'_> {
         if s_eff != d_shape {
             self.push(
                 Diagnostic::new(
-                    "shape-mismatch",
+                    Code::ShapeMismatch,
                     format!("wire `{}` → `{}`: shape mismatch, the source is {s_eff} but the input expects {d_shape}", fw.src, fw.dst),
                 )
                 .hint(if s_eff.len() > d_shape.len() {
@@ -968,7 +963,7 @@ impl Checker<'_> {
             if a != b {
                 self.push(
                     Diagnostic::new(
-                        "unit-mismatch",
+                        Code::UnitMismatch,
                         format!("wire `{}` → `{}`: unit mismatch, `{a}` into an input that expects `{b}`", fw.src, fw.dst),
                     )
                     .hint("wire a signal of the quantity the input expects, or convert it with a block (e.g. `InputMap` turns an accel into a cmd)"),
@@ -981,7 +976,7 @@ impl Checker<'_> {
     fn signal_too_large(&mut self, fb: &FlatBlock, p: &PortSpec, len: usize) {
         self.push(
             Diagnostic::new(
-                "signal-too-large",
+                Code::SignalTooLarge,
                 format!(
                     "`{}.{}` has {len} elements; a signal has at most {}",
                     fb.id,
@@ -998,7 +993,7 @@ impl Checker<'_> {
     fn plan_too_large(&mut self, total: usize) {
         self.diags.push(
             Diagnostic::new(
-                "plan-too-large",
+                Code::PlanTooLarge,
                 format!(
                     "the diagram's signals add up to {total} elements, more than the limit of {}",
                     crate::block::MAX_BUFFER
@@ -1024,7 +1019,7 @@ impl Checker<'_> {
             .collect();
         self.push(
             Diagnostic::new(
-                "unknown-port",
+                Code::UnknownPort,
                 format!(
                     "unknown {} `{}.{}`: subsystem `{}` exposes {}: {}",
                     if source { "output" } else { "input" },
@@ -1052,7 +1047,7 @@ impl Checker<'_> {
         };
         self.push(
             Diagnostic::new(
-                "unknown-block",
+                Code::UnknownBlock,
                 format!("wire end `{e}`: no block `{}`", e.block),
             )
             .hint(hint),
@@ -1085,7 +1080,7 @@ impl Checker<'_> {
         }
         self.push(
             Diagnostic::new(
-                "unknown-port",
+                Code::UnknownPort,
                 format!("unknown {what} `{}.{}`", e.block, e.port),
             )
             .hint(hint),
