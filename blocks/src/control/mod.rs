@@ -11,6 +11,7 @@ pub mod pid;
 pub mod recursive_lqr;
 pub mod rlqr;
 
+use crate::quad::model::M8;
 use ctrlgraph_core::Registry;
 
 /// Registers the family's kinds.
@@ -23,6 +24,24 @@ pub fn register(r: &mut Registry) {
     recursive_lqr::register(r);
     rlqr::register(r);
     compensator::register(r);
+}
+
+/// The state of the online gain recursions (`Rlqr`, `RecursiveLqr`): the stored P, which plays P_{i+1} for this
+/// tick's step, and the P_i that `output` computed and `update` commits.
+#[derive(Clone, Debug)]
+struct GainState {
+    p: M8,
+    p_pending: M8,
+}
+
+impl GainState {
+    /// Both at P₀ (S3.7).
+    fn initial(p0: &M8) -> Self {
+        GainState {
+            p: *p0,
+            p_pending: *p0,
+        }
+    }
 }
 
 /// Ports shared by the online gain recursions (`Rlqr`, `RecursiveLqr`): error state and yaw in, u = K_i x_i and

@@ -73,8 +73,15 @@ impl Pid {
             mode,
             gamma,
             period,
-            integral: V4::zeros(),
+            integral: Pid::initial_integral(),
         })
+    }
+}
+
+impl Pid {
+    /// `I_{−1} = 0` (S5).
+    fn initial_integral() -> V4 {
+        V4::zeros()
     }
 }
 
@@ -130,7 +137,7 @@ impl Block for Pid {
     }
 
     fn reset(&mut self) {
-        self.integral = V4::zeros();
+        self.integral = Pid::initial_integral();
     }
 }
 

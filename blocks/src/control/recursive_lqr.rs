@@ -1,8 +1,8 @@
 //! `RecursiveLqr`: the online recursive LQR of S4/S3.7: at each tick one Riccati step from the stored P with
 //! `F_i = F(ψ_i)`, `u_i = K_i x_i`, then P ← P_i; P₀ = p0_scale·I₈.
 
-use super::gain_recursion_spec;
 use super::laws::{dare, lqr_step};
+use super::{gain_recursion_spec, GainState};
 use crate::quad::model::{discretise, v8, Disc, M4, M48, M8, V4, V8};
 use crate::validate::{
     broadcast_len_ok, disc_param, entries, finish, fixed, fixed_or_scalar, gamma_param, positive,
@@ -39,10 +39,8 @@ pub struct RecursiveLqr {
     gamma: [f64; 8],
     period: f64,
     fixed_k: Option<M48>,
-    /// Stored P (plays P_{i+1} for this tick's step).
-    p: M8,
-    /// P_i computed by `output`, committed by `update`.
-    p_pending: M8,
+    /// The Riccati recursion: stored P and the pending P_i.
+    state: GainState,
 }
 
 impl RecursiveLqr {
@@ -91,8 +89,7 @@ impl RecursiveLqr {
                 gamma,
                 period,
                 fixed_k,
-                p: p0,
-                p_pending: p0,
+                state: GainState::initial(&p0),
             }
         })
     }
@@ -109,8 +106,8 @@ impl Block for RecursiveLqr {
             Some(k) => k,
             None => {
                 let (f, g) = discretise(u.scalar(1), &self.gamma, self.period, self.disc);
-                let (k, pn) = lqr_step(&self.p, &f, &g, &self.q, &self.r);
-                self.p_pending = pn;
+                let (k, pn) = lqr_step(&self.state.p, &f, &g, &self.q, &self.r);
+                self.state.p_pending = pn;
                 k
             }
         };
@@ -120,13 +117,12 @@ impl Block for RecursiveLqr {
 
     fn update(&mut self, _tick: &Tick, _u: &Inputs) {
         if self.fixed_k.is_none() {
-            self.p = self.p_pending;
+            self.state.p = self.state.p_pending;
         }
     }
 
     fn reset(&mut self) {
-        self.p = self.p0;
-        self.p_pending = self.p0;
+        self.state = GainState::initial(&self.p0);
     }
 }
 

@@ -2,8 +2,8 @@
 //! of the closed form S3.3 from the stored P with `F_i = F(ψ_i)`, or of the exact μ → ∞ limit S3.5
 //! (`limit: true`); `u_i = K_i x_i`, then P ← P_i.
 
-use super::gain_recursion_spec;
 use super::laws::{h_choice, rlqr_limit_gain, rlqr_limit_step, rlqr_step, RlqrData};
+use super::{gain_recursion_spec, GainState};
 use crate::quad::model::{discretise, v8, Disc, M4, M48, M8, V4, V8};
 use crate::validate::{
     broadcast_len_ok, disc_param, entries, finish, fixed, fixed_or_scalar, gamma_param, positive,
@@ -54,10 +54,8 @@ pub struct Rlqr {
     disc: Disc,
     gamma: [f64; 8],
     period: f64,
-    /// Stored P (plays P_{i+1}).
-    p: M8,
-    /// P_i computed by `output`, committed by `update`.
-    p_pending: M8,
+    /// The Riccati recursion: stored P and the pending P_i.
+    state: GainState,
 }
 
 impl Rlqr {
@@ -136,8 +134,7 @@ impl Rlqr {
                 disc,
                 gamma,
                 period,
-                p: p0,
-                p_pending: p0,
+                state: GainState::initial(&p0),
             }
         })
     }
@@ -152,21 +149,20 @@ impl Block for Rlqr {
         let x = v8(u.get(0));
         let (f, g) = discretise(u.scalar(1), &self.gamma, self.period, self.disc);
         let (_, k, pn) = match &self.k_inf {
-            Some(ki) => rlqr_limit_step(&self.p, &f, &g, ki, &self.data),
-            None => rlqr_step(&self.p, &f, &g, &self.data),
+            Some(ki) => rlqr_limit_step(&self.state.p, &f, &g, ki, &self.data),
+            None => rlqr_step(&self.state.p, &f, &g, &self.data),
         };
-        self.p_pending = pn;
+        self.state.p_pending = pn;
         y.set(0, (k * x).as_slice());
         y.set(1, k.as_slice());
     }
 
     fn update(&mut self, _tick: &Tick, _u: &Inputs) {
-        self.p = self.p_pending;
+        self.state.p = self.state.p_pending;
     }
 
     fn reset(&mut self) {
-        self.p = self.p0;
-        self.p_pending = self.p0;
+        self.state = GainState::initial(&self.p0);
     }
 }
 

@@ -159,6 +159,13 @@ pub struct AugmentedKalman {
     gamma: [f64; 8],
     disc: Disc,
     period: f64,
+    /// Everything `reset` restores.
+    state: FilterState,
+}
+
+/// The running part of an [`AugmentedKalman`].
+#[derive(Clone, Debug)]
+struct FilterState {
     /// Committed posterior `(s_{i−1}, P_{i−1})`.
     s: V16,
     p: M16,
@@ -169,6 +176,20 @@ pub struct AugmentedKalman {
     /// Posterior of this tick, computed by `output`, committed by `update`.
     s_pending: V16,
     p_pending: M16,
+}
+
+impl FilterState {
+    /// Before the first tick: no posterior yet, P = P₀.
+    fn initial(p0: &M16) -> Self {
+        FilterState {
+            s: V16::zeros(),
+            p: *p0,
+            psi_prev: 0.0,
+            started: false,
+            s_pending: V16::zeros(),
+            p_pending: *p0,
+        }
+    }
 }
 
 impl AugmentedKalman {
@@ -214,12 +235,7 @@ impl AugmentedKalman {
                 gamma,
                 disc,
                 period,
-                s: V16::zeros(),
-                p: p0,
-                psi_prev: 0.0,
-                started: false,
-                s_pending: V16::zeros(),
-                p_pending: p0,
+                state: FilterState::initial(&p0),
             }
         })
     }
@@ -236,7 +252,7 @@ impl AugmentedKalman {
 
     /// Covariance of the committed posterior (for tests and diagnostics).
     pub fn covariance(&self) -> &M16 {
-        &self.p
+        &self.state.p
     }
 }
 
@@ -274,12 +290,12 @@ impl Block for AugmentedKalman {
 
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
         let z = Self::measurement(&v8(u.get(0)), &v4(u.get(1)));
-        if self.started {
-            let (f, g) = discretise(self.psi_prev, &self.gamma, self.period, self.disc);
+        if self.state.started {
+            let (f, g) = discretise(self.state.psi_prev, &self.gamma, self.period, self.disc);
             let phi = phi_matrix(&f, &gd_matrix(&g, &self.xi), self.period);
             let (s, p) = kf_step(
-                &self.s,
-                &self.p,
+                &self.state.s,
+                &self.state.p,
                 &phi,
                 &g,
                 &v4(u.get(2)),
@@ -287,35 +303,31 @@ impl Block for AugmentedKalman {
                 &self.q,
                 &self.r,
             );
-            self.s_pending = s;
-            self.p_pending = p;
+            self.state.s_pending = s;
+            self.state.p_pending = p;
         } else {
-            self.s_pending = V16::zeros();
-            self.s_pending
+            self.state.s_pending = V16::zeros();
+            self.state
+                .s_pending
                 .fixed_rows_mut::<8>(0)
                 .copy_from(&z.fixed_rows::<8>(0));
-            self.p_pending = self.p0;
+            self.state.p_pending = self.p0;
         }
-        let s = &self.s_pending;
+        let s = &self.state.s_pending;
         y.set(0, s.fixed_rows::<4>(8).as_slice());
         y.set(1, s.fixed_rows::<4>(12).as_slice());
         y.set(2, s.fixed_rows::<8>(0).as_slice());
     }
 
     fn update(&mut self, _tick: &Tick, u: &Inputs) {
-        self.s = self.s_pending;
-        self.p = self.p_pending;
-        self.psi_prev = u.scalar(3);
-        self.started = true;
+        self.state.s = self.state.s_pending;
+        self.state.p = self.state.p_pending;
+        self.state.psi_prev = u.scalar(3);
+        self.state.started = true;
     }
 
     fn reset(&mut self) {
-        self.s = V16::zeros();
-        self.p = self.p0;
-        self.s_pending = V16::zeros();
-        self.p_pending = self.p0;
-        self.psi_prev = 0.0;
-        self.started = false;
+        self.state = FilterState::initial(&self.p0);
     }
 }
 

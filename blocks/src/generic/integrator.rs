@@ -107,9 +107,10 @@ impl DiscreteIntegrator {
         Ok(b)
     }
 
+    /// Fixes the shape and starts from `initial` (defined once, in `reset`).
     fn resize(&mut self, s: Shape) {
         self.shape = Some(s);
-        self.x = self.initial.expand(s.len());
+        self.reset();
     }
 }
 

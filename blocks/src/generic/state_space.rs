@@ -130,15 +130,18 @@ impl DiscreteStateSpace {
         }
         let d = d.filter(|d| d.data.iter().any(|x| *x != 0.0));
         let x0 = if p.x0.is_empty() { vec![0.0; n] } else { p.x0 };
-        Ok(DiscreteStateSpace {
-            x: x0.clone(),
+        let mut b = DiscreteStateSpace {
+            // Sized here; the state is set by `reset`.
+            x: vec![0.0; n],
             next: vec![0.0; n],
             x0,
             a,
             b,
             c,
             d,
-        })
+        };
+        b.reset();
+        Ok(b)
     }
 }
 

@@ -54,7 +54,9 @@ impl Block for ZeroOrderHold {
     }
     fn infer(&mut self, inputs: &[Shape]) -> Result<(), String> {
         self.shape = Some(inputs[0]);
-        self.held = vec![0.0; inputs[0].len()];
+        // Sized here; the held value is set by `reset`.
+        self.held.resize(inputs[0].len(), 0.0);
+        self.reset();
         Ok(())
     }
     fn output(&mut self, tick: &Tick, u: &Inputs, y: &mut Outputs) {

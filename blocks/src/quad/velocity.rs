@@ -63,8 +63,7 @@ impl VelocityFilter {
 
     /// Forgets the history.
     pub fn reset(&mut self) {
-        self.prev = None;
-        self.v = [0.0; 4];
+        *self = VelocityFilter::new(self.tau);
     }
 }
 
@@ -91,6 +90,16 @@ pub struct VelocityEstimator {
     current: [f64; 4],
 }
 
+impl VelocityEstimator {
+    /// An estimator with low-pass time constant `tau` (s, ≥ 0), before its first pose.
+    fn new(tau: f64) -> Self {
+        VelocityEstimator {
+            filter: VelocityFilter::new(tau),
+            current: [0.0; 4],
+        }
+    }
+}
+
 impl Block for VelocityEstimator {
     fn spec(&self) -> BlockSpec {
         BlockSpec {
@@ -112,8 +121,7 @@ impl Block for VelocityEstimator {
         self.filter.push(u.get(0), tick.dt);
     }
     fn reset(&mut self) {
-        self.filter.reset();
-        self.current = [0.0; 4];
+        *self = VelocityEstimator::new(self.filter.tau);
     }
 }
 
@@ -130,10 +138,7 @@ pub fn register(r: &mut Registry) {
             if !(p.tau.is_finite() && p.tau >= 0.0) {
                 return Err(vec![ParamError::new("tau", format!("`tau` must be ≥ 0 s, got {}", p.tau))]);
             }
-            Ok(VelocityEstimator {
-                filter: VelocityFilter::new(p.tau),
-                current: [0.0; 4],
-            })
+            Ok(VelocityEstimator::new(p.tau))
         },
     );
 }
