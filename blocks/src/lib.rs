@@ -2,12 +2,15 @@
 //!
 //! Families (one folder each in `src/`): `generic` (sources, math, routing, discrete dynamics), `control`
 //! (LQR, RLQR, PID, feedback linearisation, input maps), `quad` (Bebop 2 model, plant, wind, trajectory).
-//! A new block is one file in its family folder plus one `register` line in the family's `mod.rs`.
+//! A new block is one file in its family folder plus one `register` line in the family's `mod.rs`; it names its
+//! port indices as constants and builds its spec from them with `ports!` (module `ports`), and checks its
+//! parameters with the shared checks of module `validate`.
 
 pub mod control;
 pub mod estimation;
 pub mod generic;
 pub mod neural;
+mod ports;
 pub mod quad;
 mod validate;
 

@@ -4,6 +4,7 @@
 //! `u_dist = α K_com d̂_a + ϱ(d̂_a + T d̂_b)` (law "literal", S7.4). `K_com = −Ξ` by default (S7.3 run-time rule);
 //! `kcom: "dc"` evaluates the discrete DC-gain formula of S7.3 once, at build time, for a given gain K at ψ = 0.
 
+use crate::ports::ports;
 use crate::quad::model::{discretise, gd_matrix, v4, xi_diag, M4, M48, M8, M84, V4};
 use crate::validate::{disc_param, finish, finite, gamma_param, positive, row, row_count};
 use ctrlgraph_core::{
@@ -173,26 +174,38 @@ impl Compensator {
     }
 }
 
+/// Port indices (see [`crate::ports`]).
+impl Compensator {
+    /// Input `d_hat`.
+    const IN_D_HAT: usize = 0;
+    /// Input `dd_hat`.
+    const IN_DD_HAT: usize = 1;
+    /// Output `u_dist`.
+    const OUT_U_DIST: usize = 0;
+}
+
 impl Block for Compensator {
     fn spec(&self) -> BlockSpec {
         BlockSpec {
-            inputs: vec![
-                PortSpec::input("d_hat", Shape::vector(4))
+            inputs: ports![
+                Self::IN_D_HAT => PortSpec::input("d_hat", Shape::vector(4))
                     .unit("force")
                     .doc("disturbance estimate d̂_a"),
-                PortSpec::input("dd_hat", Shape::vector(4))
+                Self::IN_DD_HAT => PortSpec::input("dd_hat", Shape::vector(4))
                     .unit("force")
                     .doc("disturbance-derivative estimate d̂_b"),
             ],
-            outputs: vec![PortSpec::output("u_dist", Shape::vector(4))
-                .unit(self.unit)
-                .doc("compensation u_dist (eq 22)")],
+            outputs: ports![
+                Self::OUT_U_DIST => PortSpec::output("u_dist", Shape::vector(4))
+                    .unit(self.unit)
+                    .doc("compensation u_dist (eq 22)"),
+            ],
         }
     }
 
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
-        let ud = self.law(&v4(u.get(0)), &v4(u.get(1)));
-        y.set(0, ud.as_slice());
+        let ud = self.law(&v4(u.get(Self::IN_D_HAT)), &v4(u.get(Self::IN_DD_HAT)));
+        y.set(Self::OUT_U_DIST, ud.as_slice());
     }
 }
 

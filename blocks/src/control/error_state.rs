@@ -1,6 +1,7 @@
 //! `ErrorState`: builds the error state `x = [q̇ − q̇ᵈ; q − qᵈ]` of S2 (velocity errors first, yaw error wrapped)
 //! and passes the measured yaw on to the controllers (S11.0 step 2).
 
+use crate::ports::ports;
 use crate::quad::model::{error_state, v4};
 use ctrlgraph_core::{Block, BlockSpec, Inputs, Outputs, PortSpec, Registry, Shape, Tick};
 
@@ -8,28 +9,44 @@ use ctrlgraph_core::{Block, BlockSpec, Inputs, Outputs, PortSpec, Registry, Shap
 #[derive(Clone, Debug, Default)]
 pub struct ErrorState;
 
+/// Port indices (see [`crate::ports`]).
+impl ErrorState {
+    /// Input `q`.
+    const IN_Q: usize = 0;
+    /// Input `dq`.
+    const IN_DQ: usize = 1;
+    /// Input `qd`.
+    const IN_QD: usize = 2;
+    /// Input `dqd`.
+    const IN_DQD: usize = 3;
+    /// Output `x`.
+    const OUT_X: usize = 0;
+    /// Output `psi`.
+    const OUT_PSI: usize = 1;
+}
+
 impl Block for ErrorState {
     fn spec(&self) -> BlockSpec {
         BlockSpec {
-            inputs: vec![
-                PortSpec::input("q", Shape::vector(4))
+            inputs: ports![
+                Self::IN_Q => PortSpec::input("q", Shape::vector(4))
                     .unit("pose")
                     .doc("measured pose"),
-                PortSpec::input("dq", Shape::vector(4))
+                Self::IN_DQ => PortSpec::input("dq", Shape::vector(4))
                     .unit("twist")
                     .doc("measured velocity"),
-                PortSpec::input("qd", Shape::vector(4))
+                Self::IN_QD => PortSpec::input("qd", Shape::vector(4))
                     .unit("pose")
                     .doc("desired pose"),
-                PortSpec::input("dqd", Shape::vector(4))
+                Self::IN_DQD => PortSpec::input("dqd", Shape::vector(4))
                     .unit("twist")
                     .doc("desired velocity"),
             ],
-            outputs: vec![
-                PortSpec::output("x", Shape::vector(8))
+            outputs: ports![
+                Self::OUT_X => PortSpec::output("x", Shape::vector(8))
                     .unit("state")
                     .doc("error state [q̇ − q̇ᵈ; q − qᵈ]"),
-                PortSpec::output("psi", Shape::vector(1))
+                Self::OUT_PSI => PortSpec::output("psi", Shape::vector(1))
                     .unit("rad")
                     .doc("measured yaw q₄"),
             ],
@@ -37,10 +54,15 @@ impl Block for ErrorState {
     }
 
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
-        let q = v4(u.get(0));
-        let x = error_state(&q, &v4(u.get(1)), &v4(u.get(2)), &v4(u.get(3)));
-        y.set(0, x.as_slice());
-        y.set_scalar(1, q[3]);
+        let q = v4(u.get(Self::IN_Q));
+        let x = error_state(
+            &q,
+            &v4(u.get(Self::IN_DQ)),
+            &v4(u.get(Self::IN_QD)),
+            &v4(u.get(Self::IN_DQD)),
+        );
+        y.set(Self::OUT_X, x.as_slice());
+        y.set_scalar(Self::OUT_PSI, q[3]);
     }
 }
 

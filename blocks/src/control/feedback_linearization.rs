@@ -2,6 +2,7 @@
 //! `v = q̈ᵈ − K_p q̃ − K_d q̃̇ (+ v_extra)`, which makes `q̃̈ = −K_p q̃ − K_d q̃̇ + Ξd` exactly.
 
 use super::laws::fl_law;
+use crate::ports::ports;
 use crate::quad::model::{v4, V4};
 use crate::validate::{finish, fixed, gamma_param};
 use ctrlgraph_core::{
@@ -43,35 +44,55 @@ impl FeedbackLinearization {
     }
 }
 
+/// Port indices (see [`crate::ports`]).
+impl FeedbackLinearization {
+    /// Input `q`.
+    const IN_Q: usize = 0;
+    /// Input `dq`.
+    const IN_DQ: usize = 1;
+    /// Input `qd`.
+    const IN_QD: usize = 2;
+    /// Input `dqd`.
+    const IN_DQD: usize = 3;
+    /// Input `ddqd`.
+    const IN_DDQD: usize = 4;
+    /// Input `v_extra`.
+    const IN_V_EXTRA: usize = 5;
+    /// Output `nu`.
+    const OUT_NU: usize = 0;
+    /// Output `v`.
+    const OUT_V: usize = 1;
+}
+
 impl Block for FeedbackLinearization {
     fn spec(&self) -> BlockSpec {
         BlockSpec {
-            inputs: vec![
-                PortSpec::input("q", Shape::vector(4))
+            inputs: ports![
+                Self::IN_Q => PortSpec::input("q", Shape::vector(4))
                     .unit("pose")
                     .doc("measured pose"),
-                PortSpec::input("dq", Shape::vector(4))
+                Self::IN_DQ => PortSpec::input("dq", Shape::vector(4))
                     .unit("twist")
                     .doc("measured velocity"),
-                PortSpec::input("qd", Shape::vector(4))
+                Self::IN_QD => PortSpec::input("qd", Shape::vector(4))
                     .unit("pose")
                     .doc("desired pose"),
-                PortSpec::input("dqd", Shape::vector(4))
+                Self::IN_DQD => PortSpec::input("dqd", Shape::vector(4))
                     .unit("twist")
                     .doc("desired velocity"),
-                PortSpec::input("ddqd", Shape::vector(4))
+                Self::IN_DDQD => PortSpec::input("ddqd", Shape::vector(4))
                     .unit("accel")
                     .doc("desired acceleration"),
-                PortSpec::input("v_extra", Shape::vector(4))
+                Self::IN_V_EXTRA => PortSpec::input("v_extra", Shape::vector(4))
                     .unit("accel")
                     .optional()
                     .doc("added to v inside eq 18 (Architecture 2 compensation, S7.4)"),
             ],
-            outputs: vec![
-                PortSpec::output("nu", Shape::vector(4))
+            outputs: ports![
+                Self::OUT_NU => PortSpec::output("nu", Shape::vector(4))
                     .unit("cmd")
                     .doc("Bebop command ν"),
-                PortSpec::output("v", Shape::vector(4))
+                Self::OUT_V => PortSpec::output("v", Shape::vector(4))
                     .unit("accel")
                     .doc("linearised input v"),
             ],
@@ -80,18 +101,18 @@ impl Block for FeedbackLinearization {
 
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
         let (nu, v) = fl_law(
-            &v4(u.get(0)),
-            &v4(u.get(1)),
-            &v4(u.get(2)),
-            &v4(u.get(3)),
-            &v4(u.get(4)),
+            &v4(u.get(Self::IN_Q)),
+            &v4(u.get(Self::IN_DQ)),
+            &v4(u.get(Self::IN_QD)),
+            &v4(u.get(Self::IN_DQD)),
+            &v4(u.get(Self::IN_DDQD)),
             &self.kp,
             &self.kd,
-            &v4(u.get(5)),
+            &v4(u.get(Self::IN_V_EXTRA)),
             &self.gamma,
         );
-        y.set(0, nu.as_slice());
-        y.set(1, v.as_slice());
+        y.set(Self::OUT_NU, nu.as_slice());
+        y.set(Self::OUT_V, v.as_slice());
     }
 }
 

@@ -3,6 +3,7 @@
 //! `ẍ̃ = −D x̃̇ + u + Ξd`; `AppliedInput` ([`super::applied_input`]) is its inverse. Both kinds share [`Eq4Map`]:
 //! the same γ check, the same q̈ᵈ, q̇ᵈ, ψ inputs, and only the direction of the map differs.
 
+use crate::ports::ports;
 use crate::quad::model::{applied_u, eq4_nu, v4};
 use crate::validate::{finish, gamma_param};
 use ctrlgraph_core::{
@@ -42,6 +43,20 @@ impl Eq4Map {
     }
 }
 
+/// Port indices (see [`crate::ports`]).
+impl Eq4Map {
+    /// Input mapped: `u` (InputMap) or `nu` (AppliedInput).
+    const IN_FROM: usize = 0;
+    /// Input `ddqd`.
+    const IN_DDQD: usize = 1;
+    /// Input `dqd`.
+    const IN_DQD: usize = 2;
+    /// Input `psi`.
+    const IN_PSI: usize = 3;
+    /// Output: `nu` (InputMap) or `u_eq` (AppliedInput).
+    const OUT_TO: usize = 0;
+}
+
 impl Block for Eq4Map {
     fn spec(&self) -> BlockSpec {
         let (from, to) = match self.direction {
@@ -63,29 +78,34 @@ impl Block for Eq4Map {
             ),
         };
         BlockSpec {
-            inputs: vec![
-                from,
-                PortSpec::input("ddqd", Shape::vector(4))
+            inputs: ports![
+                Self::IN_FROM => from,
+                Self::IN_DDQD => PortSpec::input("ddqd", Shape::vector(4))
                     .unit("accel")
                     .doc("desired acceleration"),
-                PortSpec::input("dqd", Shape::vector(4))
+                Self::IN_DQD => PortSpec::input("dqd", Shape::vector(4))
                     .unit("twist")
                     .doc("desired velocity"),
-                PortSpec::input("psi", Shape::vector(1))
+                Self::IN_PSI => PortSpec::input("psi", Shape::vector(1))
                     .unit("rad")
                     .doc("measured yaw"),
             ],
-            outputs: vec![to],
+            outputs: ports![Self::OUT_TO => to],
         }
     }
 
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
-        let (x, ddqd, dqd, psi) = (v4(u.get(0)), v4(u.get(1)), v4(u.get(2)), u.scalar(3));
+        let (x, ddqd, dqd, psi) = (
+            v4(u.get(Self::IN_FROM)),
+            v4(u.get(Self::IN_DDQD)),
+            v4(u.get(Self::IN_DQD)),
+            u.scalar(Self::IN_PSI),
+        );
         let v = match self.direction {
             Direction::Command => eq4_nu(&x, &ddqd, &dqd, psi, &self.gamma),
             Direction::Applied => applied_u(&x, &ddqd, &dqd, psi, &self.gamma),
         };
-        y.set(0, v.as_slice());
+        y.set(Self::OUT_TO, v.as_slice());
     }
 }
 

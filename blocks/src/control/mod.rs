@@ -46,22 +46,38 @@ impl GainState {
 
 /// Ports shared by the online gain recursions (`Rlqr`, `RecursiveLqr`): error state and yaw in, u = K_i x_i and
 /// the gain out.
-fn gain_recursion_spec() -> ctrlgraph_core::BlockSpec {
-    use ctrlgraph_core::{BlockSpec, PortSpec, Shape};
-    BlockSpec {
-        inputs: vec![
-            PortSpec::input("x", Shape::vector(8))
-                .unit("state")
-                .doc("error state"),
-            PortSpec::input("psi", Shape::vector(1))
-                .unit("rad")
-                .doc("measured yaw (F_i = F(ψ_i))"),
-        ],
-        outputs: vec![
-            PortSpec::output("u", Shape::vector(4))
-                .unit("accel")
-                .doc("virtual input u = K_i x_i"),
-            PortSpec::output("k", Shape::matrix(4, 8)).doc("gain K_i (4×8, column-major)"),
-        ],
+struct GainPorts;
+
+impl GainPorts {
+    /// Input `x`.
+    const IN_X: usize = 0;
+    /// Input `psi`.
+    const IN_PSI: usize = 1;
+    /// Output `u`.
+    const OUT_U: usize = 0;
+    /// Output `k`.
+    const OUT_K: usize = 1;
+
+    /// The port list, in index order.
+    fn spec() -> ctrlgraph_core::BlockSpec {
+        use crate::ports::ports;
+        use ctrlgraph_core::{BlockSpec, PortSpec, Shape};
+        BlockSpec {
+            inputs: ports![
+                Self::IN_X => PortSpec::input("x", Shape::vector(8))
+                    .unit("state")
+                    .doc("error state"),
+                Self::IN_PSI => PortSpec::input("psi", Shape::vector(1))
+                    .unit("rad")
+                    .doc("measured yaw (F_i = F(ψ_i))"),
+            ],
+            outputs: ports![
+                Self::OUT_U => PortSpec::output("u", Shape::vector(4))
+                    .unit("accel")
+                    .doc("virtual input u = K_i x_i"),
+                Self::OUT_K => PortSpec::output("k", Shape::matrix(4, 8))
+                    .doc("gain K_i (4×8, column-major)"),
+            ],
+        }
     }
 }

@@ -2,6 +2,7 @@
 //! (default, S5 decision) or through eq 4 (`mode: "eq4"`, the seed's Algorithm 1 line 20).
 
 use super::laws::{pid_integrate, pid_w};
+use crate::ports::ports;
 use crate::quad::model::{eq4_nu, v4, v8, V4};
 use crate::validate::{finish, fixed, gamma_param, positive};
 use ctrlgraph_core::{
@@ -85,6 +86,22 @@ impl Pid {
     }
 }
 
+/// Port indices (see [`crate::ports`]).
+impl Pid {
+    /// Input `x`.
+    const IN_X: usize = 0;
+    /// Input `ddqd`.
+    const IN_DDQD: usize = 1;
+    /// Input `dqd`.
+    const IN_DQD: usize = 2;
+    /// Input `psi`.
+    const IN_PSI: usize = 3;
+    /// Output `nu`.
+    const OUT_NU: usize = 0;
+    /// Output `w`.
+    const OUT_W: usize = 1;
+}
+
 impl Block for Pid {
     fn spec(&self) -> BlockSpec {
         let w_unit = match self.mode {
@@ -92,28 +109,28 @@ impl Block for Pid {
             PidMode::Eq4 => "accel",
         };
         BlockSpec {
-            inputs: vec![
-                PortSpec::input("x", Shape::vector(8))
+            inputs: ports![
+                Self::IN_X => PortSpec::input("x", Shape::vector(8))
                     .unit("state")
                     .doc("error state"),
-                PortSpec::input("ddqd", Shape::vector(4))
+                Self::IN_DDQD => PortSpec::input("ddqd", Shape::vector(4))
                     .unit("accel")
                     .optional()
                     .doc("desired acceleration (eq4 mode)"),
-                PortSpec::input("dqd", Shape::vector(4))
+                Self::IN_DQD => PortSpec::input("dqd", Shape::vector(4))
                     .unit("twist")
                     .optional()
                     .doc("desired velocity (eq4 mode)"),
-                PortSpec::input("psi", Shape::vector(1))
+                Self::IN_PSI => PortSpec::input("psi", Shape::vector(1))
                     .unit("rad")
                     .optional()
                     .doc("measured yaw (eq4 mode)"),
             ],
-            outputs: vec![
-                PortSpec::output("nu", Shape::vector(4))
+            outputs: ports![
+                Self::OUT_NU => PortSpec::output("nu", Shape::vector(4))
                     .unit("cmd")
                     .doc("Bebop command ν"),
-                PortSpec::output("w", Shape::vector(4))
+                Self::OUT_W => PortSpec::output("w", Shape::vector(4))
                     .unit(w_unit)
                     .doc("PID output w"),
             ],
@@ -121,19 +138,25 @@ impl Block for Pid {
     }
 
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
-        let x = v8(u.get(0));
+        let x = v8(u.get(Self::IN_X));
         let integral = pid_integrate(&self.integral, &x, self.period);
         let w = pid_w(&x, &integral, &self.kp, &self.ki, &self.kd);
         let nu = match self.mode {
             PidMode::Direct => w,
-            PidMode::Eq4 => eq4_nu(&w, &v4(u.get(1)), &v4(u.get(2)), u.scalar(3), &self.gamma),
+            PidMode::Eq4 => eq4_nu(
+                &w,
+                &v4(u.get(Self::IN_DDQD)),
+                &v4(u.get(Self::IN_DQD)),
+                u.scalar(Self::IN_PSI),
+                &self.gamma,
+            ),
         };
-        y.set(0, nu.as_slice());
-        y.set(1, w.as_slice());
+        y.set(Self::OUT_NU, nu.as_slice());
+        y.set(Self::OUT_W, w.as_slice());
     }
 
     fn update(&mut self, _tick: &Tick, u: &Inputs) {
-        self.integral = pid_integrate(&self.integral, &v8(u.get(0)), self.period);
+        self.integral = pid_integrate(&self.integral, &v8(u.get(Self::IN_X)), self.period);
     }
 
     fn reset(&mut self) {

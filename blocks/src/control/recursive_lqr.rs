@@ -2,7 +2,7 @@
 //! `F_i = F(ψ_i)`, `u_i = K_i x_i`, then P ← P_i; P₀ = p0_scale·I₈.
 
 use super::laws::{dare, lqr_step};
-use super::{gain_recursion_spec, GainState};
+use super::{GainPorts, GainState};
 use crate::quad::model::{discretise, v8, Disc, M4, M48, M8, V4, V8};
 use crate::validate::{
     broadcast_len_ok, disc_param, entries, finish, fixed, fixed_or_scalar, gamma_param, positive,
@@ -97,22 +97,27 @@ impl RecursiveLqr {
 
 impl Block for RecursiveLqr {
     fn spec(&self) -> BlockSpec {
-        gain_recursion_spec()
+        GainPorts::spec()
     }
 
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
-        let x = v8(u.get(0));
+        let x = v8(u.get(GainPorts::IN_X));
         let k = match self.fixed_k {
             Some(k) => k,
             None => {
-                let (f, g) = discretise(u.scalar(1), &self.gamma, self.period, self.disc);
+                let (f, g) = discretise(
+                    u.scalar(GainPorts::IN_PSI),
+                    &self.gamma,
+                    self.period,
+                    self.disc,
+                );
                 let (k, pn) = lqr_step(&self.state.p, &f, &g, &self.q, &self.r);
                 self.state.p_pending = pn;
                 k
             }
         };
-        y.set(0, (k * x).as_slice());
-        y.set(1, k.as_slice());
+        y.set(GainPorts::OUT_U, (k * x).as_slice());
+        y.set(GainPorts::OUT_K, k.as_slice());
     }
 
     fn update(&mut self, _tick: &Tick, _u: &Inputs) {

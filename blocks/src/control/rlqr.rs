@@ -3,7 +3,7 @@
 //! (`limit: true`); `u_i = K_i x_i`, then P ← P_i.
 
 use super::laws::{h_choice, rlqr_limit_gain, rlqr_limit_step, rlqr_step, RlqrData};
-use super::{gain_recursion_spec, GainState};
+use super::{GainPorts, GainState};
 use crate::quad::model::{discretise, v8, Disc, M4, M48, M8, V4, V8};
 use crate::validate::{
     broadcast_len_ok, disc_param, entries, finish, fixed, fixed_or_scalar, gamma_param, positive,
@@ -142,19 +142,24 @@ impl Rlqr {
 
 impl Block for Rlqr {
     fn spec(&self) -> BlockSpec {
-        gain_recursion_spec()
+        GainPorts::spec()
     }
 
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
-        let x = v8(u.get(0));
-        let (f, g) = discretise(u.scalar(1), &self.gamma, self.period, self.disc);
+        let x = v8(u.get(GainPorts::IN_X));
+        let (f, g) = discretise(
+            u.scalar(GainPorts::IN_PSI),
+            &self.gamma,
+            self.period,
+            self.disc,
+        );
         let (_, k, pn) = match &self.k_inf {
             Some(ki) => rlqr_limit_step(&self.state.p, &f, &g, ki, &self.data),
             None => rlqr_step(&self.state.p, &f, &g, &self.data),
         };
         self.state.p_pending = pn;
-        y.set(0, (k * x).as_slice());
-        y.set(1, k.as_slice());
+        y.set(GainPorts::OUT_U, (k * x).as_slice());
+        y.set(GainPorts::OUT_K, k.as_slice());
     }
 
     fn update(&mut self, _tick: &Tick, _u: &Inputs) {

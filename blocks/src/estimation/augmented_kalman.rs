@@ -9,6 +9,7 @@
 //! in the same tick; `update` commits it and stores `ψ_i` for the next prediction. The first tick only sets
 //! `x̂ = z_{1:8}`, `d̂_a = d̂_b = 0`, `P = P₀` (S7.1).
 
+use crate::ports::ports;
 use crate::quad::model::{
     discretise, gd_matrix, v4, v8, wrap_angle, xi_diag, Disc, M8, M84, V4, V8,
 };
@@ -256,32 +257,50 @@ impl AugmentedKalman {
     }
 }
 
+/// Port indices (see [`crate::ports`]).
+impl AugmentedKalman {
+    /// Input `x`.
+    const IN_X: usize = 0;
+    /// Input `d_dnn`.
+    const IN_D_DNN: usize = 1;
+    /// Input `u_prev`.
+    const IN_U_PREV: usize = 2;
+    /// Input `psi`.
+    const IN_PSI: usize = 3;
+    /// Output `d_hat`.
+    const OUT_D_HAT: usize = 0;
+    /// Output `dd_hat`.
+    const OUT_DD_HAT: usize = 1;
+    /// Output `x_hat`.
+    const OUT_X_HAT: usize = 2;
+}
+
 impl Block for AugmentedKalman {
     fn spec(&self) -> BlockSpec {
         BlockSpec {
-            inputs: vec![
-                PortSpec::input("x", Shape::vector(8))
+            inputs: ports![
+                Self::IN_X => PortSpec::input("x", Shape::vector(8))
                     .unit("state")
                     .doc("measured error state x_i"),
-                PortSpec::input("d_dnn", Shape::vector(4))
+                Self::IN_D_DNN => PortSpec::input("d_dnn", Shape::vector(4))
                     .unit("force")
                     .doc("DNN force estimate (only x, y used; z, ψ read as 0, S7.1)"),
-                PortSpec::input("u_prev", Shape::vector(4))
+                Self::IN_U_PREV => PortSpec::input("u_prev", Shape::vector(4))
                     .unit("accel")
                     .doc("applied virtual input of the previous tick u_eq,i−1 (AppliedInput → UnitDelay)"),
-                PortSpec::input("psi", Shape::vector(1))
+                Self::IN_PSI => PortSpec::input("psi", Shape::vector(1))
                     .unit("rad")
                     .no_feedthrough()
                     .doc("measured yaw ψ_i, stored for the next prediction's Φ_i"),
             ],
-            outputs: vec![
-                PortSpec::output("d_hat", Shape::vector(4))
+            outputs: ports![
+                Self::OUT_D_HAT => PortSpec::output("d_hat", Shape::vector(4))
                     .unit("force")
                     .doc("disturbance estimate d̂_a (N, N·m)"),
-                PortSpec::output("dd_hat", Shape::vector(4))
+                Self::OUT_DD_HAT => PortSpec::output("dd_hat", Shape::vector(4))
                     .unit("force")
                     .doc("disturbance-derivative estimate d̂_b (N/s, N·m/s)"),
-                PortSpec::output("x_hat", Shape::vector(8))
+                Self::OUT_X_HAT => PortSpec::output("x_hat", Shape::vector(8))
                     .unit("state")
                     .doc("filtered error state x̂"),
             ],
@@ -289,7 +308,7 @@ impl Block for AugmentedKalman {
     }
 
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
-        let z = Self::measurement(&v8(u.get(0)), &v4(u.get(1)));
+        let z = Self::measurement(&v8(u.get(Self::IN_X)), &v4(u.get(Self::IN_D_DNN)));
         if self.state.started {
             let (f, g) = discretise(self.state.psi_prev, &self.gamma, self.period, self.disc);
             let phi = phi_matrix(&f, &gd_matrix(&g, &self.xi), self.period);
@@ -298,7 +317,7 @@ impl Block for AugmentedKalman {
                 &self.state.p,
                 &phi,
                 &g,
-                &v4(u.get(2)),
+                &v4(u.get(Self::IN_U_PREV)),
                 &z,
                 &self.q,
                 &self.r,
@@ -314,15 +333,15 @@ impl Block for AugmentedKalman {
             self.state.p_pending = self.p0;
         }
         let s = &self.state.s_pending;
-        y.set(0, s.fixed_rows::<4>(8).as_slice());
-        y.set(1, s.fixed_rows::<4>(12).as_slice());
-        y.set(2, s.fixed_rows::<8>(0).as_slice());
+        y.set(Self::OUT_D_HAT, s.fixed_rows::<4>(8).as_slice());
+        y.set(Self::OUT_DD_HAT, s.fixed_rows::<4>(12).as_slice());
+        y.set(Self::OUT_X_HAT, s.fixed_rows::<8>(0).as_slice());
     }
 
     fn update(&mut self, _tick: &Tick, u: &Inputs) {
         self.state.s = self.state.s_pending;
         self.state.p = self.state.p_pending;
-        self.state.psi_prev = u.scalar(3);
+        self.state.psi_prev = u.scalar(Self::IN_PSI);
         self.state.started = true;
     }
 

@@ -1,22 +1,31 @@
 //! `Clock`: outputs the simulation time.
 
+use crate::ports::ports;
 use ctrlgraph_core::{Block, BlockSpec, Inputs, Outputs, PortSpec, Registry, Shape, Tick};
 
 /// y = t, the tick's time in seconds.
 #[derive(Clone, Debug, Default)]
 pub struct Clock;
 
+/// Port indices (see [`crate::ports`]).
+impl Clock {
+    /// Output `t`.
+    const OUT_T: usize = 0;
+}
+
 impl Block for Clock {
     fn spec(&self) -> BlockSpec {
         BlockSpec {
             inputs: vec![],
-            outputs: vec![PortSpec::output("t", Shape::SCALAR)
-                .unit("s")
-                .doc("time of the tick in seconds")],
+            outputs: ports![
+                Self::OUT_T => PortSpec::output("t", Shape::SCALAR)
+                    .unit("s")
+                    .doc("time of the tick in seconds"),
+            ],
         }
     }
     fn output(&mut self, tick: &Tick, _u: &Inputs, y: &mut Outputs) {
-        y.set_scalar(0, tick.t);
+        y.set_scalar(Self::OUT_T, tick.t);
     }
 }
 

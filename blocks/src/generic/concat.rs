@@ -1,5 +1,6 @@
 //! `Concat`: stacks vectors into one.
 
+use crate::ports::ports;
 use crate::validate::check_sizes;
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
@@ -27,6 +28,12 @@ impl Concat {
     }
 }
 
+/// Port indices (see [`crate::ports`]); input `in<i>` is index i.
+impl Concat {
+    /// Output `y`.
+    const OUT_Y: usize = 0;
+}
+
 impl Block for Concat {
     fn spec(&self) -> BlockSpec {
         let total = self.sizes.iter().sum();
@@ -39,13 +46,14 @@ impl Block for Concat {
                     PortSpec::input(&format!("in{i}"), Shape::vector(*n)).doc("part of the output")
                 })
                 .collect(),
-            outputs: vec![
-                PortSpec::output("y", Shape::vector(total)).doc("the inputs stacked in order")
+            outputs: ports![
+                Self::OUT_Y => PortSpec::output("y", Shape::vector(total))
+                    .doc("the inputs stacked in order"),
             ],
         }
     }
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
-        let out = y.get(0);
+        let out = y.get(Self::OUT_Y);
         let mut at = 0;
         for (i, n) in self.sizes.iter().enumerate() {
             out[at..at + n].copy_from_slice(u.get(i));

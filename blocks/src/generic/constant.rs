@@ -1,6 +1,7 @@
 //! `Constant`: a source whose output never changes.
 
 use super::values::Array;
+use crate::ports::ports;
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
@@ -34,15 +35,23 @@ impl Constant {
     }
 }
 
+/// Port indices (see [`crate::ports`]).
+impl Constant {
+    /// Output `y`.
+    const OUT_Y: usize = 0;
+}
+
 impl Block for Constant {
     fn spec(&self) -> BlockSpec {
         BlockSpec {
             inputs: vec![],
-            outputs: vec![PortSpec::output("y", self.shape).doc("the constant value")],
+            outputs: ports![
+                Self::OUT_Y => PortSpec::output("y", self.shape).doc("the constant value"),
+            ],
         }
     }
     fn output(&mut self, _tick: &Tick, _u: &Inputs, y: &mut Outputs) {
-        y.set(0, &self.value);
+        y.set(Self::OUT_Y, &self.value);
     }
 }
 

@@ -1,6 +1,7 @@
 //! `Gain`: multiplies its input by a scalar, element-wise by a vector, or by a matrix.
 
 use super::values::Array;
+use crate::ports::ports;
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
@@ -59,6 +60,14 @@ impl Gain {
     }
 }
 
+/// Port indices (see [`crate::ports`]).
+impl Gain {
+    /// Input `u`.
+    const IN_U: usize = 0;
+    /// Output `y`.
+    const OUT_Y: usize = 0;
+}
+
 impl Block for Gain {
     fn spec(&self) -> BlockSpec {
         let (u, y) = match self.shapes {
@@ -69,18 +78,18 @@ impl Block for Gain {
             ),
         };
         BlockSpec {
-            inputs: vec![u.doc("input")],
-            outputs: vec![y.doc("K u")],
+            inputs: ports![Self::IN_U => u.doc("input")],
+            outputs: ports![Self::OUT_Y => y.doc("K u")],
         }
     }
 
     fn infer(&mut self, inputs: &[Shape]) -> Result<(), String> {
         match self.shapes {
-            None => self.shapes = Some((inputs[0], inputs[0])),
-            Some((su, _)) if su != inputs[0] => {
+            None => self.shapes = Some((inputs[Self::IN_U], inputs[Self::IN_U])),
+            Some((su, _)) if su != inputs[Self::IN_U] => {
                 return Err(format!(
                     "input `u` has shape {} but `k` needs {su}",
-                    inputs[0]
+                    inputs[Self::IN_U]
                 ));
             }
             Some(_) => {}
@@ -89,8 +98,8 @@ impl Block for Gain {
     }
 
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
-        let u = u.get(0);
-        let out = y.get(0);
+        let u = u.get(Self::IN_U);
+        let out = y.get(Self::OUT_Y);
         match &self.mode {
             Mode::Scalar(k) => out.iter_mut().zip(u).for_each(|(o, u)| *o = k * u),
             Mode::Elementwise(k) => out

@@ -4,6 +4,7 @@
 //! DNN stand-in of S7.5.
 
 use super::values::{check_input_shape, Array, Dense};
+use crate::ports::ports;
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
@@ -80,6 +81,14 @@ impl GaussianNoise {
     }
 }
 
+/// Port indices (see [`crate::ports`]).
+impl GaussianNoise {
+    /// Input `u`.
+    const IN_U: usize = 0;
+    /// Output `y`.
+    const OUT_Y: usize = 0;
+}
+
 impl Block for GaussianNoise {
     fn spec(&self) -> BlockSpec {
         let s = self.shape.unwrap_or(Shape::SCALAR);
@@ -88,13 +97,13 @@ impl Block for GaussianNoise {
             (u, y) = (u.inferred(), y.inferred());
         }
         BlockSpec {
-            inputs: vec![u.doc("clean signal")],
-            outputs: vec![y.doc("u + N(0, σ²) per element")],
+            inputs: ports![Self::IN_U => u.doc("clean signal")],
+            outputs: ports![Self::OUT_Y => y.doc("u + N(0, σ²) per element")],
         }
     }
 
     fn infer(&mut self, inputs: &[Shape]) -> Result<(), String> {
-        let s = check_input_shape(self.sigma.shape, "u", inputs[0])?;
+        let s = check_input_shape(self.sigma.shape, "u", inputs[Self::IN_U])?;
         if self.shape != Some(s) {
             self.resize(s);
         }
@@ -102,8 +111,8 @@ impl Block for GaussianNoise {
     }
 
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
-        let out = y.get(0);
-        for ((o, u), n) in out.iter_mut().zip(u.get(0)).zip(&self.noise) {
+        let out = y.get(Self::OUT_Y);
+        for ((o, u), n) in out.iter_mut().zip(u.get(Self::IN_U)).zip(&self.noise) {
             *o = u + n;
         }
     }

@@ -1,6 +1,7 @@
 //! `DiscreteIntegrator`: accumulates its input over time by forward or backward Euler, with optional limits.
 
 use super::values::{check_input_shape, Array, Dense};
+use crate::ports::ports;
 use crate::validate::{limits, number};
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
@@ -121,6 +122,14 @@ fn clamp(x: f64, lower: f64, upper: f64) -> f64 {
     x.max(lower).min(upper)
 }
 
+/// Port indices (see [`crate::ports`]).
+impl DiscreteIntegrator {
+    /// Input `u`.
+    const IN_U: usize = 0;
+    /// Output `y`.
+    const OUT_Y: usize = 0;
+}
+
 impl Block for DiscreteIntegrator {
     fn spec(&self) -> BlockSpec {
         let s = self.shape.unwrap_or(Shape::SCALAR);
@@ -132,24 +141,24 @@ impl Block for DiscreteIntegrator {
             u = u.no_feedthrough();
         }
         BlockSpec {
-            inputs: vec![u.doc("signal to integrate")],
-            outputs: vec![y.doc("the integral (clamped to [lower, upper])")],
+            inputs: ports![Self::IN_U => u.doc("signal to integrate")],
+            outputs: ports![Self::OUT_Y => y.doc("the integral (clamped to [lower, upper])")],
         }
     }
     fn infer(&mut self, inputs: &[Shape]) -> Result<(), String> {
-        let s = check_input_shape(self.initial.shape, "u", inputs[0])?;
+        let s = check_input_shape(self.initial.shape, "u", inputs[Self::IN_U])?;
         if self.shape != Some(s) {
             self.resize(s);
         }
         Ok(())
     }
     fn output(&mut self, tick: &Tick, u: &Inputs, y: &mut Outputs) {
-        let out = y.get(0);
+        let out = y.get(Self::OUT_Y);
         match self.method {
             Method::Forward => out.copy_from_slice(&self.x),
             Method::Backward => {
                 let kt = self.gain * tick.dt;
-                for ((o, x), u) in out.iter_mut().zip(&self.x).zip(u.get(0)) {
+                for ((o, x), u) in out.iter_mut().zip(&self.x).zip(u.get(Self::IN_U)) {
                     *o = clamp(x + kt * u, self.lower, self.upper);
                 }
             }
@@ -160,7 +169,7 @@ impl Block for DiscreteIntegrator {
         // tick's output, the x_(k-1) of the next tick. Recomputed rather than cached from `output` so the state
         // never depends on how often `output` ran.
         let kt = self.gain * tick.dt;
-        for (x, u) in self.x.iter_mut().zip(u.get(0)) {
+        for (x, u) in self.x.iter_mut().zip(u.get(Self::IN_U)) {
             *x = clamp(*x + kt * u, self.lower, self.upper);
         }
     }

@@ -1,6 +1,7 @@
 //! Shared port handling for element-wise blocks with inputs `in0`, `in1`, … of one inferred shape (`Sum`,
 //! `Product`).
 
+use crate::ports::ports;
 use ctrlgraph_core::{BlockSpec, PortSpec, Shape};
 
 /// `n` feedthrough inputs named `in0…` and one output `y`, all of one shape inferred from the inputs.
@@ -11,6 +12,11 @@ pub struct SameShape {
 }
 
 impl SameShape {
+    /// Input `in0`; input `in<i>` is index i.
+    pub const IN0: usize = 0;
+    /// Output `y`.
+    pub const OUT_Y: usize = 0;
+
     /// Ports for a block with `n` inputs; the shape is unknown until [`SameShape::infer`].
     pub fn new(n: usize) -> Self {
         SameShape { n, shape: None }
@@ -27,13 +33,13 @@ impl SameShape {
             inputs: (0..self.n)
                 .map(|i| port(PortSpec::input(&format!("in{i}"), s)).doc(in_doc))
                 .collect(),
-            outputs: vec![port(PortSpec::output("y", s)).doc(out_doc)],
+            outputs: ports![Self::OUT_Y => port(PortSpec::output("y", s)).doc(out_doc)],
         }
     }
 
     /// Checks that every input has the shape of `in0`, naming the first one that does not.
     pub fn infer(&mut self, inputs: &[Shape]) -> Result<(), String> {
-        let first = inputs[0];
+        let first = inputs[Self::IN0];
         if let Some((i, s)) = inputs.iter().enumerate().find(|(_, s)| **s != first) {
             return Err(format!(
                 "inputs must all have the same shape: `in{i}` is {s} but `in0` is {first}"

@@ -1,11 +1,18 @@
 //! `Probe`: a sink that marks a signal for recording.
 
+use crate::ports::ports;
 use ctrlgraph_core::{Block, BlockSpec, Inputs, Outputs, PortSpec, Registry, Shape, Tick};
 
 /// One input of any shape, no outputs; does nothing per tick (the recorder reads the wired signal).
 #[derive(Clone, Debug, Default)]
 pub struct Probe {
     shape: Option<Shape>,
+}
+
+/// Port indices (see [`crate::ports`]).
+impl Probe {
+    /// Input `u`.
+    const IN_U: usize = 0;
 }
 
 impl Block for Probe {
@@ -16,12 +23,12 @@ impl Block for Probe {
         };
         // No feedthrough: `output` does not read the input, so a probe never constrains the schedule.
         BlockSpec {
-            inputs: vec![u.no_feedthrough().doc("signal to record")],
+            inputs: ports![Self::IN_U => u.no_feedthrough().doc("signal to record")],
             outputs: vec![],
         }
     }
     fn infer(&mut self, inputs: &[Shape]) -> Result<(), String> {
-        self.shape = Some(inputs[0]);
+        self.shape = Some(inputs[Self::IN_U]);
         Ok(())
     }
     fn output(&mut self, _tick: &Tick, _u: &Inputs, _y: &mut Outputs) {}

@@ -48,9 +48,9 @@ impl Block for Product {
         self.shape.infer(inputs)
     }
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
-        let out = y.get(0);
-        out.copy_from_slice(u.get(0));
-        for i in 1..self.count {
+        let out = y.get(SameShape::OUT_Y);
+        out.copy_from_slice(u.get(SameShape::IN0));
+        for i in SameShape::IN0 + 1..self.count {
             out.iter_mut().zip(u.get(i)).for_each(|(o, x)| *o *= x);
         }
     }

@@ -1,6 +1,7 @@
 //! `Saturation`: clamps its input between lower and upper limits.
 
 use super::values::{check_input_shape, common_shape, Array, Dense};
+use crate::ports::ports;
 use crate::validate::limits;
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
@@ -62,6 +63,14 @@ impl Saturation {
     }
 }
 
+/// Port indices (see [`crate::ports`]).
+impl Saturation {
+    /// Input `u`.
+    const IN_U: usize = 0;
+    /// Output `y`.
+    const OUT_Y: usize = 0;
+}
+
 impl Block for Saturation {
     fn spec(&self) -> BlockSpec {
         let (u, y) = (
@@ -73,18 +82,18 @@ impl Block for Saturation {
             None => (u.inferred(), y.inferred()),
         };
         BlockSpec {
-            inputs: vec![u.doc("signal to limit")],
-            outputs: vec![y.doc("u clamped to [lower, upper]")],
+            inputs: ports![Self::IN_U => u.doc("signal to limit")],
+            outputs: ports![Self::OUT_Y => y.doc("u clamped to [lower, upper]")],
         }
     }
     fn infer(&mut self, inputs: &[Shape]) -> Result<(), String> {
-        let s = check_input_shape(self.shape, "u", inputs[0])?;
+        let s = check_input_shape(self.shape, "u", inputs[Self::IN_U])?;
         self.resize(s);
         Ok(())
     }
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
-        let out = y.get(0);
-        for (i, (o, x)) in out.iter_mut().zip(u.get(0)).enumerate() {
+        let out = y.get(Self::OUT_Y);
+        for (i, (o, x)) in out.iter_mut().zip(u.get(Self::IN_U)).enumerate() {
             // max/min rather than clamp: clamp panics on NaN limits (excluded at load) and NaN inputs pass
             // through either way.
             *o = x.max(self.lo[i]).min(self.hi[i]);

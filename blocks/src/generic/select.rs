@@ -1,5 +1,6 @@
 //! `Select`: picks elements of its input by index.
 
+use crate::ports::ports;
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
@@ -34,6 +35,14 @@ impl Select {
     }
 }
 
+/// Port indices (see [`crate::ports`]).
+impl Select {
+    /// Input `u`.
+    const IN_U: usize = 0;
+    /// Output `y`.
+    const OUT_Y: usize = 0;
+}
+
 impl Block for Select {
     fn spec(&self) -> BlockSpec {
         let u = match self.input {
@@ -41,15 +50,16 @@ impl Block for Select {
             None => PortSpec::input("u", Shape::SCALAR).inferred(),
         };
         BlockSpec {
-            inputs: vec![u.doc("signal to pick from (column-major for a matrix)")],
+            inputs: ports![Self::IN_U => u.doc("signal to pick from (column-major for a matrix)")],
             // Known from the parameters, so a Select never delays shape inference downstream.
-            outputs: vec![
-                PortSpec::output("y", Shape::vector(self.indices.len())).doc("the picked elements")
+            outputs: ports![
+                Self::OUT_Y => PortSpec::output("y", Shape::vector(self.indices.len()))
+                    .doc("the picked elements"),
             ],
         }
     }
     fn infer(&mut self, inputs: &[Shape]) -> Result<(), String> {
-        let s = inputs[0];
+        let s = inputs[Self::IN_U];
         if let Some(i) = self.indices.iter().find(|i| **i >= s.len()) {
             return Err(format!(
                 "`indices` picks element {i} but input `u` has shape {s} ({} elements, indices 0 to {})",
@@ -61,8 +71,8 @@ impl Block for Select {
         Ok(())
     }
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
-        let u = u.get(0);
-        for (o, i) in y.get(0).iter_mut().zip(&self.indices) {
+        let u = u.get(Self::IN_U);
+        for (o, i) in y.get(Self::OUT_Y).iter_mut().zip(&self.indices) {
             *o = u[*i];
         }
     }

@@ -1,6 +1,7 @@
 //! `Sine`: a vector-valued sine wave source.
 
 use super::values::{common_shape, Array};
+use crate::ports::ports;
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
@@ -65,17 +66,24 @@ impl Sine {
     }
 }
 
+/// Port indices (see [`crate::ports`]).
+impl Sine {
+    /// Output `y`.
+    const OUT_Y: usize = 0;
+}
+
 impl Block for Sine {
     fn spec(&self) -> BlockSpec {
         BlockSpec {
             inputs: vec![],
-            outputs: vec![
-                PortSpec::output("y", self.shape).doc("bias + amplitude · sin(2π f t + phase)")
+            outputs: ports![
+                Self::OUT_Y => PortSpec::output("y", self.shape)
+                    .doc("bias + amplitude · sin(2π f t + phase)"),
             ],
         }
     }
     fn output(&mut self, tick: &Tick, _u: &Inputs, y: &mut Outputs) {
-        let out = y.get(0);
+        let out = y.get(Self::OUT_Y);
         for (i, o) in out.iter_mut().enumerate() {
             *o = self.bias[i] + self.amplitude[i] * (self.omega[i] * tick.t + self.phase[i]).sin();
         }

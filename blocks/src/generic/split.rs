@@ -1,5 +1,6 @@
 //! `Split`: cuts a vector into consecutive parts.
 
+use crate::ports::ports;
 use crate::validate::check_sizes;
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
@@ -27,11 +28,19 @@ impl Split {
     }
 }
 
+/// Port indices (see [`crate::ports`]); output `out<i>` is index i.
+impl Split {
+    /// Input `u`.
+    const IN_U: usize = 0;
+}
+
 impl Block for Split {
     fn spec(&self) -> BlockSpec {
         let total = self.sizes.iter().sum();
         BlockSpec {
-            inputs: vec![PortSpec::input("u", Shape::vector(total)).doc("vector to cut")],
+            inputs: ports![
+                Self::IN_U => PortSpec::input("u", Shape::vector(total)).doc("vector to cut"),
+            ],
             outputs: self
                 .sizes
                 .iter()
@@ -44,7 +53,7 @@ impl Block for Split {
         }
     }
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
-        let u = u.get(0);
+        let u = u.get(Self::IN_U);
         let mut at = 0;
         for (i, n) in self.sizes.iter().enumerate() {
             y.set(i, &u[at..at + n]);

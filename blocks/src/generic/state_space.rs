@@ -1,6 +1,7 @@
 //! `DiscreteStateSpace`: a linear time-invariant discrete system x⁺ = A x + B u, y = C x + D u.
 
 use super::values::{check_numbers, matrix};
+use crate::ports::ports;
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
@@ -145,6 +146,14 @@ impl DiscreteStateSpace {
     }
 }
 
+/// Port indices (see [`crate::ports`]).
+impl DiscreteStateSpace {
+    /// Input `u`.
+    const IN_U: usize = 0;
+    /// Output `y`.
+    const OUT_Y: usize = 0;
+}
+
 impl Block for DiscreteStateSpace {
     fn spec(&self) -> BlockSpec {
         let mut u = PortSpec::input("u", Shape::vector(self.b.cols)).doc("input");
@@ -152,22 +161,24 @@ impl Block for DiscreteStateSpace {
             u = u.no_feedthrough();
         }
         BlockSpec {
-            inputs: vec![u],
-            outputs: vec![PortSpec::output("y", Shape::vector(self.c.rows)).doc("C x + D u")],
+            inputs: ports![Self::IN_U => u],
+            outputs: ports![
+                Self::OUT_Y => PortSpec::output("y", Shape::vector(self.c.rows)).doc("C x + D u"),
+            ],
         }
     }
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
-        let out = y.get(0);
+        let out = y.get(Self::OUT_Y);
         out.fill(0.0);
         self.c.mul_add(&self.x, out);
         if let Some(d) = &self.d {
-            d.mul_add(u.get(0), out);
+            d.mul_add(u.get(Self::IN_U), out);
         }
     }
     fn update(&mut self, _tick: &Tick, u: &Inputs) {
         self.next.fill(0.0);
         self.a.mul_add(&self.x, &mut self.next);
-        self.b.mul_add(u.get(0), &mut self.next);
+        self.b.mul_add(u.get(Self::IN_U), &mut self.next);
         std::mem::swap(&mut self.x, &mut self.next);
     }
     fn reset(&mut self) {

@@ -1,6 +1,7 @@
 //! `Step`: a source that switches from one value to another at a given time.
 
 use super::values::{common_shape, Array};
+use crate::ports::ports;
 use crate::validate::number;
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
@@ -66,12 +67,19 @@ impl Step {
     }
 }
 
+/// Port indices (see [`crate::ports`]).
+impl Step {
+    /// Output `y`.
+    const OUT_Y: usize = 0;
+}
+
 impl Block for Step {
     fn spec(&self) -> BlockSpec {
         BlockSpec {
             inputs: vec![],
-            outputs: vec![
-                PortSpec::output("y", self.shape).doc("`before`, then `after` from `time` on")
+            outputs: ports![
+                Self::OUT_Y => PortSpec::output("y", self.shape)
+                    .doc("`before`, then `after` from `time` on"),
             ],
         }
     }
@@ -79,7 +87,10 @@ impl Block for Step {
         // Tick times are index × period, so a step written at 0.3 s may land on 0.30000000000000004 or on
         // 0.29999999999999999; a tolerance far below any period makes it switch on the tick the user meant.
         let switched = tick.t >= self.time - 1e-9 * tick.dt.max(f64::MIN_POSITIVE);
-        y.set(0, if switched { &self.after } else { &self.before });
+        y.set(
+            Self::OUT_Y,
+            if switched { &self.after } else { &self.before },
+        );
     }
 }
 

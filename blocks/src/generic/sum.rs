@@ -64,7 +64,7 @@ impl Block for Sum {
         self.shape.infer(inputs)
     }
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
-        let out = y.get(0);
+        let out = y.get(SameShape::OUT_Y);
         out.fill(0.0);
         for (i, s) in self.signs.iter().enumerate() {
             out.iter_mut().zip(u.get(i)).for_each(|(o, x)| *o += s * x);

@@ -1,6 +1,7 @@
 //! `UnitDelay`: delays its input by one tick; the usual way to close a feedback loop.
 
 use super::values::{check_input_shape, Array, Dense};
+use crate::ports::ports;
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
@@ -45,6 +46,14 @@ impl UnitDelay {
     }
 }
 
+/// Port indices (see [`crate::ports`]).
+impl UnitDelay {
+    /// Input `u`.
+    const IN_U: usize = 0;
+    /// Output `y`.
+    const OUT_Y: usize = 0;
+}
+
 impl Block for UnitDelay {
     fn spec(&self) -> BlockSpec {
         let s = self.shape.unwrap_or(Shape::SCALAR);
@@ -54,12 +63,14 @@ impl Block for UnitDelay {
         }
         BlockSpec {
             // No feedthrough: `output` only reads the stored sample, so a loop through the delay is legal.
-            inputs: vec![u.no_feedthrough().doc("signal to delay")],
-            outputs: vec![y.doc("u of the previous tick (`initial` on the first)")],
+            inputs: ports![Self::IN_U => u.no_feedthrough().doc("signal to delay")],
+            outputs: ports![
+                Self::OUT_Y => y.doc("u of the previous tick (`initial` on the first)"),
+            ],
         }
     }
     fn infer(&mut self, inputs: &[Shape]) -> Result<(), String> {
-        let s = check_input_shape(self.initial.shape, "u", inputs[0])?;
+        let s = check_input_shape(self.initial.shape, "u", inputs[Self::IN_U])?;
         // Only (re)size when the shape changes, so inferring twice does not reset a running delay.
         if self.shape != Some(s) {
             self.resize(s);
@@ -67,10 +78,10 @@ impl Block for UnitDelay {
         Ok(())
     }
     fn output(&mut self, _tick: &Tick, _u: &Inputs, y: &mut Outputs) {
-        y.set(0, &self.x);
+        y.set(Self::OUT_Y, &self.x);
     }
     fn update(&mut self, _tick: &Tick, u: &Inputs) {
-        self.x.copy_from_slice(u.get(0));
+        self.x.copy_from_slice(u.get(Self::IN_U));
     }
     fn reset(&mut self) {
         if let Some(s) = self.shape {

@@ -1,5 +1,6 @@
 //! `ZeroOrderHold`: samples its input every N ticks and holds it in between.
 
+use crate::ports::ports;
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
@@ -40,6 +41,14 @@ impl ZeroOrderHold {
     }
 }
 
+/// Port indices (see [`crate::ports`]).
+impl ZeroOrderHold {
+    /// Input `u`.
+    const IN_U: usize = 0;
+    /// Output `y`.
+    const OUT_Y: usize = 0;
+}
+
 impl Block for ZeroOrderHold {
     fn spec(&self) -> BlockSpec {
         let s = self.shape.unwrap_or(Shape::SCALAR);
@@ -48,14 +57,14 @@ impl Block for ZeroOrderHold {
             (u, y) = (u.inferred(), y.inferred());
         }
         BlockSpec {
-            inputs: vec![u.doc("signal to sample")],
-            outputs: vec![y.doc("the last sample of u")],
+            inputs: ports![Self::IN_U => u.doc("signal to sample")],
+            outputs: ports![Self::OUT_Y => y.doc("the last sample of u")],
         }
     }
     fn infer(&mut self, inputs: &[Shape]) -> Result<(), String> {
-        self.shape = Some(inputs[0]);
+        self.shape = Some(inputs[Self::IN_U]);
         // Sized here; the held value is set by `reset`.
-        self.held.resize(inputs[0].len(), 0.0);
+        self.held.resize(inputs[Self::IN_U].len(), 0.0);
         self.reset();
         Ok(())
     }
@@ -63,14 +72,14 @@ impl Block for ZeroOrderHold {
         // The sample is written straight through on sampling ticks and stored in `update`, keeping `output` free
         // of state changes (it may be evaluated more than once per tick).
         if self.samples(tick) {
-            y.set(0, u.get(0));
+            y.set(Self::OUT_Y, u.get(Self::IN_U));
         } else {
-            y.set(0, &self.held);
+            y.set(Self::OUT_Y, &self.held);
         }
     }
     fn update(&mut self, tick: &Tick, u: &Inputs) {
         if self.samples(tick) {
-            self.held.copy_from_slice(u.get(0));
+            self.held.copy_from_slice(u.get(Self::IN_U));
         }
     }
     fn reset(&mut self) {

@@ -7,6 +7,7 @@
 
 use super::dense::DenseChain;
 use super::export::{parse_list, KEY_IN_MEAN, KEY_IN_STD, KEY_OUT_MEAN, KEY_OUT_STD};
+use crate::ports::ports;
 use crate::validate::at_least_one;
 use ctrlgraph_core::{
     Block, BlockSpec, BuildCtx, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
@@ -674,21 +675,35 @@ impl Onnx {
     }
 }
 
+/// Port indices (see [`crate::ports`]).
+impl Onnx {
+    /// Input `u`.
+    const IN_U: usize = 0;
+    /// Output `y`.
+    const OUT_Y: usize = 0;
+}
+
 impl Block for Onnx {
     fn spec(&self) -> BlockSpec {
         BlockSpec {
-            inputs: vec![
-                PortSpec::input("u", Shape::vector(self.runner.inputs())).doc("network input")
+            inputs: ports![
+                Self::IN_U => PortSpec::input("u", Shape::vector(self.runner.inputs()))
+                    .doc("network input"),
             ],
-            outputs: vec![
-                PortSpec::output("y", Shape::vector(self.runner.outputs())).doc("network output")
+            outputs: ports![
+                Self::OUT_Y => PortSpec::output("y", Shape::vector(self.runner.outputs()))
+                    .doc("network output"),
             ],
         }
     }
 
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
-        let out = y.get(0);
-        if self.runner.run(u.get(0), out, self.normalize).is_err() {
+        let out = y.get(Self::OUT_Y);
+        if self
+            .runner
+            .run(u.get(Self::IN_U), out, self.normalize)
+            .is_err()
+        {
             // The executor's NaN guard stops the run and names this block.
             out.fill(f64::NAN);
         }

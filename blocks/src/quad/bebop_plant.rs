@@ -2,6 +2,7 @@
 //! the runtime's simulation adapter integrate the same model the same way (RK4, ν held, S11.0 step 7).
 
 use super::world::{BebopWorld, Gust, PlantConfig, WindConfig, WorldConfig};
+use crate::ports::ports;
 use crate::validate::{at_least_one, finish, fixed, gamma_param, non_negative, positive};
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
@@ -103,25 +104,37 @@ impl BebopPlant {
     }
 }
 
+/// Port indices (see [`crate::ports`]).
+impl BebopPlant {
+    /// Input `cmd`.
+    const IN_CMD: usize = 0;
+    /// Input `force`.
+    const IN_FORCE: usize = 1;
+    /// Output `pose`.
+    const OUT_POSE: usize = 0;
+    /// Output `vel`.
+    const OUT_VEL: usize = 1;
+}
+
 impl Block for BebopPlant {
     fn spec(&self) -> BlockSpec {
         BlockSpec {
-            inputs: vec![
-                PortSpec::input("cmd", Shape::vector(4))
+            inputs: ports![
+                Self::IN_CMD => PortSpec::input("cmd", Shape::vector(4))
                     .unit("cmd")
                     .no_feedthrough()
                     .doc("Bebop command ν, held over the period, clipped to [−1, 1]"),
-                PortSpec::input("force", Shape::vector(4))
+                Self::IN_FORCE => PortSpec::input("force", Shape::vector(4))
                     .unit("force")
                     .no_feedthrough()
                     .optional()
                     .doc("external disturbance d (N, N·m), held over the period"),
             ],
-            outputs: vec![
-                PortSpec::output("pose", Shape::vector(4))
+            outputs: ports![
+                Self::OUT_POSE => PortSpec::output("pose", Shape::vector(4))
                     .unit("pose")
                     .doc("measured pose q"),
-                PortSpec::output("vel", Shape::vector(4))
+                Self::OUT_VEL => PortSpec::output("vel", Shape::vector(4))
                     .unit("twist")
                     .doc("measured velocity q̇"),
             ],
@@ -129,13 +142,13 @@ impl Block for BebopPlant {
     }
 
     fn output(&mut self, _tick: &Tick, _u: &Inputs, y: &mut Outputs) {
-        y.set(0, &self.world.pose());
-        y.set(1, &self.world.vel());
+        y.set(Self::OUT_POSE, &self.world.pose());
+        y.set(Self::OUT_VEL, &self.world.vel());
     }
 
     fn update(&mut self, _tick: &Tick, u: &Inputs) {
-        let nu: [f64; 4] = u.array(0);
-        let f: [f64; 4] = u.array(1);
+        let nu: [f64; 4] = u.array(Self::IN_CMD);
+        let f: [f64; 4] = u.array(Self::IN_FORCE);
         self.world.step_with_force(&nu, &f);
     }
 

@@ -2,6 +2,7 @@
 //! trajectory topic (S2.4 `traj_hold_steps`).
 
 use super::model::Circle;
+use crate::ports::ports;
 use crate::validate::{at_least_one, finish, fixed, non_negative};
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
@@ -54,21 +55,33 @@ impl CircleTrajectory {
     }
 }
 
+/// Port indices (see [`crate::ports`]).
+impl CircleTrajectory {
+    /// Output `qd`.
+    const OUT_QD: usize = 0;
+    /// Output `dqd`.
+    const OUT_DQD: usize = 1;
+    /// Output `ddqd`.
+    const OUT_DDQD: usize = 2;
+    /// Output `qd_exact`.
+    const OUT_QD_EXACT: usize = 3;
+}
+
 impl Block for CircleTrajectory {
     fn spec(&self) -> BlockSpec {
         BlockSpec {
             inputs: vec![],
-            outputs: vec![
-                PortSpec::output("qd", Shape::vector(4))
+            outputs: ports![
+                Self::OUT_QD => PortSpec::output("qd", Shape::vector(4))
                     .unit("pose")
                     .doc("desired pose qᵈ (held)"),
-                PortSpec::output("dqd", Shape::vector(4))
+                Self::OUT_DQD => PortSpec::output("dqd", Shape::vector(4))
                     .unit("twist")
                     .doc("desired velocity q̇ᵈ (held)"),
-                PortSpec::output("ddqd", Shape::vector(4))
+                Self::OUT_DDQD => PortSpec::output("ddqd", Shape::vector(4))
                     .unit("accel")
                     .doc("desired acceleration q̈ᵈ (held)"),
-                PortSpec::output("qd_exact", Shape::vector(4))
+                Self::OUT_QD_EXACT => PortSpec::output("qd_exact", Shape::vector(4))
                     .unit("pose")
                     .doc("qᵈ at tick.t, never held (metrics)"),
             ],
@@ -82,11 +95,11 @@ impl Block for CircleTrajectory {
             tick.t
         };
         let (qd, dqd, ddqd) = self.circle.eval(th);
-        y.set(0, qd.as_slice());
-        y.set(1, dqd.as_slice());
-        y.set(2, ddqd.as_slice());
+        y.set(Self::OUT_QD, qd.as_slice());
+        y.set(Self::OUT_DQD, dqd.as_slice());
+        y.set(Self::OUT_DDQD, ddqd.as_slice());
         let (qe, _, _) = self.circle.eval(tick.t);
-        y.set(3, qe.as_slice());
+        y.set(Self::OUT_QD_EXACT, qe.as_slice());
     }
 }
 

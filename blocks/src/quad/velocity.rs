@@ -3,6 +3,7 @@
 //! with time constant τ, discretised exactly: v_k = a v_{k−1} + (1 − a) Δq_k / T, a = exp(−T/τ). τ = 0 gives the
 //! raw difference. [`VelocityFilter`] is the same math without the block, used by the real-time adapters.
 
+use crate::ports::ports;
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
@@ -100,25 +101,37 @@ impl VelocityEstimator {
     }
 }
 
+/// Port indices (see [`crate::ports`]).
+impl VelocityEstimator {
+    /// Input `pose`.
+    const IN_POSE: usize = 0;
+    /// Output `vel`.
+    const OUT_VEL: usize = 0;
+}
+
 impl Block for VelocityEstimator {
     fn spec(&self) -> BlockSpec {
         BlockSpec {
-            inputs: vec![PortSpec::input("pose", Shape::vector(4))
-                .unit("pose")
-                .doc("measured pose [x, y, z, ψ]")],
-            outputs: vec![PortSpec::output("vel", Shape::vector(4))
-                .unit("twist")
-                .doc("estimated velocity [ẋ, ẏ, ż, ψ̇]")],
+            inputs: ports![
+                Self::IN_POSE => PortSpec::input("pose", Shape::vector(4))
+                    .unit("pose")
+                    .doc("measured pose [x, y, z, ψ]"),
+            ],
+            outputs: ports![
+                Self::OUT_VEL => PortSpec::output("vel", Shape::vector(4))
+                    .unit("twist")
+                    .doc("estimated velocity [ẋ, ẏ, ż, ψ̇]"),
+            ],
         }
     }
     fn output(&mut self, tick: &Tick, u: &Inputs, y: &mut Outputs) {
         // Direct feedthrough: this tick's pose is differenced against the previous one.
         let mut f = self.filter.clone();
-        self.current = f.push(u.get(0), tick.dt);
-        y.set(0, &self.current);
+        self.current = f.push(u.get(Self::IN_POSE), tick.dt);
+        y.set(Self::OUT_VEL, &self.current);
     }
     fn update(&mut self, tick: &Tick, u: &Inputs) {
-        self.filter.push(u.get(0), tick.dt);
+        self.filter.push(u.get(Self::IN_POSE), tick.dt);
     }
     fn reset(&mut self) {
         *self = VelocityEstimator::new(self.filter.tau);

@@ -2,6 +2,7 @@
 //! sharing [`Wind`] with the simulated world.
 
 use super::world::{Gust, Wind, WindConfig};
+use crate::ports::ports;
 use crate::validate::{finish, non_negative, positive};
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
@@ -60,13 +61,21 @@ impl WindGusts {
     }
 }
 
+/// Port indices (see [`crate::ports`]).
+impl WindGusts {
+    /// Output `force`.
+    const OUT_FORCE: usize = 0;
+}
+
 impl Block for WindGusts {
     fn spec(&self) -> BlockSpec {
         BlockSpec {
             inputs: vec![],
-            outputs: vec![PortSpec::output("force", Shape::vector(4))
-                .unit("force")
-                .doc("wind force [F_x, F_y, 0, 0] in N at tick.t")],
+            outputs: ports![
+                Self::OUT_FORCE => PortSpec::output("force", Shape::vector(4))
+                    .unit("force")
+                    .doc("wind force [F_x, F_y, 0, 0] in N at tick.t"),
+            ],
         }
     }
 
@@ -74,7 +83,7 @@ impl Block for WindGusts {
         // The turbulence is a function of time and seed only (advanced in a fixed draw order), so advancing it
         // here is equivalent to evaluating a stored sample path.
         let d = self.wind.force(tick.t);
-        y.set(0, d.as_slice());
+        y.set(Self::OUT_FORCE, d.as_slice());
     }
 
     fn reset(&mut self) {
