@@ -174,22 +174,6 @@ impl fmt::Display for Code {
     }
 }
 
-/// Transitional, while the runtime still names codes by string: every string it passes is in [`Code::ALL`].
-impl From<&'static str> for Code {
-    fn from(s: &'static str) -> Code {
-        Code::from_name(s)
-            .unwrap_or_else(|| panic!("`{s}` is not a diagnostic code (see ctrlgraph_core::Code)"))
-    }
-}
-
-/// Transitional, while tests/tests/mutation.rs calls `d.code.trim()` (it is being edited by the runtime move).
-impl std::ops::Deref for Code {
-    type Target = str;
-    fn deref(&self) -> &str {
-        self.as_str()
-    }
-}
-
 /// Lets tests keep comparing `d.code == "algebraic-loop"`.
 impl PartialEq<&str> for Code {
     fn eq(&self, other: &&str) -> bool {

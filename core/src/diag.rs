@@ -20,9 +20,9 @@ pub struct Diagnostic {
 
 impl Diagnostic {
     /// A diagnostic without a location yet.
-    pub fn new(code: impl Into<Code>, message: impl Into<String>) -> Self {
+    pub fn new(code: Code, message: impl Into<String>) -> Self {
         Diagnostic {
-            code: code.into(),
+            code,
             message: message.into(),
             hint: None,
             at: None,

@@ -13,7 +13,7 @@ use std::path::Path;
 fn check(diags: &[Diagnostic]) {
     assert!(!diags.is_empty(), "an error without any diagnostic");
     for d in diags {
-        assert!(!d.code.is_empty() && !d.message.is_empty(), "empty diagnostic: {d:?}");
+        assert!(!d.code.as_str().is_empty() && !d.message.is_empty(), "empty diagnostic: {d:?}");
         let _ = d.to_string();
         let _ = d.line_col();
     }

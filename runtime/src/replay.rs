@@ -10,7 +10,7 @@
 use crate::episode::{self, Stop, Timing};
 use crate::run::RunOptions;
 use crate::world::replay::LogFeed;
-use ctrlgraph_core::{Plan, Slot};
+use ctrlgraph_core::{Code, Plan, Slot};
 use serde_json::json;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -92,9 +92,10 @@ pub fn run(opts: &RunOptions, dir: &Path) -> Result<ReplayResult, String> {
     if let Some(Stop::NonFinite { tick, error }) = ran.stop {
         std::fs::write(out_dir.join("replay.csv"), &text).map_err(|e| e.to_string())?;
         return Err(format!(
-            "error[non-finite]: {error} (replay row {}); rows before it are in {}",
+            "error[{code}]: {error} (replay row {}); rows before it are in {}",
             tick + 1,
-            out_dir.join("replay.csv").display()
+            out_dir.join("replay.csv").display(),
+            code = Code::NonFinite,
         ));
     }
     std::fs::write(out_dir.join("replay.csv"), &text)

@@ -8,7 +8,7 @@ use crate::record::{Metrics, Recorder, Summary};
 use crate::scenario::{self, Scenario};
 use crate::world::SimBebop;
 use ctrlgraph_core::Plan;
-use ctrlgraph_core::{Diagnostic, Diagnostics};
+use ctrlgraph_core::{Code, Diagnostic, Diagnostics};
 use serde_json::{json, Map, Value};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -62,8 +62,9 @@ impl std::fmt::Display for RunError {
             RunError::Io(e) => write!(f, "{e}"),
             RunError::NonFinite { message, out_dir } => write!(
                 f,
-                "error[non-finite]: {message}\n  hint: the log up to that tick is in {}; look at the blocks feeding that signal (an unstable loop, a division by zero, a bad parameter)",
-                out_dir.display()
+                "error[{code}]: {message}\n  hint: the log up to that tick is in {}; look at the blocks feeding that signal (an unstable loop, a division by zero, a bad parameter)",
+                out_dir.display(),
+                code = Code::NonFinite,
             ),
         }
     }
@@ -93,8 +94,12 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
         sha256,
     } = loaded;
     for p in &opts.probes {
-        plan.add_probe(p)
-            .map_err(|e| load_err(Diagnostic::new("unknown-port", format!("--probe {p}: {e}"))))?;
+        plan.add_probe(p).map_err(|e| {
+            load_err(Diagnostic::new(
+                Code::UnknownPort,
+                format!("--probe {p}: {e}"),
+            ))
+        })?;
     }
     let uses_world = !plan.io().is_empty();
     let scenario: Option<Scenario> = if uses_world {
@@ -106,7 +111,7 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
     } else {
         if let Some(s) = &opts.scenario {
             return Err(load_err(
-                Diagnostic::new("io-binding", format!("`--scenario {s}`: the diagram has no `Io` block, so there is no world to configure"))
+                Diagnostic::new(Code::IoBinding, format!("`--scenario {s}`: the diagram has no `Io` block, so there is no world to configure"))
                     .hint("scenarios configure the simulated Bebop bound to a diagram's `Io` block"),
             ));
         }
@@ -118,7 +123,7 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
         .unwrap_or(10.0);
     if !(duration.is_finite() && duration > 0.0) {
         return Err(load_err(Diagnostic::new(
-            "bad-duration",
+            Code::BadDuration,
             format!("--duration must be positive, got {duration}"),
         )));
     }
@@ -126,7 +131,7 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
     if ticks_f > MAX_TICKS {
         return Err(load_err(
             Diagnostic::new(
-                "bad-duration",
+                Code::BadDuration,
                 format!("{duration} s at a period of {} s is {ticks_f:e} ticks, more than the limit of {MAX_TICKS:e}", plan.period()),
             )
             .hint("shorten --duration or lengthen the diagram's period"),

@@ -2,7 +2,7 @@
 //! (plant parameters, wind, sensor model) and how long a run lasts.
 
 use ctrlgraph_blocks::quad::world::WorldConfig;
-use ctrlgraph_core::{Diagnostic, SourceFileExt};
+use ctrlgraph_core::{Code, Diagnostic, SourceFileExt};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -66,7 +66,7 @@ pub fn load(name_or_path: &str, diagram: &Path) -> Result<Scenario, Diagnostic> 
             None => {
                 let known = list_shipped(diagram);
                 return Err(Diagnostic::new(
-                    "unknown-scenario",
+                    Code::UnknownScenario,
                     format!("no scenario named `{name_or_path}`"),
                 )
                 .hint(
@@ -89,7 +89,7 @@ pub fn load(name_or_path: &str, diagram: &Path) -> Result<Scenario, Diagnostic> 
     };
     let text = ctrlgraph_core::files::read_text(&path).map_err(|e| {
         Diagnostic::new(
-            "file-unreadable",
+            Code::FileUnreadable,
             format!("cannot read scenario `{}`: {e}", path.display()),
         )
         .hint("give a shipped scenario name (e.g. `gusts`) or a path to a .ron file")
@@ -101,7 +101,7 @@ pub fn load(name_or_path: &str, diagram: &Path) -> Result<Scenario, Diagnostic> 
         .map_err(|e| src.ron_error(&e, "see docs/scenarios.md for the scenario fields"))?;
     if !(s.duration.is_finite() && s.duration > 0.0) {
         return Err(Diagnostic::new(
-            "bad-param",
+            Code::BadParam,
             format!("scenario `{}`: `duration` must be positive", s.name),
         )
         .at(&src, None));

@@ -140,7 +140,7 @@ fn check_diags(stage: &str, diags: &[Diagnostic]) -> Result<(), String> {
         return Err(format!("{stage} failed with no diagnostic"));
     }
     for d in diags {
-        if d.code.trim().is_empty() || d.message.trim().is_empty() {
+        if d.code.as_str().trim().is_empty() || d.message.trim().is_empty() {
             return Err(format!(
                 "{stage}: diagnostic with an empty code or message: {d:?}"
             ));

@@ -11,7 +11,7 @@ use crate::record::Metrics;
 use crate::scenario::{self, Scenario};
 use crate::world::SimBebop;
 use ctrlgraph_core::source::SourceFile;
-use ctrlgraph_core::{Diagnostic, Diagnostics, Plan, SourceFileExt};
+use ctrlgraph_core::{Code, Diagnostic, Diagnostics, Plan, SourceFileExt};
 use rayon::prelude::*;
 use serde::Deserialize;
 use serde_json::{Map, Value};
@@ -158,7 +158,7 @@ impl Loaded {
 pub fn load(path: &Path) -> Result<Loaded, Diagnostics> {
     let text = ctrlgraph_core::files::read_text(path).map_err(|e| {
         Diagnostics(vec![Diagnostic::new(
-            "file-unreadable",
+            Code::FileUnreadable,
             format!("cannot read experiment `{}`: {e}", path.display()),
         )
         .hint("experiments are .ron files, e.g. graphs/experiments/paper.ron")])
@@ -179,12 +179,12 @@ pub fn load(path: &Path) -> Result<Loaded, Diagnostics> {
     let e = &loaded.exp;
     let mut diags = vec![];
     if e.configs.is_empty() {
-        diags.push(Diagnostic::new("bad-experiment", "`configs` is empty").at(&src, None));
+        diags.push(Diagnostic::new(Code::BadExperiment, "`configs` is empty").at(&src, None));
     }
     if e.scenarios.is_empty() || e.quick.scenarios.is_empty() {
         diags.push(
             Diagnostic::new(
-                "bad-experiment",
+                Code::BadExperiment,
                 "`scenarios` and `quick.scenarios` need at least one scenario",
             )
             .at(&src, None),
@@ -193,7 +193,7 @@ pub fn load(path: &Path) -> Result<Loaded, Diagnostics> {
     if e.seeds == 0 || e.quick.seeds == 0 {
         diags.push(
             Diagnostic::new(
-                "bad-experiment",
+                Code::BadExperiment,
                 "`seeds` and `quick.seeds` must be at least 1",
             )
             .at(&src, None),
@@ -202,7 +202,7 @@ pub fn load(path: &Path) -> Result<Loaded, Diagnostics> {
     if !e.configs.iter().any(|c| c.arch == e.reference) {
         diags.push(
             Diagnostic::new(
-                "bad-experiment",
+                Code::BadExperiment,
                 format!(
                     "`reference: \"{}\"` is not the `arch` of any configuration",
                     e.reference
@@ -218,7 +218,7 @@ pub fn load(path: &Path) -> Result<Loaded, Diagnostics> {
         {
             diags.push(
                 Diagnostic::new(
-                    "bad-experiment",
+                    Code::BadExperiment,
                     format!("configuration {} / {} appears twice", c.controller, c.arch),
                 )
                 .at(&src, None),

@@ -7,7 +7,7 @@
 use crate::campaign::experiment::{run_job, Job, Trace};
 use crate::scenario::{self, Scenario};
 use ctrlgraph_core::source::SourceFile;
-use ctrlgraph_core::{Diagnostic, Diagnostics, SourceFileExt};
+use ctrlgraph_core::{Code, Diagnostic, Diagnostics, SourceFileExt};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -138,7 +138,7 @@ pub fn load(path: &Path) -> Result<Plan, Diagnostics> {
     let one = |d: Diagnostic| Diagnostics(vec![d]);
     let text = ctrlgraph_core::files::read_text(path).map_err(|e| {
         one(Diagnostic::new(
-            "file-unreadable",
+            Code::FileUnreadable,
             format!("cannot read sweep `{}`: {e}", path.display()),
         )
         .hint("sweeps are .ron files, e.g. graphs/experiments/rlqr_mu_sweep.ron"))
@@ -148,7 +148,7 @@ pub fn load(path: &Path) -> Result<Plan, Diagnostics> {
         .with_recursion_limit(64)
         .from_str(&src.text)
         .map_err(|e| one(src.ron_error(&e, "see docs/scaling.md for the sweep fields")))?;
-    let bad = |m: String| one(Diagnostic::new("bad-sweep", m).at(&src, None));
+    let bad = |m: String| one(Diagnostic::new(Code::BadSweep, m).at(&src, None));
     if sweep.scenarios.is_empty() || sweep.seeds == 0 {
         return Err(bad(
             "a sweep needs at least one scenario and one seed".into()

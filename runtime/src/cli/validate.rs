@@ -4,7 +4,7 @@
 use super::run::Io;
 use super::{color, Failure, Outcome};
 use ctrlgraph::load::{locate_io, Loaded};
-use ctrlgraph_core::{Diagnostic, Diagnostics};
+use ctrlgraph_core::{Code, Diagnostic, Diagnostics};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -30,7 +30,7 @@ fn check_binding(
 ) -> Result<(), Diagnostic> {
     if l.plan.io().is_empty() {
         return Err(Diagnostic::new(
-            "io-binding",
+            Code::IoBinding,
             format!(
                 "--io {}: the diagram has no `Io` block, so there is no world to bind",
                 io_name(io)
@@ -38,7 +38,7 @@ fn check_binding(
         )
         .hint("validate it without --io / --scenario; it runs on its own"));
     }
-    let binding = |why: String| Diagnostic::new("io-binding", why);
+    let binding = |why: String| Diagnostic::new(Code::IoBinding, why);
     match io {
         Io::Sim | Io::SimFlight => {
             let name = scenario.unwrap_or(ctrlgraph::scenario::DEFAULT_SCENARIO);

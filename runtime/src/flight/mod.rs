@@ -6,6 +6,7 @@ pub mod realtime;
 pub mod ros1;
 pub mod simflight;
 
+use ctrlgraph_core::Code;
 use realtime::FlightReport;
 use std::fmt;
 use std::path::PathBuf;
@@ -84,9 +85,10 @@ impl FlightOutcome {
             Ending::Failsafe { reason, at_s } => {
                 let at = at_s.map(|t| format!("at {t:.2} s: ")).unwrap_or_default();
                 Some(format!(
-                    "error[failsafe]: {at}{reason}; zero command held {} s, then landed (log complete: {})",
+                    "error[{code}]: {at}{reason}; zero command held {} s, then landed (log complete: {})",
                     self.hold_s,
-                    self.log.display()
+                    self.log.display(),
+                    code = Code::Failsafe,
                 ))
             }
         }

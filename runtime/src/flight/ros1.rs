@@ -8,6 +8,7 @@ use super::FlightOutcome;
 use crate::flight::realtime::{self, Latest, Link};
 use crate::scenario::Safety;
 use ctrlgraph_blocks::quad::velocity::yaw_of_quaternion;
+use ctrlgraph_core::Code;
 use serde::Deserialize;
 use std::net::{TcpStream, ToSocketAddrs};
 use std::path::{Path, PathBuf};
@@ -121,8 +122,9 @@ impl RosLink {
         let addr = master_addr(&uri)?;
         reachable(&addr, Duration::from_secs(2)).map_err(|e| {
             format!(
-                "error[ros-master]: the ROS master at {uri} is unreachable ({e})\n  hint: start it (`roscore`, or \
-                 `rosmaster --core -p PORT`), or pass `--master http://HOST:PORT`"
+                "error[{code}]: the ROS master at {uri} is unreachable ({e})\n  hint: start it (`roscore`, or \
+                 `rosmaster --core -p PORT`), or pass `--master http://HOST:PORT`",
+                code = Code::RosMaster,
             )
         })?;
         // rosrust reads its settings from the environment, before the node starts.
@@ -136,8 +138,9 @@ impl RosLink {
         }
         rosrust::try_init_with_options(&cfg.node_name, false).map_err(|e| {
             format!(
-                "error[ros-init]: cannot start the ROS node `{}` on {uri}: {e}",
-                cfg.node_name
+                "error[{code}]: cannot start the ROS node `{}` on {uri}: {e}",
+                cfg.node_name,
+                code = Code::RosInit,
             )
         })?;
         let epoch = Instant::now();

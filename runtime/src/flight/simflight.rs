@@ -15,6 +15,7 @@ use crate::flight::realtime::{self, Clock, Link};
 use crate::scenario::Scenario;
 use crate::scenario::{Fault, Safety};
 use ctrlgraph_blocks::quad::world::BebopWorld;
+use ctrlgraph_core::Code;
 use std::cell::RefCell;
 use std::collections::VecDeque;
 use std::path::PathBuf;
@@ -191,8 +192,9 @@ pub fn run(r: &SimFlightRun) -> Result<FlightOutcome, String> {
     for f in &r.scenario.faults {
         f.check().map_err(|e| {
             format!(
-                "error[bad-fault]: scenario `{}`, fault {f:?}: {e}",
-                r.scenario.name
+                "error[{code}]: scenario `{}`, fault {f:?}: {e}",
+                r.scenario.name,
+                code = Code::BadFault,
             )
         })?;
     }

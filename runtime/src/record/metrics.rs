@@ -7,7 +7,7 @@ use crate::stats::prefaulted;
 use ctrlgraph_core::block::Slot;
 use ctrlgraph_core::diagram::KindDecl;
 use ctrlgraph_core::params::FromParams;
-use ctrlgraph_core::{Diagnostic, Plan};
+use ctrlgraph_core::{Code, Diagnostic, Plan};
 use serde_json::{Map, Value};
 
 ctrlgraph_core::params! {
@@ -98,7 +98,7 @@ impl Metrics {
             Ok(s) => Some(s),
             Err(e) => {
                 diags.push(Diagnostic::new(
-                    "bad-metric",
+                    Code::BadMetric,
                     format!("metric signal `{name}`: {e}"),
                 ));
                 None
@@ -112,7 +112,7 @@ impl Metrics {
                         if p.norm != "l1" && p.norm != "l2" {
                             diags.push(
                                 Diagnostic::new(
-                                    "bad-metric",
+                                    Code::BadMetric,
                                     format!("TrackingError: unknown norm `{}`", p.norm),
                                 )
                                 .hint("use \"l1\" (spec S9) or \"l2\""),
@@ -121,7 +121,7 @@ impl Metrics {
                         if let (Some(a), Some(r)) = (a, r) {
                             if a.len != r.len {
                                 diags.push(Diagnostic::new(
-                                    "bad-metric",
+                                    Code::BadMetric,
                                     format!(
                                         "TrackingError: `{}` has {} elements, `{}` has {}",
                                         p.actual, a.len, p.reference, r.len
@@ -138,24 +138,22 @@ impl Metrics {
                         }
                     }
                     Err(es) => diags.extend(es.into_iter().map(|e| {
-                        Diagnostic::new("bad-metric", format!("TrackingError: {}", e.message))
+                        Diagnostic::new(Code::BadMetric, format!("TrackingError: {}", e.message))
                     })),
                 },
-                "MaxAbs" => {
-                    match MaxAbsParams::from_params(&d.params) {
-                        Ok(p) => {
-                            if let Some(s) = slot(&p.signal, &mut diags) {
-                                kinds.push(Kind::MaxAbs {
-                                    slot: s,
-                                    name: p.name,
-                                });
-                            }
+                "MaxAbs" => match MaxAbsParams::from_params(&d.params) {
+                    Ok(p) => {
+                        if let Some(s) = slot(&p.signal, &mut diags) {
+                            kinds.push(Kind::MaxAbs {
+                                slot: s,
+                                name: p.name,
+                            });
                         }
-                        Err(es) => diags.extend(es.into_iter().map(|e| {
-                            Diagnostic::new("bad-metric", format!("MaxAbs: {}", e.message))
-                        })),
                     }
-                }
+                    Err(es) => diags.extend(es.into_iter().map(|e| {
+                        Diagnostic::new(Code::BadMetric, format!("MaxAbs: {}", e.message))
+                    })),
+                },
                 "ControlShare" => match ShareParams::from_params(&d.params) {
                     Ok(p) => {
                         if let (Some(a), Some(b)) =
@@ -163,7 +161,7 @@ impl Metrics {
                         {
                             if a.len != b.len {
                                 diags.push(Diagnostic::new(
-                                    "bad-metric",
+                                    Code::BadMetric,
                                     format!(
                                         "ControlShare: `{}` and `{}` differ in size",
                                         p.part, p.rest
@@ -179,11 +177,11 @@ impl Metrics {
                         }
                     }
                     Err(es) => diags.extend(es.into_iter().map(|e| {
-                        Diagnostic::new("bad-metric", format!("ControlShare: {}", e.message))
+                        Diagnostic::new(Code::BadMetric, format!("ControlShare: {}", e.message))
                     })),
                 },
                 other => diags.push(
-                    Diagnostic::new("bad-metric", format!("unknown metric `{other}`"))
+                    Diagnostic::new(Code::BadMetric, format!("unknown metric `{other}`"))
                         .hint("metrics are TrackingError(...), MaxAbs(...) and ControlShare(...)"),
                 ),
             }

@@ -4,7 +4,7 @@
 //! naming the columns and how to record them. The log does not react to the diagram's commands (open loop).
 
 use super::Adapter;
-use ctrlgraph_core::{Diagnostic, Diagnostics, Plan, Slot};
+use ctrlgraph_core::{Code, Diagnostic, Diagnostics, Plan, Slot};
 use std::path::Path;
 use std::rc::Rc;
 
@@ -86,7 +86,7 @@ impl LogFeed {
         let bindings = plan.io();
         let [io] = bindings else {
             return Err(Diagnostics(vec![Diagnostic::new(
-                "io-binding",
+                Code::IoBinding,
                 format!(
                     "--io replay: the diagram needs exactly one `Io` block, it has {}",
                     bindings.len()
@@ -200,7 +200,7 @@ impl Adapter for LogFeed {
 
 fn missing(log: &Path, block: &str, port: &str, names: &[String]) -> String {
     Diagnostics(vec![Diagnostic::new(
-        "io-binding",
+        Code::IoBinding,
         format!(
             "--io replay: {} has no columns {} for `{block}.{port}`",
             log.display(),

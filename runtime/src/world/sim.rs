@@ -4,7 +4,7 @@ use super::Adapter;
 use crate::scenario::Scenario;
 use ctrlgraph_blocks::quad::world::BebopWorld;
 use ctrlgraph_core::block::Slot;
-use ctrlgraph_core::{Diagnostic, Plan};
+use ctrlgraph_core::{Code, Diagnostic, Plan};
 
 /// The simulated Bebop 2 (spec S1, S10): binds `Io` outputs `pose`[4], `vel`[4], optionally `force`[4] (the true
 /// disturbance, for oracle estimators) and `time`[1]; reads input `cmd`[4].
@@ -32,7 +32,7 @@ impl SimBebop {
         }
         if io.len() > 1 {
             return Err(Diagnostic::new(
-                "io-binding",
+                Code::IoBinding,
                 format!(
                     "the simulated Bebop binds one `Io` block, the diagram has {}: {}",
                     io.len(),
@@ -58,14 +58,14 @@ impl SimBebop {
                 },
                 Some((_, len)) => {
                     return Err(Diagnostic::new(
-                        "io-binding",
+                        Code::IoBinding,
                         format!("`{}.{name}` has {} elements, the simulated Bebop gives {len}", b.block, slot.len),
                     )
                     .hint(provided))
                 }
                 None => {
                     return Err(Diagnostic::new(
-                        "io-binding",
+                        Code::IoBinding,
                         format!("`Io` block `{}` declares output `{name}`, which the simulated Bebop does not provide", b.block),
                     )
                     .hint(provided))
@@ -78,7 +78,7 @@ impl SimBebop {
                 cmd = Some(*slot);
             } else {
                 return Err(Diagnostic::new(
-                    "io-binding",
+                    Code::IoBinding,
                     format!("`Io` block `{}` declares input `{name}` [{}], which the simulated Bebop does not read", b.block, slot.len),
                 )
                 .hint(provided));
@@ -86,7 +86,7 @@ impl SimBebop {
         }
         let (Some(pose), Some(cmd)) = (pose, cmd) else {
             return Err(Diagnostic::new(
-                "io-binding",
+                Code::IoBinding,
                 format!("`Io` block `{}` must declare output `pose` [4] and input `cmd` [4] to fly the simulated Bebop", b.block),
             )
             .hint(provided));
