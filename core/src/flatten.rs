@@ -403,7 +403,13 @@ fn substitute(
     }
 }
 
-fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, every_mult: u64) {
+fn inline(
+    cx: &mut Ctx,
+    mut d: Diagram,
+    consts: Vec<(String, Value)>,
+    prefix: &str,
+    every_mult: u64,
+) {
     let file = cx.out.files.len();
     cx.out.files.push(d.source.clone());
     // Filled at the end (moved, not cloned): subsystems inlined meanwhile take the next indices.
@@ -440,32 +446,37 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
     let mut seen: std::collections::HashSet<&str> = std::collections::HashSet::new();
     let mut subsystem_ids: Vec<String> = Vec::new();
     let mut boundary_ids: Vec<String> = Vec::new();
-    for b in &d.blocks {
-        let span = d.block_span(&b.id);
-        if seen.contains(&b.id.as_str()) {
+    // The declarations are moved into the flat blocks, not cloned (one parameter map per block).
+    let (ids, decls): (Vec<String>, Vec<crate::diagram::KindDecl>) = std::mem::take(&mut d.blocks)
+        .into_iter()
+        .map(|b| (b.id, b.decl))
+        .unzip();
+    for (b_id, decl) in ids.iter().zip(decls) {
+        let span = d.block_span(b_id);
+        if seen.contains(b_id.as_str()) {
             cx.diags.push(
                 Diagnostic::new(
                     Code::DuplicateBlock,
-                    format!("block id `{}` is declared twice", b.id),
+                    format!("block id `{}` is declared twice", b_id),
                 )
                 .hint("block ids must be unique within a diagram; rename one of them")
-                .at(&d.source, nth_block_span(&d, &b.id, 2)),
+                .at(&d.source, nth_block_span(&d, b_id, 2)),
             );
             continue;
         }
-        seen.insert(&b.id);
-        if b.id.is_empty() || b.id.contains(['.', '/', '[', ']', ' ', ':']) {
+        seen.insert(b_id);
+        if b_id.is_empty() || b_id.contains(['.', '/', '[', ']', ' ', ':']) {
             cx.diags.push(
                 Diagnostic::new(
                     Code::BadBlockId,
-                    format!("block id `{}` is not usable in wires", b.id),
+                    format!("block id `{}` is not usable in wires", b_id),
                 )
                 .hint("use letters, digits, `_` and `-` only (no `.`, `/`, `[`, spaces)")
                 .at(&d.source, span),
             );
             continue;
         }
-        let mut params = b.decl.params.clone();
+        let mut params = decl.params;
         let mut undef = vec![];
         let mut nonfinite_params = vec![];
         for (k, v) in params.entries.iter_mut() {
@@ -479,10 +490,10 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
             cx.diags.push(
                 Diagnostic::new(
                     Code::UndefinedConst,
-                    format!("block `{}` uses undefined constant `{u}`", b.id),
+                    format!("block `{}` uses undefined constant `{u}`", b_id),
                 )
                 .hint(const_hint(&u[1..], &resolved))
-                .at(&d.source, d.locations.string_in_block(&b.id, u).or(span)),
+                .at(&d.source, d.locations.string_in_block(b_id, u).or(span)),
             );
         }
         for k in nonfinite_params
@@ -494,11 +505,11 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
                     Code::NonFiniteParam,
                     format!(
                         "block `{}`: parameter `{k}` contains NaN or an infinite number",
-                        b.id
+                        b_id
                     ),
                 )
                 .hint("parameters must be finite numbers")
-                .at(&d.source, d.locations.param(&b.id, k)),
+                .at(&d.source, d.locations.param(b_id, k)),
             );
         }
         let every = match params.remove("every") {
@@ -509,20 +520,20 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
                     cx.diags.push(
                         Diagnostic::new(
                             Code::BadEvery,
-                            format!("block `{}`: `every` must be a positive integer, got `{}`", b.id, show(&v)),
+                            format!("block `{}`: `every` must be a positive integer, got `{}`", b_id, show(&v)),
                         )
                         .hint("`every: N` runs the block on every N-th base tick and holds its outputs in between")
-                        .at(&d.source, d.locations.param(&b.id, "every")),
+                        .at(&d.source, d.locations.param(b_id, "every")),
                     );
                     1
                 }
             },
         } * every_mult;
-        let id = join(prefix, &b.id);
-        match b.decl.kind.as_str() {
+        let id = join(prefix, b_id);
+        match decl.kind.as_str() {
             "Subsystem" => {
-                subsystem_ids.push(b.id.clone());
-                inline_subsystem(cx, &d, &b.id, &id, params, every, file);
+                subsystem_ids.push(b_id.clone());
+                inline_subsystem(cx, &d, b_id, &id, params, every, file);
             }
             "Io" if !prefix.is_empty() => match io_decl(&params, false) {
                 // A part's boundary: one pass-through per port (`sub/io:u`), so that the algebraic-loop check sees
@@ -553,7 +564,7 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
                 }
                 Err(e) => cx
                     .diags
-                    .push(e.at(&d.source, d.locations.block(&b.id).map(|l| l.body).or(span))),
+                    .push(e.at(&d.source, d.locations.block(b_id).map(|l| l.body).or(span))),
             },
             "Io" => match io_decl(&params, prefix.is_empty()) {
                 Ok(io) => cx.out.blocks.push(FlatBlock {
@@ -567,7 +578,7 @@ fn inline(cx: &mut Ctx, d: Diagram, consts: Vec<(String, Value)>, prefix: &str, 
                 }),
                 Err(e) => cx
                     .diags
-                    .push(e.at(&d.source, d.locations.block(&b.id).map(|l| l.body).or(span))),
+                    .push(e.at(&d.source, d.locations.block(b_id).map(|l| l.body).or(span))),
             },
             kind => cx.out.blocks.push(FlatBlock {
                 id,

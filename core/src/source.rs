@@ -5,6 +5,7 @@
 //! and records where each name appears. The lexer knows the diagram layout (`blocks: { "id": Kind(key: …) }`,
 //! `wires: [("a.y", "b.u")]`, `probes: [...]`, `consts: {...}`).
 
+use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -69,15 +70,28 @@ fn floor_char_boundary(s: &str, mut i: usize) -> usize {
     i
 }
 
+/// A token, borrowing from the text: a 100 000-block diagram has a million of them, and only a string literal with
+/// an escape needs its own copy.
 #[derive(Clone, Debug, PartialEq)]
-enum Tok {
-    Str(String),
-    Ident(String),
+enum Tok<'a> {
+    Str(Cow<'a, str>),
+    Ident(&'a str),
     Punct(char),
     Other,
 }
 
-fn lex(text: &str) -> Vec<(Tok, Span)> {
+impl Tok<'_> {
+    /// The text of a string literal or an identifier (both name keys: `"id": …`, `param: …`).
+    fn name(&self) -> Option<&str> {
+        match self {
+            Tok::Str(s) => Some(s),
+            Tok::Ident(s) => Some(s),
+            _ => None,
+        }
+    }
+}
+
+fn lex(text: &str) -> Vec<(Tok<'_>, Span)> {
     let b = text.as_bytes();
     let mut out = Vec::new();
     let mut i = 0;
@@ -98,20 +112,29 @@ fn lex(text: &str) -> Vec<(Tok, Span)> {
         } else if c == b'"' {
             let start = i;
             i += 1;
-            let mut s = String::new();
+            let body = i;
+            // `\x` stands for `x`; a literal without backslashes is its own text.
+            let mut unescaped: Option<String> = None;
             while i < b.len() && b[i] != b'"' {
                 if b[i] == b'\\' {
+                    unescaped.get_or_insert_with(|| text[body..i].to_string());
                     i += 1;
                 }
                 if i < b.len() {
                     let ch_end = next_boundary(text, i);
-                    s.push_str(&text[i..ch_end]);
+                    if let Some(s) = unescaped.as_mut() {
+                        s.push_str(&text[i..ch_end]);
+                    }
                     i = ch_end;
                 }
             }
+            let value = match unescaped {
+                Some(s) => Cow::Owned(s),
+                None => Cow::Borrowed(&text[body..i]),
+            };
             i = (i + 1).min(b.len());
             out.push((
-                Tok::Str(s),
+                Tok::Str(value),
                 Span {
                     offset: start,
                     len: i - start,
@@ -123,7 +146,7 @@ fn lex(text: &str) -> Vec<(Tok, Span)> {
                 i += 1;
             }
             out.push((
-                Tok::Ident(text[start..i].to_string()),
+                Tok::Ident(&text[start..i]),
                 Span {
                     offset: start,
                     len: i - start,
@@ -193,16 +216,7 @@ impl Locations {
     /// Scans a diagram's text.
     pub fn scan(text: &str) -> Self {
         let toks = lex(text);
-        let mut loc = Locations {
-            strings: toks
-                .iter()
-                .filter_map(|(t, s)| match t {
-                    Tok::Str(v) => Some((v.clone(), *s)),
-                    _ => None,
-                })
-                .collect(),
-            ..Default::default()
-        };
+        let mut loc = Locations::default();
         // Top level of `Diagram( … )` is depth 1.
         let mut depth = 0usize;
         let mut i = 0;
@@ -213,10 +227,10 @@ impl Locations {
                 Tok::Ident(name)
                     if depth == 1 && matches!(toks.get(i + 1), Some((Tok::Punct(':'), _))) =>
                 {
-                    loc.fields.push((name.clone(), toks[i].1));
+                    loc.fields.push((name.to_string(), toks[i].1));
                     let end = matching_end(&toks, i + 2);
                     let section = &toks[(i + 2).min(toks.len())..end];
-                    match name.as_str() {
+                    match *name {
                         "blocks" => {
                             // A broken file may hold two `blocks:` sections (the parser reports that); the
                             // index must describe the one kept, or a lookup indexes past its end.
@@ -243,6 +257,13 @@ impl Locations {
             }
             i += 1;
         }
+        loc.strings = toks
+            .into_iter()
+            .filter_map(|(t, s)| match t {
+                Tok::Str(v) => Some((v.into_owned(), s)),
+                _ => None,
+            })
+            .collect();
         loc
     }
 
@@ -286,7 +307,7 @@ impl Locations {
 }
 
 /// Index one past the end of the value starting at `start` (a bracketed group or a single token).
-fn matching_end(toks: &[(Tok, Span)], start: usize) -> usize {
+fn matching_end(toks: &[(Tok<'_>, Span)], start: usize) -> usize {
     let mut depth = 0usize;
     let mut i = start;
     while i < toks.len() {
@@ -307,17 +328,17 @@ fn matching_end(toks: &[(Tok, Span)], start: usize) -> usize {
     toks.len()
 }
 
-fn scan_keys(section: &[(Tok, Span)]) -> Vec<(String, Span)> {
+fn scan_keys(section: &[(Tok<'_>, Span)]) -> Vec<(String, Span)> {
     let mut out = Vec::new();
     let mut depth = 0usize;
     for (i, (t, s)) in section.iter().enumerate() {
         match t {
             Tok::Punct('(' | '[' | '{') => depth += 1,
             Tok::Punct(')' | ']' | '}') => depth = depth.saturating_sub(1),
-            Tok::Str(k) | Tok::Ident(k)
+            Tok::Str(_) | Tok::Ident(_)
                 if depth == 1 && matches!(section.get(i + 1), Some((Tok::Punct(':'), _))) =>
             {
-                out.push((k.clone(), *s))
+                out.push((t.name().unwrap_or_default().to_string(), *s))
             }
             _ => {}
         }
@@ -325,7 +346,7 @@ fn scan_keys(section: &[(Tok, Span)]) -> Vec<(String, Span)> {
     out
 }
 
-fn scan_blocks(section: &[(Tok, Span)]) -> Vec<BlockLoc> {
+fn scan_blocks(section: &[(Tok<'_>, Span)]) -> Vec<BlockLoc> {
     let mut out = Vec::new();
     let mut depth = 0usize;
     let mut i = 0;
@@ -337,7 +358,7 @@ fn scan_blocks(section: &[(Tok, Span)]) -> Vec<BlockLoc> {
                 if depth == 1 && matches!(section.get(i + 1), Some((Tok::Punct(':'), _))) =>
             {
                 let mut b = BlockLoc {
-                    id: id.clone(),
+                    id: id.to_string(),
                     id_span: section[i].1,
                     ..Default::default()
                 };
@@ -365,7 +386,7 @@ fn scan_blocks(section: &[(Tok, Span)]) -> Vec<BlockLoc> {
     out
 }
 
-fn scan_wires(section: &[(Tok, Span)]) -> Vec<(Span, Span)> {
+fn scan_wires(section: &[(Tok<'_>, Span)]) -> Vec<(Span, Span)> {
     let mut out = Vec::new();
     let mut i = 0;
     while i + 3 < section.len() {
