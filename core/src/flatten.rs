@@ -167,6 +167,9 @@ pub struct Flat {
     pub wires: Vec<FlatWire>,
     /// Probes of the top-level diagram (and of subsystems, with their prefix).
     pub probes: Vec<(String, Origin)>,
+    /// For each probe, its name as the user wrote it (with the part's prefix inside a part): the log's column
+    /// names, so a probe on a part's port `lp1.y` stays `lp1.y[0]` and not the inner pass-through block's name.
+    pub probe_labels: Vec<String>,
     /// Metrics of the top-level diagram.
     pub metrics: Vec<KindDecl>,
     /// Every file read, the top level first.
@@ -231,6 +234,10 @@ struct Ctx {
     out: Flat,
     diags: Vec<Diagnostic>,
     stack: Vec<PathBuf>,
+    /// `--set sub.CONST=value` overrides (key, value), applied to a part's constants when it is inlined.
+    part_sets: Vec<(String, Value)>,
+    /// Keys of `part_sets` that named a part's constant (the others are block parameters).
+    used_part_sets: Vec<String>,
 }
 
 /// Loads `path` and every subsystem it uses into a flat diagram. Returns every problem found on the way.
@@ -261,6 +268,7 @@ pub fn load_str(path: &Path, text: &str, overrides: &Overrides) -> Result<Flat, 
             blocks: vec![],
             wires: vec![],
             probes: vec![],
+            probe_labels: vec![],
             metrics: d.metrics.clone(),
             files: vec![],
             locations: vec![],
@@ -268,6 +276,13 @@ pub fn load_str(path: &Path, text: &str, overrides: &Overrides) -> Result<Flat, 
         },
         diags: vec![],
         stack: vec![canonical(path)],
+        part_sets: overrides
+            .entries
+            .iter()
+            .filter(|(k, _)| k.contains('.'))
+            .cloned()
+            .collect(),
+        used_part_sets: vec![],
     };
     if !(d.period.is_finite() && (MIN_PERIOD..=MAX_PERIOD).contains(&d.period)) {
         cx.diags.push(
@@ -299,8 +314,11 @@ pub fn load_str(path: &Path, text: &str, overrides: &Overrides) -> Result<Flat, 
         }
     }
     inline(&mut cx, d, consts, "", 1);
-    // Block parameter overrides `id.param=value`, on full flat ids.
+    // Block parameter overrides `id.param=value`, on full flat ids (those that set a part's constant are done).
     for (k, v) in &overrides.entries {
+        if cx.used_part_sets.contains(k) {
+            continue;
+        }
         if let Some((id, param)) = k.rsplit_once('.') {
             match cx.out.blocks.iter_mut().find(|b| b.id == id) {
                 Some(b) if param == "every" => match every_of(v) {
@@ -311,6 +329,17 @@ pub fn load_str(path: &Path, text: &str, overrides: &Overrides) -> Result<Flat, 
                     )),
                 },
                 Some(b) => b.params.set(param, v.clone()),
+                None if cx.out.subsystems.iter().any(|sub| sub.prefix == id) => {
+                    cx.diags.push(
+                        Diagnostic::new(
+                            Code::BadSet,
+                            format!("`--set {k}=…`: the part `{id}` has no constant `{param}`"),
+                        )
+                        .hint(format!(
+                            "`--set {id}.NAME` sets one of the part's `consts`; `--set {id}/BLOCK.PARAM` a parameter of one of its blocks"
+                        )),
+                    );
+                }
                 None => {
                     let ids: Vec<&str> = cx.out.blocks.iter().map(|b| b.id.as_str()).collect();
                     let hint = match suggest::closest(id, ids.iter().copied()) {
@@ -641,6 +670,12 @@ fn inline(
         let sp = d.locations.probes.get(k).copied();
         match Endpoint::parse(p) {
             Ok(mut e) => {
+                let label = if prefix.is_empty() {
+                    p.clone()
+                } else {
+                    format!("{prefix}/{p}")
+                };
+                cx.out.probe_labels.push(label);
                 resolve_subsystem_end(&mut e, &subsystem_ids, prefix, &cx.out);
                 if boundary_ids.contains(&e.block) {
                     e.block = format!("{}:{}", e.block, e.port);
@@ -919,6 +954,17 @@ fn inline_subsystem(
                     d.locations.string_in_block(local_id, &k).or(span),
                 ),
             ),
+        }
+    }
+    // `--set part.CONST=value` on the command line sets the part's own constant, after its `params`.
+    for (k, v) in &cx.part_sets {
+        if let Some((sub, name)) = k.rsplit_once('.') {
+            if sub == id {
+                if let Some(c) = consts.iter_mut().find(|(n, _)| n == name) {
+                    c.1 = v.clone();
+                    cx.used_part_sets.push(k.clone());
+                }
+            }
         }
     }
     cx.out.subsystems.push(SubsystemInfo {

@@ -711,10 +711,14 @@ impl Plan {
     /// One column per element of every probe; reports the probes that name no signal.
     fn bind_probes(&mut self, flat: &Flat) -> Result<(), Vec<Diagnostic>> {
         let mut diags = vec![];
-        for (p, o) in &flat.probes {
+        for (k, (p, o)) in flat.probes.iter().enumerate() {
             match self.probe_slot(p) {
                 Ok(slot) => {
-                    let e = Endpoint::parse(p).expect("parsed at flatten");
+                    // Columns are named as the user wrote the probe (a part's port, not its pass-through block).
+                    let shown = flat.probe_labels.get(k).unwrap_or(p);
+                    let e = Endpoint::parse(shown)
+                        .or_else(|_| Endpoint::parse(p))
+                        .expect("parsed at flatten");
                     let first = e.sel.map_or(0, |s| s.0);
                     let base = format!("{}.{}", e.block, e.port);
                     self.probes.push(Probe {

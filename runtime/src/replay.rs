@@ -42,9 +42,8 @@ pub fn run(opts: &RunOptions, dir: &Path) -> Result<ReplayResult, String> {
     let out_dir = opts
         .out
         .clone()
-        .unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-replay", loaded.flat.name)));
-    std::fs::create_dir_all(&out_dir)
-        .map_err(|e| format!("cannot create {}: {e}", out_dir.display()))?;
+        .unwrap_or_else(|| crate::record::default_out_dir(&format!("{}-replay", loaded.flat.name)));
+    let _lock = crate::record::lock::lock_out_dir(&out_dir)?;
     // Header: t, then per command element the recorded value (if the log has it) and the new one.
     let mut header = String::from("t");
     let mut recorded: Vec<Vec<Option<usize>>> = vec![];
@@ -52,7 +51,8 @@ pub fn run(opts: &RunOptions, dir: &Path) -> Result<ReplayResult, String> {
         let mut r = vec![];
         for i in 0..s.len {
             let name = format!("{}.{p}[{i}]", io.block);
-            let c = col(&name);
+            // A flight's log records the command it sent (clamped to ±1) as `sent.cmd[i]`.
+            let c = col(&name).or_else(|| col(&format!("sent.{p}[{i}]")));
             if c.is_some() {
                 let _ = write!(header, ",recorded.{name}");
             }
@@ -90,7 +90,7 @@ pub fn run(opts: &RunOptions, dir: &Path) -> Result<ReplayResult, String> {
         Timing::Off,
     );
     if let Some(Stop::NonFinite { tick, error }) = ran.stop {
-        std::fs::write(out_dir.join("replay.csv"), &text).map_err(|e| e.to_string())?;
+        crate::record::write_fresh(&out_dir.join("replay.csv"), text.as_bytes())?;
         return Err(format!(
             "error[{code}]: {error} (replay row {}); rows before it are in {}",
             tick + 1,
@@ -98,8 +98,7 @@ pub fn run(opts: &RunOptions, dir: &Path) -> Result<ReplayResult, String> {
             code = Code::NonFinite,
         ));
     }
-    std::fs::write(out_dir.join("replay.csv"), &text)
-        .map_err(|e| format!("cannot write {}: {e}", out_dir.join("replay.csv").display()))?;
+    crate::record::write_fresh(&out_dir.join("replay.csv"), text.as_bytes())?;
     let rms = if n > 0 {
         Some((sq / n as f64).sqrt())
     } else {
@@ -116,11 +115,10 @@ pub fn run(opts: &RunOptions, dir: &Path) -> Result<ReplayResult, String> {
         "cmd_rms_difference": rms,
         "cmd_max_abs_difference": if n > 0 { Some(max_diff) } else { None },
     });
-    std::fs::write(
-        out_dir.join("summary.json"),
-        serde_json::to_string_pretty(&summary).expect("json") + "\n",
-    )
-    .map_err(|e| format!("cannot write summary.json: {e}"))?;
+    crate::record::write_fresh(
+        &out_dir.join("summary.json"),
+        (serde_json::to_string_pretty(&summary).expect("json") + "\n").as_bytes(),
+    )?;
     let mut line = format!(
         "{} replayed on {} ({} ticks, open loop)",
         loaded.flat.name,

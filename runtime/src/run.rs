@@ -144,9 +144,8 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
     let out_dir = opts
         .out
         .clone()
-        .unwrap_or_else(|| PathBuf::from("runs").join(&flat.name));
-    std::fs::create_dir_all(&out_dir)
-        .map_err(|e| RunError::Io(format!("cannot create {}: {e}", out_dir.display())))?;
+        .unwrap_or_else(|| crate::record::default_out_dir(&flat.name));
+    let _lock = crate::record::lock::lock_out_dir(&out_dir).map_err(RunError::Io)?;
     let fresh = plan.clone();
     let mut per_run = vec![];
     let mut tick_ns: Vec<f64> = Vec::with_capacity(ticks * runs as usize);

@@ -176,6 +176,9 @@ fn non_finite_signal_stops_the_run_naming_the_signal_and_keeps_the_log() {
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert!(s["error"].as_str().unwrap().contains("g.y[0]"));
+    // The ticks that ran (the bad one included, as in the log), not the 2000 asked for.
+    assert_eq!(s["ticks"], 1025, "{s}");
+    assert_eq!(s["duration_s"], 10.25, "{s}");
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -307,35 +310,6 @@ fn scratch(tag: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("cg-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-#[test]
-fn a_run_stopped_by_a_non_finite_signal_counts_the_ticks_that_ran() {
-    let dir = scratch("nan-ticks");
-    let f = dir.join("unstable.ron");
-    // x⁺ = 2x from x0 = 1 overflows at tick 1024 (0-based): 1025 ticks ran, not the 2000 asked for.
-    std::fs::write(
-        &f,
-        r#"Diagram(name: "unstable", period: 0.01,
-            blocks: { "g": DiscreteStateSpace(a: [[2.0]], b: [[0.0]], c: [[1.0]], x0: [1.0]), "zero": Constant(value: 0.0) },
-            wires: [("zero.y", "g.u")], probes: ["g.y"])"#,
-    )
-    .unwrap();
-    let out = dir.join("out");
-    let (c, _, _) = ctrlgraph(&[
-        "run",
-        f.to_str().unwrap(),
-        "--duration",
-        "20",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert_eq!(c, 1);
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(s["ticks"], 1025, "{s}");
-    assert_eq!(s["duration_s"], 10.25, "{s}");
-    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
@@ -478,4 +452,87 @@ fn unknown_io_is_a_usage_error() {
     assert_eq!(c, 2);
     assert!(err.contains("unknown --io `carrier-pigeon`"), "{err}");
     assert!(err.contains("replay:DIR"), "{err}");
+}
+
+#[test]
+fn a_second_run_into_a_busy_output_folder_fails_at_once() {
+    let dir = scratch("busy-out");
+    // Another process (here: this test) holds the folder's lock, as a running `ctrlgraph run` does.
+    let lock = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(dir.join(".ctrlgraph.lock"))
+        .unwrap();
+    lock.try_lock().unwrap();
+    std::fs::write(dir.join(".ctrlgraph.lock"), "pid 4242").unwrap();
+    let (c, _, err) = ctrlgraph(&[
+        "run",
+        "graphs/standalone/rlqr.ron",
+        "--duration",
+        "1",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(c, 1, "{err}");
+    assert!(
+        err.contains("is in use by another ctrlgraph process (pid 4242)"),
+        "{err}"
+    );
+    assert!(
+        !dir.join("log.csv").exists(),
+        "nothing written into the busy folder"
+    );
+    drop(lock);
+    let (c, _, err) = ctrlgraph(&[
+        "run",
+        "graphs/standalone/rlqr.ron",
+        "--duration",
+        "1",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(c, 0, "free again once the holder is gone: {err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_simulated_flights_log_replays_from_its_first_flying_tick() {
+    let dir = scratch("flight-replay");
+    let flight = dir.join("flight");
+    let (c, out, err) = ctrlgraph(&[
+        "run",
+        "graphs/standalone/rlqr.ron",
+        "--io",
+        "simflight",
+        "--scenario",
+        "gusts",
+        "--duration",
+        "2",
+        "--out",
+        flight.to_str().unwrap(),
+    ]);
+    assert_eq!(c, 0, "{out}{err}");
+    let replayed = dir.join("replayed");
+    let (c, out, err) = ctrlgraph(&[
+        "run",
+        "graphs/standalone/rlqr.ron",
+        "--io",
+        &format!("replay:{}", flight.display()),
+        "--out",
+        replayed.to_str().unwrap(),
+    ]);
+    assert_eq!(c, 0, "a flight log replays: {out}{err}");
+    // 2 s at 100 Hz of flying ticks; take-off and landing rows are not replayed.
+    assert!(out.contains("(200 ticks, open loop)"), "{out}");
+    // The same controller on the same pose stream commands what it sent in flight, up to the velocity: the flight
+    // low-pass filters its estimate (tau 0.03 s), the replay differences the logged pose.
+    let rms: f64 = out
+        .split("RMS difference ")
+        .nth(1)
+        .and_then(|r| r.split(',').next())
+        .and_then(|v| v.trim().parse().ok())
+        .unwrap_or_else(|| panic!("no RMS difference in `{out}`"));
+    assert!(rms < 0.01, "{out}");
+    std::fs::remove_dir_all(&dir).ok();
 }

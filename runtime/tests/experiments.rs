@@ -266,6 +266,43 @@ fn sharded_sweep_merged_equals_unsharded() {
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("of 16 jobs missing"), "{err}");
+    // A shard of an edited sweep (same name, same job count, other random seed) is refused, naming it.
+    let edited = d.join("edited.ron");
+    let text = std::fs::read_to_string(&file)
+        .unwrap()
+        .replace("seed: 3", "seed: 12");
+    std::fs::write(&edited, text).unwrap();
+    let other = d.join("s2-edited");
+    ctrlgraph(&[
+        "sweep",
+        edited.to_str().unwrap(),
+        "--shard",
+        "2/3",
+        "--out",
+        other.to_str().unwrap(),
+    ]);
+    let o = Command::new(bin())
+        .args([
+            "merge",
+            "--out",
+            d.join("mixed").to_str().unwrap(),
+            &shards[0],
+            &shards[1],
+            other.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("s2-edited: not a shard of the same sweep")
+            && err.contains("the sweep file differs"),
+        "{err}"
+    );
+    assert!(
+        !d.join("mixed").join("results.csv").exists(),
+        "nothing merged"
+    );
 }
 
 #[test]

@@ -52,3 +52,50 @@ fn dot_draws_the_part_as_a_cluster() {
     assert!(dot.contains("subgraph \"cluster_pid\""), "{dot}");
     assert!(dot.contains("\"pid/p\""));
 }
+
+#[test]
+fn set_reaches_a_parts_own_constant() {
+    let file = graphs().join("examples/mass_spring_subsystem.ron");
+    let via_part = Sim::with_sets(&file, None, 0, &["pid.kp=2.0"])
+        .unwrap()
+        .trace("plant.y[0]", 150)
+        .unwrap();
+    let via_outer = Sim::with_sets(&file, None, 0, &["kp=2.0"])
+        .unwrap()
+        .trace("plant.y[0]", 150)
+        .unwrap();
+    let default = Sim::new(&file, None, 0)
+        .unwrap()
+        .trace("plant.y[0]", 150)
+        .unwrap();
+    assert_eq!(
+        via_part, via_outer,
+        "`--set pid.kp` sets the part's constant kp"
+    );
+    assert_ne!(via_part, default);
+    let err = ctrlgraph::testing::load_with(&file, &["pid.nope=1"], 0)
+        .err()
+        .expect("an unknown part constant is an error")
+        .render(false);
+    assert!(
+        err.contains("the part `pid` has no constant `nope`"),
+        "{err}"
+    );
+    assert!(err.contains("--set pid/BLOCK.PARAM"), "{err}");
+}
+
+#[test]
+fn a_probe_on_a_parts_port_is_named_as_written() {
+    let plan =
+        ctrlgraph::testing::load(graphs().join("examples/mass_spring_subsystem.ron")).unwrap();
+    let columns: Vec<&str> = plan
+        .probes()
+        .iter()
+        .flat_map(|p| p.columns.iter().map(|c| c.name.as_str()))
+        .collect();
+    assert_eq!(
+        columns,
+        ["ref.y[0]", "plant.y[0]", "plant.y[1]", "pid.u[0]"],
+        "columns name the signals as the diagram's probes do"
+    );
+}

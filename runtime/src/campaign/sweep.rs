@@ -320,11 +320,16 @@ pub fn run(plan: &Plan, shard: Option<Shard>, threads: usize, out: &Path) -> Res
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     std::fs::write(out.join("results.csv"), text)
         .map_err(|e| format!("cannot write results.csv: {e}"))?;
+    let sweep_text = std::fs::read(&plan.path)
+        .map_err(|e| format!("cannot read {}: {e}", plan.path.display()))?;
     SweepMeta {
         sweep: plan.sweep.name.clone(),
         file: plan.path.display().to_string(),
         jobs: plan.jobs(),
         shard: shard.map(|s| format!("{}/{}", s.k, s.n)),
+        sweep_sha256: crate::campaign::dataset::hex_sha256(&sweep_text),
+        diagram_sha256: probe.sha256.clone(),
+        jobs_sha256: jobs_fingerprint(plan),
     }
     .write(out)?;
     Ok(rows.len())
@@ -342,6 +347,30 @@ pub struct SweepMeta {
     pub shard: Option<String>,
     /// The sweep's name.
     pub sweep: String,
+    /// SHA-256 of the diagram's files (as in a run's summary.json).
+    #[serde(default)]
+    pub diagram_sha256: String,
+    /// SHA-256 of the whole job list (index, parameter values, scenario, seed of every job of every shard).
+    #[serde(default)]
+    pub jobs_sha256: String,
+    /// SHA-256 of the sweep file.
+    #[serde(default)]
+    pub sweep_sha256: String,
+}
+
+/// The job list as one hash: shards agree on it exactly when they split the same jobs.
+fn jobs_fingerprint(plan: &Plan) -> String {
+    let mut text = String::new();
+    for j in 0..plan.jobs() {
+        let (p, sc, seed) = plan.job(j);
+        let _ = writeln!(
+            text,
+            "{j}\t{}\t{}\t{seed}",
+            plan.sets_of(p).join(" "),
+            plan.sweep.scenarios[sc]
+        );
+    }
+    crate::campaign::dataset::hex_sha256(text.as_bytes())
 }
 
 impl SweepMeta {
@@ -401,6 +430,7 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<usize, String> {
         let text =
             std::fs::read_to_string(&f).map_err(|e| format!("cannot read {}: {e}", f.display()))?;
         let m = SweepMeta::read(dir)?;
+        let jobs = m.jobs;
         let mut lines = text.lines();
         let h = lines
             .next()
@@ -417,6 +447,24 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<usize, String> {
         }
         match &meta {
             None => meta = Some(m),
+            Some(x)
+                if x.sweep_sha256 != m.sweep_sha256
+                    || x.diagram_sha256 != m.diagram_sha256
+                    || x.jobs_sha256 != m.jobs_sha256 =>
+            {
+                let what = if x.sweep_sha256 != m.sweep_sha256 {
+                    "the sweep file differs (another file, or it was edited between shards)"
+                } else if x.diagram_sha256 != m.diagram_sha256 {
+                    "the diagram differs (edited between shards)"
+                } else {
+                    "the job list differs"
+                };
+                return Err(format!(
+                    "{}: not a shard of the same sweep as {}: {what}; re-run it from the same files",
+                    dir.display(),
+                    shards[0].display()
+                ));
+            }
             Some(x) if x.sweep != m.sweep || x.jobs != m.jobs => {
                 return Err(format!(
                     "{}: sweep \"{}\" with {} jobs, the first shard is \"{}\" with {}",
@@ -435,6 +483,12 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<usize, String> {
                 .next()
                 .and_then(|s| s.parse().ok())
                 .ok_or_else(|| format!("{}: a row without a job index: `{l}`", f.display()))?;
+            if j >= jobs {
+                return Err(format!(
+                    "{}: job {j} is out of range: the sweep has {jobs} jobs (0..{jobs})",
+                    f.display()
+                ));
+            }
             if rows.insert(j, l.to_string()).is_some() {
                 return Err(format!(
                     "job {j} appears in two shards (the last one was {})",

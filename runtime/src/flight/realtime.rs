@@ -408,7 +408,7 @@ pub fn fly_with_clock(
     clock: &Clock,
 ) -> Result<FlightReport, String> {
     let io = io_slots(&plan)?;
-    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let _lock = crate::record::lock::lock_out_dir(out)?;
     let period = plan.period();
     let ticks = (duration / period).round() as usize;
     let mut metrics = Metrics::new(metrics_decl, &plan, ticks)
@@ -643,11 +643,10 @@ pub fn fly_with_clock(
             "max_distance_m": safety.max_distance_m,
         },
     });
-    std::fs::write(
-        out.join("summary.json"),
-        serde_json::to_string_pretty(&summary).expect("json") + "\n",
-    )
-    .map_err(|e| format!("cannot write summary.json: {e}"))?;
+    crate::record::write_fresh(
+        &out.join("summary.json"),
+        (serde_json::to_string_pretty(&summary).expect("json") + "\n").as_bytes(),
+    )?;
     Ok(FlightReport {
         summary,
         failsafe,

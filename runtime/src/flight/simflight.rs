@@ -257,11 +257,10 @@ pub fn run(r: &SimFlightRun) -> Result<FlightOutcome, String> {
         .map(Fault::describe)
         .collect::<Vec<_>>());
     summary["diagram_sha256"] = serde_json::json!(loaded.sha256);
-    std::fs::write(
-        r.out.join("summary.json"),
-        serde_json::to_string_pretty(&summary).expect("json") + "\n",
-    )
-    .map_err(|e| format!("cannot write summary.json: {e}"))?;
+    crate::record::write_fresh(
+        &r.out.join("summary.json"),
+        (serde_json::to_string_pretty(&summary).expect("json") + "\n").as_bytes(),
+    )?;
     let mut line = format!(
         "{} [{}, seed {}, simulated flight{}]: {} control ticks",
         loaded.flat.name,

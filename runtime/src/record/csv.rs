@@ -43,7 +43,7 @@ impl Recorder {
         extra: &[&str],
         flush_every: Option<Duration>,
     ) -> Result<Recorder, String> {
-        let f = std::fs::File::create(path)
+        let f = super::create_fresh(path)
             .map_err(|e| format!("cannot create {}: {e}", path.display()))?;
         let mut w = BufWriter::with_capacity(1 << 16, f);
         let mut header = String::from("t");

@@ -72,7 +72,7 @@ impl Summary {
     /// Writes it, pretty-printed, with a final newline.
     pub fn write(&self, path: &Path) -> Result<(), String> {
         let text = serde_json::to_string_pretty(self).expect("a summary is plain data") + "\n";
-        std::fs::write(path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))
+        super::write_fresh(path, text.as_bytes())
     }
 
     /// A metric by name, if it is a number.

@@ -55,6 +55,17 @@ pub fn read_log(path: &Path) -> Result<Log, String> {
         }
         rows.push(r);
     }
+    // A flight's log (it has a `state` column) also holds the rows of take-off, failsafe and landing, in which the
+    // diagram did not tick and `t` stands still: replay the flying ticks only, where `t` advances.
+    if columns.iter().any(|c| c == "state") && rows.len() > 1 {
+        let mut kept = Vec::with_capacity(rows.len());
+        for k in 1..rows.len() {
+            if rows[k][0] > rows[k - 1][0] {
+                kept.push(rows[k].clone());
+            }
+        }
+        rows = kept;
+    }
     if rows.is_empty() {
         return Err(format!("{}: no rows", path.display()));
     }
