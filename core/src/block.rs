@@ -234,6 +234,12 @@ pub trait Block: DynClone + Send {
         let _ = (tick, u);
     }
 
+    /// Whether `update` does anything. A block whose `update` is a no-op returns false so the executor skips it
+    /// (asked once, at planning time).
+    fn has_update(&self) -> bool {
+        true
+    }
+
     /// Restores the initial state (a clone of a fresh plan is equivalent).
     fn reset(&mut self) {}
 }

@@ -1,6 +1,9 @@
 //! The executor: ticks a [`Plan`]. Each tick runs every block's `output` in topological order of the feedthrough
-//! graph, then every block's `update`. A block with `every: N` runs on base ticks divisible by N and its outputs
-//! are held in between (zero-order hold). Nothing here allocates.
+//! graph, then, in ascending block index, the `update` of every block that has one ([`Block::has_update`]). A
+//! block with `every: N` runs on base ticks divisible by N and its outputs are held in between (zero-order hold).
+//! Nothing here allocates.
+//!
+//! [`Block::has_update`]: crate::Block::has_update
 
 use crate::block::{Inputs, Outputs, Slot, Tick};
 use crate::plan::{IoBinding, Plan, PlanWire, Probe};
@@ -26,6 +29,25 @@ impl std::fmt::Display for NonFinite {
             "signal `{}` became {} at tick {} (t = {:.4} s)",
             self.signal, self.value, self.tick, self.t
         )
+    }
+}
+
+/// What the executor loops over, worked out once when the plan is built.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Schedule {
+    /// Blocks whose `update` does something (`Block::has_update`), ascending index:
+    /// the update phase runs these only, in the order it always ran every block.
+    update: Vec<usize>,
+}
+
+impl Schedule {
+    /// The schedule of a plan whose blocks, order and layout are final.
+    pub(crate) fn new(p: &Plan) -> Schedule {
+        Schedule {
+            update: (0..p.blocks.len())
+                .filter(|&b| p.blocks[b].has_update())
+                .collect(),
+        }
     }
 }
 
@@ -72,7 +94,8 @@ impl Plan {
     pub fn update_phase(&mut self) {
         let tick = self.tick;
         let t = tick as f64 * self.base_period;
-        for b in 0..self.blocks.len() {
+        for k in 0..self.schedule.update.len() {
+            let b = self.schedule.update[k];
             let every = self.every[b];
             // Most blocks run every tick: skip the 64-bit division for them.
             if every != 1 && tick % every != 0 {
@@ -286,6 +309,11 @@ impl Plan {
     /// The execution order of the output phase (indices into `block_ids`).
     pub fn order(&self) -> &[usize] {
         &self.order
+    }
+
+    /// The blocks the update phase runs, ascending (indices into `block_ids`): those whose `update` does something.
+    pub fn update_blocks(&self) -> &[usize] {
+        &self.schedule.update
     }
 
     /// Resolved wires.

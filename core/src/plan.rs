@@ -88,6 +88,8 @@ pub struct Plan {
     pub(crate) wires: Vec<PlanWire>,
     pub(crate) name: String,
     pub(crate) subsystems: Vec<String>,
+    /// What the executor loops over, derived from the fields above when the plan is built.
+    pub(crate) schedule: crate::exec::Schedule,
 }
 
 /// The `Io` block of the top level: the adapter writes its outputs and reads its inputs.
@@ -547,7 +549,7 @@ impl<'a> Builder<'a> {
         };
         let layout = Layout::new(&specs, &wires, &driver);
         let buf = vec![0.0; layout.len];
-        Ok(Plan {
+        let mut plan = Plan {
             blocks,
             ids: flat.blocks.iter().map(|b| b.id.clone()).collect(),
             kinds: flat.blocks.iter().map(|b| b.kind.clone()).collect(),
@@ -579,7 +581,10 @@ impl<'a> Builder<'a> {
                 .collect(),
             name: flat.name.clone(),
             subsystems: flat.subsystems.iter().map(|s| s.prefix.clone()).collect(),
-        })
+            schedule: Default::default(),
+        };
+        plan.schedule = crate::exec::Schedule::new(&plan);
+        Ok(plan)
     }
 }
 

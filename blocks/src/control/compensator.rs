@@ -207,6 +207,10 @@ impl Block for Compensator {
         let ud = self.law(&v4(u.get(Self::IN_D_HAT)), &v4(u.get(Self::IN_DD_HAT)));
         y.set(Self::OUT_U_DIST, ud.as_slice());
     }
+    /// `update` is the default no-op: the executor skips it.
+    fn has_update(&self) -> bool {
+        false
+    }
 }
 
 /// Registers `Compensator`.

@@ -64,6 +64,10 @@ impl Block for ErrorState {
         y.set(Self::OUT_X, x.as_slice());
         y.set_scalar(Self::OUT_PSI, q[3]);
     }
+    /// `update` is the default no-op: the executor skips it.
+    fn has_update(&self) -> bool {
+        false
+    }
 }
 
 /// Registers `ErrorState`.

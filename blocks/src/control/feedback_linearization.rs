@@ -114,6 +114,10 @@ impl Block for FeedbackLinearization {
         y.set(Self::OUT_NU, nu.as_slice());
         y.set(Self::OUT_V, v.as_slice());
     }
+    /// `update` is the default no-op: the executor skips it.
+    fn has_update(&self) -> bool {
+        false
+    }
 }
 
 /// Registers `FeedbackLinearization`.

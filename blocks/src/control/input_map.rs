@@ -107,6 +107,10 @@ impl Block for Eq4Map {
         };
         y.set(Self::OUT_TO, v.as_slice());
     }
+    /// `update` is the default no-op: the executor skips it.
+    fn has_update(&self) -> bool {
+        false
+    }
 }
 
 /// Registers `InputMap`.

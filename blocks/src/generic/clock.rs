@@ -27,6 +27,10 @@ impl Block for Clock {
     fn output(&mut self, tick: &Tick, _u: &Inputs, y: &mut Outputs) {
         y.set_scalar(Self::OUT_T, tick.t);
     }
+    /// `update` is the default no-op: the executor skips it.
+    fn has_update(&self) -> bool {
+        false
+    }
 }
 
 /// Registers `Clock`.

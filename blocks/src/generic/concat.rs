@@ -60,6 +60,10 @@ impl Block for Concat {
             at += n;
         }
     }
+    /// `update` is the default no-op: the executor skips it.
+    fn has_update(&self) -> bool {
+        false
+    }
 }
 
 /// Registers `Concat`.

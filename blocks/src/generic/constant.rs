@@ -53,6 +53,10 @@ impl Block for Constant {
     fn output(&mut self, _tick: &Tick, _u: &Inputs, y: &mut Outputs) {
         y.set(Self::OUT_Y, &self.value);
     }
+    /// `update` is the default no-op: the executor skips it.
+    fn has_update(&self) -> bool {
+        false
+    }
 }
 
 /// Registers `Constant`.

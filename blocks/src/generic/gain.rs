@@ -119,6 +119,10 @@ impl Block for Gain {
             }
         }
     }
+    /// `update` is the default no-op: the executor skips it.
+    fn has_update(&self) -> bool {
+        false
+    }
 }
 
 /// Registers `Gain`.

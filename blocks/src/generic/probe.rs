@@ -32,6 +32,10 @@ impl Block for Probe {
         Ok(())
     }
     fn output(&mut self, _tick: &Tick, _u: &Inputs, _y: &mut Outputs) {}
+    /// `update` is the default no-op: the executor skips it.
+    fn has_update(&self) -> bool {
+        false
+    }
 }
 
 /// Registers `Probe`.

@@ -54,6 +54,10 @@ impl Block for Product {
             out.iter_mut().zip(u.get(i)).for_each(|(o, x)| *o *= x);
         }
     }
+    /// `update` is the default no-op: the executor skips it.
+    fn has_update(&self) -> bool {
+        false
+    }
 }
 
 /// Registers `Product`.

@@ -99,6 +99,10 @@ impl Block for Saturation {
             *o = x.max(self.lo[i]).min(self.hi[i]);
         }
     }
+    /// `update` is the default no-op: the executor skips it.
+    fn has_update(&self) -> bool {
+        false
+    }
 }
 
 /// Registers `Saturation`.

@@ -76,6 +76,10 @@ impl Block for Select {
             *o = u[*i];
         }
     }
+    /// `update` is the default no-op: the executor skips it.
+    fn has_update(&self) -> bool {
+        false
+    }
 }
 
 /// Registers `Select`.

@@ -88,6 +88,10 @@ impl Block for Sine {
             *o = self.bias[i] + self.amplitude[i] * (self.omega[i] * tick.t + self.phase[i]).sin();
         }
     }
+    /// `update` is the default no-op: the executor skips it.
+    fn has_update(&self) -> bool {
+        false
+    }
 }
 
 /// Registers `Sine`.

@@ -92,6 +92,10 @@ impl Block for Step {
             if switched { &self.after } else { &self.before },
         );
     }
+    /// `update` is the default no-op: the executor skips it.
+    fn has_update(&self) -> bool {
+        false
+    }
 }
 
 /// Registers `Step`.

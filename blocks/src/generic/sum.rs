@@ -70,6 +70,10 @@ impl Block for Sum {
             out.iter_mut().zip(u.get(i)).for_each(|(o, x)| *o += s * x);
         }
     }
+    /// `update` is the default no-op: the executor skips it.
+    fn has_update(&self) -> bool {
+        false
+    }
 }
 
 /// Registers `Sum`.

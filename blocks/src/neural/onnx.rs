@@ -708,6 +708,10 @@ impl Block for Onnx {
             out.fill(f64::NAN);
         }
     }
+    /// `update` is the default no-op: the executor skips it.
+    fn has_update(&self) -> bool {
+        false
+    }
 }
 
 /// Registers `Onnx`.

@@ -101,6 +101,10 @@ impl Block for CircleTrajectory {
         let (qe, _, _) = self.circle.eval(tick.t);
         y.set(Self::OUT_QD_EXACT, qe.as_slice());
     }
+    /// `update` is the default no-op: the executor skips it.
+    fn has_update(&self) -> bool {
+        false
+    }
 }
 
 /// Registers `CircleTrajectory`.

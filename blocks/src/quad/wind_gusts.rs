@@ -89,6 +89,10 @@ impl Block for WindGusts {
     fn reset(&mut self) {
         self.wind.reset();
     }
+    /// `update` is the default no-op: the executor skips it.
+    fn has_update(&self) -> bool {
+        false
+    }
 }
 
 /// Registers `WindGusts`.
