@@ -119,8 +119,19 @@ fn reproduce_quick_end_to_end() {
         assert_eq!(runs.len(), 2);
         let mean = runs.iter().sum::<f64>() / 2.0;
         assert!((num(r, "mae_m") - mean).abs() < 1e-12, "{:?}", r);
-        // And the peak of the averaged error is at most the mean of the runs' peaks' maximum.
-        assert!(num(r, "peak_m") > 0.0);
+        // The peak of the averaged error is at most the mean of the runs' peaks: at every tick the mean of the
+        // errors is at most the mean of their maxima.
+        let peaks: Vec<f64> = per_run
+            .iter()
+            .filter(|p| p["controller"] == r["controller"] && p["arch"] == r["arch"])
+            .map(|p| num(p, "peak_m"))
+            .collect();
+        let mean_peak = peaks.iter().sum::<f64>() / peaks.len() as f64;
+        assert!(
+            num(r, "peak_m") > 0.0 && num(r, "peak_m") <= mean_peak + 1e-12,
+            "peak {} of the averaged error, runs' peaks {peaks:?}",
+            num(r, "peak_m")
+        );
     }
 
     // Figures: valid PNG and SVG, each pair present.

@@ -309,7 +309,11 @@ fn bad_faults_are_clear_errors() {
     let msg = d.to_string();
     std::fs::remove_file(&bad).ok();
     assert!(msg.contains("Dropuot") || msg.contains("Dropout"), "{msg}");
-    assert!(format!("{:?}", d.line_col()).contains('3'), "line 3: {msg}");
+    assert_eq!(
+        d.line_col(),
+        Some((3, 14)),
+        "at `Dropuot`, line 3 column 14: {msg}"
+    );
 }
 
 #[test]

@@ -783,8 +783,9 @@ fn nasty_inputs_never_panic() {
 fn fuzz_regressions_never_panic() {
     let dir = root().join("tests/fixtures/fuzz-regressions");
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .map(|rd| rd.map(|e| e.expect("readable entry").path()).collect())
-        .unwrap_or_default();
+        .unwrap_or_else(|e| panic!("the regression folder {} is missing: {e}", dir.display()))
+        .map(|e| e.expect("readable entry").path())
+        .collect();
     files.retain(|p| p.is_file() && p.file_name().is_none_or(|n| n != "README.md"));
     files.sort();
     let mut failures = Vec::new();
@@ -814,8 +815,9 @@ fn fuzz_regressions_never_panic() {
 fn run_crashes_never_panic() {
     let dir = root().join("tests/fixtures/fuzz-regressions/run-crashes");
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
-        .map(|rd| rd.map(|e| e.expect("readable entry").path()).collect())
-        .unwrap_or_default();
+        .unwrap_or_else(|e| panic!("the regression folder {} is missing: {e}", dir.display()))
+        .map(|e| e.expect("readable entry").path())
+        .collect();
     files.retain(|p| p.extension().is_some_and(|e| e == "ron"));
     files.sort();
     assert!(!files.is_empty(), "no reproducer in {}", dir.display());
@@ -833,11 +835,75 @@ fn run_crashes_never_panic() {
             record: false,
             probes: vec![],
         };
-        if let Err(p) = no_panic(|| {
-            let _ = ctrlgraph::run::run(&opts);
-        }) {
-            failures.push(format!("[{}] {p}", f.display()));
+        // Each reproducer is a period outside the accepted range: the run must refuse it as `bad-period`, not
+        // panic and not run.
+        match no_panic(|| ctrlgraph::run::run(&opts)) {
+            Err(p) => failures.push(format!("[{}] panicked: {p}", f.display())),
+            Ok(Err(ctrlgraph::run::RunError::Load(d)))
+                if d.0.iter().any(|x| x.code.as_str() == "bad-period") => {}
+            Ok(Err(e)) => failures.push(format!(
+                "[{}] failed, but not with bad-period: {e}",
+                f.display()
+            )),
+            Ok(Ok(_)) => failures.push(format!(
+                "[{}] ran, but its period must be refused",
+                f.display()
+            )),
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// The extreme periods and `every` of the nasty inputs, and the diagrams in `hangs/` (which once never finished a
+/// tick), are refused at load with their own code, not merely "not a panic".
+#[test]
+fn extreme_periods_and_every_are_refused_with_their_codes() {
+    let rlqr = std::fs::read_to_string(root().join("graphs/standalone/rlqr.ron")).unwrap();
+    let named: Vec<(String, String)> = nasty_inputs();
+    let want = [
+        ("period NaN", "bad-period"),
+        ("period inf", "bad-period"),
+        ("period tiny", "bad-period"),
+        ("period huge", "bad-period"),
+        ("every huge", "bad-every"),
+    ];
+    let path = root().join("graphs/standalone/nasty.ron");
+    for (name, code) in want {
+        let text = &named
+            .iter()
+            .find(|(n, _)| n == name)
+            .unwrap_or_else(|| panic!("no nasty input `{name}`"))
+            .1;
+        let errs = ctrlgraph_core::flatten::load_str(&path, text, &Default::default())
+            .map(|_| vec![])
+            .unwrap_or_else(|d| d);
+        assert!(
+            errs.iter().any(|d| d.code.as_str() == code),
+            "[{name}] expected `{code}`, got {:?}",
+            errs.iter().map(|d| d.code.as_str()).collect::<Vec<_>>()
+        );
+    }
+    assert!(
+        rlqr.contains("\"err\": ErrorState()"),
+        "the `every huge` input edits rlqr.ron's `err` block"
+    );
+    let hangs = root().join("tests/fixtures/fuzz-regressions/hangs");
+    let files: Vec<PathBuf> = std::fs::read_dir(&hangs)
+        .unwrap_or_else(|e| panic!("the regression folder {} is missing: {e}", hangs.display()))
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "ron"))
+        .collect();
+    assert!(!files.is_empty(), "no diagram in {}", hangs.display());
+    for f in files {
+        let errs = ctrlgraph::load::load(&f, &[], 0)
+            .err()
+            .map(|d| d.0)
+            .unwrap_or_default();
+        assert!(
+            errs.iter().any(|d| d.code.as_str() == "bad-period"),
+            "{}: must be refused as bad-period, got {:?}",
+            f.display(),
+            errs.iter().map(|d| d.code.as_str()).collect::<Vec<_>>()
+        );
+    }
 }
