@@ -225,20 +225,45 @@ fn bench_prints_median_and_p99() {
     ]);
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("200 ticks × 3 runs"), "{out}");
-    // Three lines of numbers: tick and diagram (median ≤ p99), episode (min ≤ median), all positive.
-    let nums: Vec<f64> = out
-        .split_whitespace()
-        .filter_map(|w| w.trim_end_matches(',').parse().ok())
-        .filter(|v: &f64| v.fract() != 0.0)
-        .collect();
-    assert_eq!(nums.len(), 6, "{out}");
-    assert!(nums.iter().all(|&v| v > 0.0), "{out}");
-    assert!(nums[0] <= nums[1] && nums[2] <= nums[3], "{out}");
-    assert!(nums[5] <= nums[4], "episode min ≤ median: {out}");
-    assert!(
-        nums[2] <= nums[0],
-        "the diagram's part cannot exceed the whole tick: {out}"
+    for label in ["tick:    median ", "diagram: median ", "episode: median "] {
+        assert!(out.contains(label), "`{label}` in {out}");
+    }
+    // The numbers themselves, read from the JSON form of the same run (text would lose whole numbers such as 1.000).
+    let (code, js, err) = ctrlgraph(&[
+        "bench",
+        "graphs/standalone/pid.ron",
+        "--ticks",
+        "200",
+        "--repeats",
+        "3",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(js.trim()).expect("one JSON object");
+    let n = |a: &str, b: &str| {
+        v[a][b]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{a}.{b} in {js}"))
+    };
+    let (tick, tick99) = (n("tick_us", "median"), n("tick_us", "p99"));
+    let (diag, diag99) = (n("diagram_us", "median"), n("diagram_us", "p99"));
+    let (ep, ep_min) = (
+        n("episode_us_per_tick", "median"),
+        n("episode_us_per_tick", "min"),
     );
+    assert!(
+        [tick, tick99, diag, diag99, ep, ep_min]
+            .iter()
+            .all(|&x| x > 0.0),
+        "{js}"
+    );
+    assert!(tick <= tick99 && diag <= diag99, "median ≤ p99: {js}");
+    assert!(ep_min <= ep, "episode min ≤ median: {js}");
+    assert!(
+        diag <= tick,
+        "the diagram's part cannot exceed the whole tick: {js}"
+    );
+    assert_eq!(v["world"], true, "pid.ron flies the simulated Bebop: {js}");
     // The JSON form carries the same quantities, for scripts.
     let (code, out, err) = ctrlgraph(&[
         "bench",
