@@ -35,15 +35,61 @@ impl std::fmt::Display for NonFinite {
 /// What the executor loops over, worked out once when the plan is built.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Schedule {
-    /// Blocks whose `update` does something (`Block::has_update`), ascending index:
-    /// the update phase runs these only, in the order it always ran every block.
+    /// The output phase: one entry per block, in topological order, holding everything it reads per block (one
+    /// contiguous array instead of an index into five per-block vectors).
+    output: Vec<OutputStep>,
+    /// Blocks whose `update` does something (`Block::has_update`), ascending index: the update phase runs these
+    /// only, in the order it always ran every block.
     update: Vec<usize>,
+}
+
+/// One block of the output phase. Offsets and ranges are stored as `u32` to keep an entry at 48 bytes (the
+/// buffer holds at most `MAX_BUFFER` = 2²⁶ elements; `Schedule::new` checks every value fits).
+#[derive(Clone, Copy, Debug)]
+struct OutputStep {
+    /// The block's `every`.
+    every: u64,
+    /// Its period, `base_period × every` (the `Tick::dt` it sees).
+    dt: f64,
+    /// Index into `Plan::blocks`.
+    block: u32,
+    /// Its outputs region `[out_start, out_end)` in `Plan::buf`.
+    out_start: u32,
+    out_end: u32,
+    /// Its range `[in0, in1)` of `Plan::in_slots`.
+    in0: u32,
+    in1: u32,
+    /// Its range `[o0, o1)` of `Plan::out_rel`.
+    o0: u32,
+    o1: u32,
+}
+
+const _: () = assert!(std::mem::size_of::<OutputStep>() == 48);
+
+/// `x` as a `u32` for an [`OutputStep`] (plans are far below the limit; see `MAX_BUFFER`).
+fn small(x: usize) -> u32 {
+    u32::try_from(x).expect("plan offsets fit in u32")
 }
 
 impl Schedule {
     /// The schedule of a plan whose blocks, order and layout are final.
     pub(crate) fn new(p: &Plan) -> Schedule {
         Schedule {
+            output: p
+                .order
+                .iter()
+                .map(|&b| OutputStep {
+                    every: p.every[b],
+                    dt: p.base_period * p.every[b] as f64,
+                    block: small(b),
+                    out_start: small(p.out_region[b].0),
+                    out_end: small(p.out_region[b].1),
+                    in0: small(p.in_range[b].0),
+                    in1: small(p.in_range[b].1),
+                    o0: small(p.out_range[b].0),
+                    o1: small(p.out_range[b].1),
+                })
+                .collect(),
             update: (0..p.blocks.len())
                 .filter(|&b| p.blocks[b].has_update())
                 .collect(),
@@ -57,35 +103,41 @@ impl Plan {
     pub fn output_phase(&mut self) {
         let tick = self.tick;
         let t = tick as f64 * self.base_period;
-        for k in 0..self.order.len() {
-            let b = self.order[k];
-            let every = self.every[b];
+        // Borrow the fields apart: the loop reads the schedule and slot tables while blocks write the buffer.
+        let Plan {
+            schedule,
+            blocks,
+            buf,
+            in_slots,
+            out_rel,
+            zeros,
+            ..
+        } = self;
+        for s in &schedule.output {
             // Most blocks run every tick: skip the 64-bit division for them.
-            if every != 1 && tick % every != 0 {
+            if s.every != 1 && tick % s.every != 0 {
                 continue;
             }
-            let (s, e) = self.out_region[b];
-            let (head, rest) = self.buf.split_at_mut(s);
-            let (out, tail) = rest.split_at_mut(e - s);
-            let (i0, i1) = self.in_range[b];
-            let (o0, o1) = self.out_range[b];
+            let (start, end) = (s.out_start as usize, s.out_end as usize);
+            let (head, rest) = buf.split_at_mut(start);
+            let (out, tail) = rest.split_at_mut(end - start);
             let u = Inputs {
                 head,
                 tail,
-                tail_start: e,
-                slots: &self.in_slots[i0..i1],
-                zeros: &self.zeros,
+                tail_start: end,
+                slots: &in_slots[s.in0 as usize..s.in1 as usize],
+                zeros,
             };
             let mut y = Outputs {
                 buf: out,
-                slots: &self.out_rel[o0..o1],
+                slots: &out_rel[s.o0 as usize..s.o1 as usize],
             };
             let ti = Tick {
                 index: tick,
                 t,
-                dt: self.base_period * every as f64,
+                dt: s.dt,
             };
-            self.blocks[b].output(&ti, &u, &mut y);
+            blocks[s.block as usize].output(&ti, &u, &mut y);
         }
     }
 
