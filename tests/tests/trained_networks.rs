@@ -7,27 +7,27 @@
 use ctrlgraph::run::{run, RunOptions};
 use std::path::PathBuf;
 
-/// (diagram, MAE, peak) from docs/architectures.md.
-const PUBLISHED: &[(&str, f64, f64)] = &[
-    ("arch1/rlqr", 0.1131, 0.2015),
-    ("arch1/lqr", 0.0920, 0.1985),
-    ("arch1/pid", 0.0950, 0.1360),
-    ("arch1/fl", 0.1775, 0.3823),
-    ("arch2/rlqr_dnn", 0.0515, 0.1135),
-    ("arch2/lqr_dnn", 0.0463, 0.0682),
-    ("arch2/pid_dnn", 0.0896, 0.1548),
-    ("arch2/fl_dnn", 0.0825, 0.1960),
-    ("arch12/rlqr", 0.1103, 0.1920),
-    ("arch12/lqr", 0.0884, 0.1597),
-    ("arch12/pid", 0.0960, 0.1385),
-    ("arch12/fl", 0.1805, 0.3723),
+/// (diagram, MAE, peak, control share in %) from docs/architectures.md (no share for Architecture 1 alone).
+const PUBLISHED: &[(&str, f64, f64, Option<f64>)] = &[
+    ("arch1/rlqr", 0.1131, 0.2015, None),
+    ("arch1/lqr", 0.0920, 0.1985, None),
+    ("arch1/pid", 0.0950, 0.1360, None),
+    ("arch1/fl", 0.1775, 0.3823, None),
+    ("arch2/rlqr_dnn", 0.0515, 0.1135, Some(19.0)),
+    ("arch2/lqr_dnn", 0.0463, 0.0682, Some(24.0)),
+    ("arch2/pid_dnn", 0.0896, 0.1548, Some(10.0)),
+    ("arch2/fl_dnn", 0.0825, 0.1960, Some(3.0)),
+    ("arch12/rlqr", 0.1103, 0.1920, Some(26.0)),
+    ("arch12/lqr", 0.0884, 0.1597, Some(27.0)),
+    ("arch12/pid", 0.0960, 0.1385, Some(11.0)),
+    ("arch12/fl", 0.1805, 0.3723, Some(4.0)),
 ];
 
 #[test]
 fn trained_network_diagrams_give_the_published_numbers() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let mut wrong = vec![];
-    for (name, mae, peak) in PUBLISHED {
+    for (name, mae, peak, share) in PUBLISHED {
         let out = std::env::temp_dir().join(format!(
             "ctrlgraph-trained-{}-{}",
             name.replace('/', "-"),
