@@ -54,6 +54,15 @@ fn trained_network_diagrams_give_the_published_numbers() {
                 "{name}: MAE {m:.6} / peak {p:.6}, published {mae} / {peak}"
             ));
         }
+        // The share is printed as a whole percentage.
+        if let Some(share) = share {
+            let got = r.summary.metric("u_dist_share").map(|v| v * 100.0);
+            if got.is_none_or(|g| (g - share).abs() > 0.5 + 1e-9) {
+                wrong.push(format!(
+                    "{name}: control share {got:?} %, published {share} %"
+                ));
+            }
+        }
     }
     assert!(
         wrong.is_empty(),
