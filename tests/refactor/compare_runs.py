@@ -5,10 +5,11 @@
 
 Made for refactors that must not change behaviour: for each diagram in graphs/{standalone,arch1,arch2,arch12,
 examples,bench} (and a 3-seed run, a no-world run and a failing run) both binaries run with the same arguments;
-log.csv must be byte-identical, or, where it is not, identical value by value (the same f64 after parsing: a
-change of number format, said so in the report), and summary.json must agree on every key except timing.
+log.csv must be byte-identical, or, where it is not, identical value by value (the same f64 after parsing) with
+only the changes made on purpose, each said in the report (numbers outside [1e-4, 1e16) now carry an exponent;
+probes on a part's port are named as written), and summary.json must agree on every key except timing.
 Exit 0 when everything agrees."""
-import argparse, json, pathlib, subprocess, sys
+import argparse, json, pathlib, re, subprocess, sys
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 TIMING = {"wall_s", "tick_us"}
@@ -31,6 +32,12 @@ def run(binary, args, out):
 def read_csv(p):
     lines = p.read_text().splitlines()
     return lines[0], [[float(v) for v in l.split(",")] for l in lines[1:]]
+
+
+def renamed(header):
+    """The old log named a probe on a part's port after the part's pass-through block (`dobc/port:d_hat.d_hat[0]`);
+    it is now named as written (`dobc.d_hat[0]`): the one renaming made on purpose."""
+    return re.sub(r"([^,]+?)/port:([A-Za-z_0-9]+)\.\2\[", r"\1.\2[", header)
 
 
 def strip(summary):
@@ -59,12 +66,17 @@ def main():
                 continue
             ho, vo = read_csv(o / log)
             hn, vn = read_csv(n / log)
-            if ho != hn:
+            if ho != hn and renamed(ho) != hn:
                 notes.append(f"{log}: header differs:\n    {ho}\n    {hn}")
             elif vo != vn:
                 notes.append(f"{log}: values differ")
             else:
-                print(f"  note {name}/{log}: same values, number format changed (shortest round-trip with exponent)")
+                what = []
+                if ho != hn:
+                    what.append("probes on part ports named as written")
+                if (o / log).read_text().splitlines()[1:] != (n / log).read_text().splitlines()[1:]:
+                    what.append("number format (shortest round-trip with exponent)")
+                print(f"  note {name}/{log}: same values; changed on purpose: {', '.join(what)}")
         so, sn = [strip(json.loads((d / "summary.json").read_text())) for d in (o, n)]
         if so != sn:
             keys = sorted(k for k in set(so) | set(sn) if so.get(k) != sn.get(k))
