@@ -103,6 +103,9 @@ impl Block for IoBlock {
         self.spec.clone()
     }
     fn output(&mut self, _: &Tick, _: &Inputs, _: &mut Outputs) {}
+    fn has_update(&self) -> bool {
+        false
+    }
 }
 
 /// The boundary of an inlined subsystem: each exposed port passes straight through.
@@ -119,6 +122,9 @@ impl Block for Boundary {
         for i in 0..u.len() {
             y.set(i, u.get(i));
         }
+    }
+    fn has_update(&self) -> bool {
+        false
     }
 }
 
