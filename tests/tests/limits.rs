@@ -1,0 +1,87 @@
+//! Limits at both ends and the metrics' options, against hand computations: the base period's accepted range
+//! (1 µs to 1 h, inclusive), `TrackingError`'s ℓ1 and ℓ2 norms, and a `bad-metric`.
+
+use ctrlgraph::run::{run, RunError, RunOptions};
+
+fn write(name: &str, text: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("cg-limits-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join(name);
+    std::fs::write(&f, text).unwrap();
+    f
+}
+
+fn codes(file: &std::path::Path) -> Vec<String> {
+    match ctrlgraph::load::load(file, &[], 0) {
+        Ok(_) => vec![],
+        Err(d) => d.0.iter().map(|x| x.code.as_str().to_string()).collect(),
+    }
+}
+
+#[test]
+fn period_limits_are_inclusive_at_both_ends() {
+    for (p, ok) in [
+        ("1e-6", true),
+        ("3600.0", true),
+        ("9.99e-7", false),
+        ("3600.5", false),
+        ("0.0", false),
+        ("-0.01", false),
+    ] {
+        let f = write(
+            &format!("period_{p}.ron"),
+            &format!("Diagram(name: \"p\", period: {p}, blocks: {{ \"c\": Constant(value: 1.0) }}, wires: [])"),
+        );
+        let c = codes(&f);
+        if ok {
+            assert!(c.is_empty(), "period {p} must load: {c:?}");
+        } else {
+            assert_eq!(c, ["bad-period"], "period {p}");
+        }
+    }
+}
+
+fn tracking(norm: &str) -> Result<serde_json::Map<String, serde_json::Value>, RunError> {
+    let f = write(
+        &format!("track_{norm}.ron"),
+        &format!(
+            r#"Diagram(name: "track", period: 0.5,
+                blocks: {{ "a": Constant(value: [3.0, 4.0, 0.0]), "r": Constant(value: [0.0, 0.0, 0.0]) }},
+                wires: [], probes: ["a.y"],
+                metrics: [TrackingError(actual: "a.y", reference: "r.y", norm: "{norm}", peak_after: 0.0)])"#
+        ),
+    );
+    let out = f.with_extension("out");
+    let r = run(&RunOptions {
+        file: f,
+        runs: 1,
+        duration: Some(2.0),
+        out: Some(out.clone()),
+        record: false,
+        ..Default::default()
+    });
+    std::fs::remove_dir_all(&out).ok();
+    r.map(|r| r.summary.metrics)
+}
+
+#[test]
+fn tracking_error_norms_by_hand() {
+    // Error (3, 4, 0) at every tick: |3| + |4| + |0| = 7 in ℓ1, √(9 + 16) = 5 in ℓ2; mean and peak alike.
+    let l1 = tracking("l1").unwrap();
+    assert_eq!(l1["mae_m"], 7.0);
+    assert_eq!(l1["peak_m"], 7.0);
+    let l2 = tracking("l2").unwrap();
+    assert_eq!(l2["mae_m"], 5.0);
+    assert_eq!(l2["peak_m"], 5.0);
+    match tracking("l3") {
+        Err(RunError::Load(d)) => {
+            let text = d.render(false);
+            assert!(
+                d.0.iter().any(|x| x.code.as_str() == "bad-metric"),
+                "{text}"
+            );
+            assert!(text.contains("unknown norm `l3`"), "{text}");
+        }
+        other => panic!("norm l3 must be a bad-metric, got {other:?}"),
+    }
+}
