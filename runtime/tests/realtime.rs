@@ -462,3 +462,36 @@ fn soak_ten_minutes() {
         "RSS grew from {after_warmup} KiB at 1 min to {end} KiB"
     );
 }
+
+/// The lock-free pose slot under a concurrent writer: every value read is one the writer wrote whole (all four
+/// elements from the same write), and reads never go backwards. Bounded: 200 000 writes.
+#[test]
+fn latest_slot_never_tears_under_a_concurrent_writer() {
+    let slot = std::sync::Arc::new(Latest::<4>::new(std::time::Instant::now()));
+    let w = std::sync::Arc::clone(&slot);
+    let writer = std::thread::spawn(move || {
+        for k in 1..=200_000u64 {
+            let x = k as f64;
+            // A checksum in the value itself: elements k, 2k, 3k, −6k.
+            w.write([x, 2.0 * x, 3.0 * x, -6.0 * x]);
+        }
+    });
+    let (mut reads, mut last) = (0u64, 0.0f64);
+    while !writer.is_finished() || reads == 0 {
+        if let Some((v, _)) = slot.read() {
+            assert_eq!(v[1], 2.0 * v[0], "torn read {v:?}");
+            assert_eq!(v[2], 3.0 * v[0], "torn read {v:?}");
+            assert_eq!(v[3], -6.0 * v[0], "torn read {v:?}");
+            assert!(v[0] >= last, "went backwards: {} after {last}", v[0]);
+            last = v[0];
+            reads += 1;
+        }
+    }
+    writer.join().unwrap();
+    assert_eq!(
+        slot.read().unwrap().0[0],
+        200_000.0,
+        "the last write is what stays"
+    );
+    assert!(reads > 0);
+}
