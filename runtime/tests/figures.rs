@@ -546,3 +546,72 @@ fn a_stem_with_a_dot_keeps_it() {
     assert_eq!(svg, dir.stem("fig.10.svg"));
     assert!(png.exists() && svg.exists());
 }
+
+/// The points of every `<polyline>` of an SVG with at least `min` points, in pixels.
+fn polylines(svg: &str, min: usize) -> Vec<Vec<(f64, f64)>> {
+    svg.split("<polyline")
+        .skip(1)
+        .filter_map(|p| {
+            let pts = p.split("points=\"").nth(1)?.split('"').next()?;
+            let v: Vec<(f64, f64)> = pts
+                .split_whitespace()
+                .filter_map(|xy| {
+                    let (x, y) = xy.split_once(',')?;
+                    Some((x.parse().ok()?, y.parse().ok()?))
+                })
+                .collect();
+            (v.len() >= min).then_some(v)
+        })
+        .collect()
+}
+
+/// Data is drawn where it must be: two straight lines y = x and y = 10 − x over x ∈ [0, 10] come out as two
+/// polylines of 11 points each, on straight lines in pixels, one rising and one falling (SVG y grows downwards),
+/// crossing at the same pixel column (x = 5), over the same horizontal span.
+#[test]
+fn lines_are_drawn_at_their_data_coordinates() {
+    let out = OutDir::new("coordinates");
+    let up = Series {
+        label: "up".into(),
+        points: (0..=10).map(|i| (i as f64, i as f64)).collect(),
+    };
+    let down = Series {
+        label: "down".into(),
+        points: (0..=10).map(|i| (i as f64, 10.0 - i as f64)).collect(),
+    };
+    let [_, svg] = figures::lines(&out.stem("xy"), "two lines", "x", "y", &[up, down]).unwrap();
+    let text = std::fs::read_to_string(svg).unwrap();
+    let lines = polylines(&text, 11);
+    assert_eq!(lines.len(), 2, "two data polylines: {lines:?}");
+    for (k, l) in lines.iter().enumerate() {
+        assert_eq!(l.len(), 11, "series {k}: one vertex per point");
+        let (x0, y0) = l[0];
+        let (x1, y1) = l[10];
+        assert!(x1 > x0 + 100.0, "series {k} spans the plot: {l:?}");
+        let slope = (y1 - y0) / (x1 - x0);
+        for &(x, y) in l {
+            let expect = y0 + slope * (x - x0);
+            assert!(
+                (y - expect).abs() < 1.5,
+                "series {k} not straight at ({x}, {y}): {l:?}"
+            );
+        }
+        // Equal spacing in x: the data's x are equally spaced.
+        for w in l.windows(2) {
+            assert!(((w[1].0 - w[0].0) - (x1 - x0) / 10.0).abs() < 1.5, "{l:?}");
+        }
+    }
+    let (a, b) = (&lines[0], &lines[1]);
+    assert!(a[10].1 < a[0].1, "y = x rises (pixel y falls): {a:?}");
+    assert!(b[10].1 > b[0].1, "y = 10 − x falls: {b:?}");
+    assert!(
+        (a[0].0 - b[0].0).abs() < 1.5 && (a[10].0 - b[10].0).abs() < 1.5,
+        "same x span"
+    );
+    // They cross at x = 5 (vertex 5 of both): same pixel there, and the ends mirror each other.
+    assert!(
+        (a[5].0 - b[5].0).abs() < 1.5 && (a[5].1 - b[5].1).abs() < 1.5,
+        "{a:?} {b:?}"
+    );
+    assert!((a[0].1 - b[10].1).abs() < 1.5 && (a[10].1 - b[0].1).abs() < 1.5);
+}
