@@ -59,10 +59,10 @@ impl Diagnostic {
         };
         let handler = miette::GraphicalReportHandler::new_themed(theme).with_context_lines(1);
         let mut out = String::new();
-        let named = self
-            .at
-            .as_ref()
-            .map(|(f, _)| miette::NamedSource::new(f.path.display().to_string(), f.text.clone()));
+        let named = self.at.as_ref().and_then(|(f, span)| {
+            snippet_text(&f.text, span.offset)
+                .map(|t| miette::NamedSource::new(f.path.display().to_string(), t))
+        });
         if handler
             .render_report(&mut out, &Miette(self, named))
             .is_err()
@@ -85,6 +85,39 @@ impl fmt::Display for Diagnostic {
         }
         Ok(())
     }
+}
+
+/// Longest line shown in a snippet (bytes): a longer one (minified or generated text, or a file that is not a
+/// diagram) is not drawn, the message keeps `file:line:col`. Also keeps the renderer's column padding in range.
+const MAX_SNIPPET_LINE: usize = 1000;
+
+/// The file's text as a snippet may show it, or `None` when the error's line is too long to draw. Control
+/// characters other than tab and newline become `?` (one byte for one byte, so spans stay valid): a file cannot
+/// send escape sequences to the user's terminal through an error message.
+fn snippet_text(text: &std::sync::Arc<str>, offset: usize) -> Option<std::sync::Arc<str>> {
+    let mut offset = offset.min(text.len());
+    while !text.is_char_boundary(offset) {
+        offset -= 1;
+    }
+    let start = text[..offset].rfind('\n').map_or(0, |i| i + 1);
+    let end = text[offset..].find('\n').map_or(text.len(), |i| offset + i);
+    if end - start > MAX_SNIPPET_LINE {
+        return None;
+    }
+    let odd = |c: char| c.is_control() && !matches!(c, '\n' | '\t' | '\r');
+    if !text.chars().any(odd) {
+        return Some(text.clone());
+    }
+    let mut clean = String::with_capacity(text.len());
+    for c in text.chars() {
+        if odd(c) {
+            // As many `?` as the character had bytes (C0 controls 1, C1 controls 2), so spans stay valid.
+            clean.extend(std::iter::repeat_n('?', c.len_utf8()));
+        } else {
+            clean.push(c);
+        }
+    }
+    Some(clean.into())
 }
 
 struct Miette<'a>(
@@ -121,6 +154,8 @@ impl miette::Diagnostic for Miette<'_> {
         self.1.as_ref().map(|n| n as &dyn miette::SourceCode)
     }
     fn labels(&self) -> Option<Box<dyn Iterator<Item = miette::LabeledSpan> + '_>> {
+        // No snippet (see `snippet_text`), no label: the location stays in the message.
+        self.1.as_ref()?;
         let (_, s) = self.0.at.as_ref()?;
         Some(Box::new(std::iter::once(miette::LabeledSpan::new(
             Some("here".into()),
@@ -175,5 +210,40 @@ impl SourceFileExt for SourceFile {
         Diagnostic::new(Code::Syntax, format!("{}", e.code))
             .hint(hint.to_string())
             .at(self, Some(Span { offset, len: 1 }))
+    }
+}
+
+#[cfg(test)]
+mod snippet_tests {
+    use super::*;
+    use crate::source::{SourceFile, Span};
+
+    fn render_of(text: &str, offset: usize) -> String {
+        let f = SourceFile::new("t.ron", text);
+        Diagnostic::new(crate::Code::UnknownKind, "unknown block kind `Gian`")
+            .at(&f, Some(Span { offset, len: 4 }))
+            .render(false)
+    }
+
+    #[test]
+    fn control_characters_never_reach_the_terminal() {
+        let text = "Diagram(name: \"x\") // \u{1b}]0;pwned\u{7} \u{9b}2J";
+        let r = render_of(text, 1);
+        assert!(!r.chars().any(|c| c.is_control() && c != '\n'), "{r:?}");
+        assert!(r.contains("?]0;pwned? ??2J"), "{r}");
+        assert!(r.contains("t.ron:1:2"), "{r}");
+    }
+
+    #[test]
+    fn an_error_far_along_one_line_renders_without_a_snippet() {
+        let text = format!("Diagram({}Gian)", " ".repeat(70_000));
+        let r = render_of(&text, 70_008);
+        assert!(r.contains("unknown block kind `Gian`"), "{r}");
+        assert!(r.contains("t.ron:1:70009"), "{r}");
+        assert!(
+            r.len() < 2_000,
+            "no 70 000-column snippet: {} bytes",
+            r.len()
+        );
     }
 }
