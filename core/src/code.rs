@@ -90,6 +90,8 @@ codes! {
     SubsystemFile = "subsystem-file", tested: "`subsystem_missing_file.ron`";
     /// part includes itself
     SubsystemCycle = "subsystem-cycle", tested: "`subsystem_cycle.ron`";
+    /// parts nested deeper than 64 levels
+    SubsystemDepth = "subsystem-depth", tested: "`tests/tests/limits.rs` (a chain of 100 parts)";
     /// part with another base period
     PeriodMismatch = "period-mismatch", tested: "`subsystem_period_mismatch.ron`";
     /// `every` not a positive integer

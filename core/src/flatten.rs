@@ -364,6 +364,9 @@ pub fn load_str(path: &Path, text: &str, overrides: &Overrides) -> Result<Flat, 
     }
 }
 
+/// Deepest nesting of parts accepted (the flattener recurses once per level; thousands would overflow the stack).
+pub const MAX_PART_DEPTH: usize = 64;
+
 fn canonical(p: &Path) -> PathBuf {
     std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf())
 }
@@ -861,6 +864,20 @@ fn inline_subsystem(
     let path = dir.join(&rel);
     let canon = canonical(&path);
     let file_span = d.locations.string_in_block(local_id, &rel).or(span);
+    if cx.stack.len() > MAX_PART_DEPTH {
+        cx.diags.push(
+            Diagnostic::new(
+                Code::SubsystemDepth,
+                format!(
+                    "subsystem `{local_id}` is nested {} parts deep, more than the limit of {MAX_PART_DEPTH}",
+                    cx.stack.len()
+                ),
+            )
+            .hint("flatten the chain of parts: a part may use parts, up to 64 levels")
+            .at(&d.source, file_span),
+        );
+        return;
+    }
     if cx.stack.contains(&canon) {
         let chain: Vec<String> = cx
             .stack

@@ -85,3 +85,33 @@ fn tracking_error_norms_by_hand() {
         other => panic!("norm l3 must be a bad-metric, got {other:?}"),
     }
 }
+
+/// A chain of 100 parts, each using the next: refused with the depth limit (it overflowed the stack at 3000).
+#[test]
+fn a_deep_chain_of_parts_is_refused_not_a_crash() {
+    let dir = std::env::temp_dir().join(format!("cg-deep-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let n = 100;
+    for k in 0..n {
+        let inner = if k + 1 < n {
+            format!("\"next\": Subsystem(file: \"part{}.ron\"),", k + 1)
+        } else {
+            String::new()
+        };
+        std::fs::write(
+            dir.join(format!("part{k}.ron")),
+            format!("Diagram(name: \"p{k}\", period: 0.01, blocks: {{ {inner} \"c\": Constant(value: 1.0) }}, wires: [])"),
+        )
+        .unwrap();
+    }
+    let Err(d) = ctrlgraph::load::load(&dir.join("part0.ron"), &[], 0) else {
+        panic!("a chain of {n} parts must be refused");
+    };
+    let text = d.render(false);
+    assert!(
+        d.0.iter().any(|x| x.code.as_str() == "subsystem-depth"),
+        "{text}"
+    );
+    assert!(text.contains("more than the limit of 64"), "{text}");
+    std::fs::remove_dir_all(&dir).ok();
+}
