@@ -561,3 +561,52 @@ fn a_simulated_flights_log_replays_from_its_first_flying_tick() {
     assert!(rms < 0.01, "{out}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn replay_names_only_the_columns_a_log_lacks() {
+    let dir = scratch("replay-missing");
+    let rec = dir.join("rec");
+    let (c, _, err) = ctrlgraph(&[
+        "run",
+        "graphs/standalone/rlqr.ron",
+        "--duration",
+        "0.5",
+        "--out",
+        rec.to_str().unwrap(),
+    ]);
+    assert_eq!(c, 0, "{err}");
+    // Drop one column of the pose from the log.
+    let log = std::fs::read_to_string(rec.join("log.csv")).unwrap();
+    let header: Vec<&str> = log.lines().next().unwrap().split(',').collect();
+    let gone = header
+        .iter()
+        .position(|h| *h == "drone.pose[2]")
+        .expect("the log has the pose");
+    let cut: String = log
+        .lines()
+        .map(|l| {
+            let mut f: Vec<&str> = l.split(',').collect();
+            f.remove(gone);
+            f.join(",") + "\n"
+        })
+        .collect();
+    std::fs::write(rec.join("log.csv"), cut).unwrap();
+    let (c, _, err) = ctrlgraph(&[
+        "run",
+        "graphs/standalone/rlqr.ron",
+        "--io",
+        &format!("replay:{}", rec.display()),
+        "--out",
+        dir.join("out").to_str().unwrap(),
+    ]);
+    assert_eq!(c, 1);
+    assert!(
+        err.contains("has no columns drone.pose[2] for `drone.pose`"),
+        "{err}"
+    );
+    assert!(
+        !err.contains("drone.pose[0]"),
+        "a present column is not named: {err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

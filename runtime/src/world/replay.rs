@@ -127,10 +127,19 @@ impl LogFeed {
                             ));
                             feeds.push((*slot, Source::Differenced(p)));
                         }
-                        None => return Err(missing(log_path, &io.block, port, &names)),
+                        None => {
+                            let absent: Vec<String> =
+                                names.iter().filter(|n| col(n).is_none()).cloned().collect();
+                            return Err(missing(log_path, &io.block, port, &absent));
+                        }
                     }
                 }
-                None => return Err(missing(log_path, &io.block, port, &names)),
+                None => {
+                    // Name only the columns that are really absent.
+                    let absent: Vec<String> =
+                        names.iter().filter(|n| col(n).is_none()).cloned().collect();
+                    return Err(missing(log_path, &io.block, port, &absent));
+                }
             }
         }
         let period = plan.period();
