@@ -17,7 +17,15 @@ pub fn read_bounded(path: &Path, max: u64) -> io::Result<Vec<u8>> {
             "not a regular file (a directory, device or pipe)",
         ));
     }
-    let mut bytes = Vec::with_capacity(meta.len().min(max) as usize);
+    // A file already larger than the limit is refused before a byte is read (a sparse 1 GB file would otherwise
+    // be read whole).
+    if meta.len() > max {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidData,
+            format!("{} bytes, larger than the limit of {max} bytes", meta.len()),
+        ));
+    }
+    let mut bytes = Vec::with_capacity(meta.len() as usize);
     // `take` guards against a file that grows while it is read.
     std::fs::File::open(path)?
         .take(max + 1)
@@ -61,5 +69,23 @@ mod tests {
         assert!(e.to_string().contains("limit of 99 bytes"), "{e}");
         assert!(read_bounded(&dir, 100).is_err());
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
+
+#[cfg(test)]
+mod size_tests {
+    #[test]
+    fn an_oversized_file_is_refused_by_its_size() {
+        let p = std::env::temp_dir().join(format!("cg-big-{}", std::process::id()));
+        let f = std::fs::File::create(&p).unwrap();
+        // Sparse: 2 GiB long, nothing written. The message names the size: only the check before reading says it.
+        f.set_len(2 << 30).unwrap();
+        let e = super::read_bounded(&p, 1 << 30).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("2147483648 bytes, larger than the limit of 1073741824 bytes"),
+            "{e}"
+        );
+        std::fs::remove_file(&p).ok();
     }
 }
