@@ -241,7 +241,11 @@ fn flies_rlqr_like_the_simulated_adapter() {
     );
     assert!(on_time >= 99.0, "{on_time} % of ticks on time");
     assert_eq!(events(&log, "takeoff").len(), 1);
-    assert!(!events(&log, "land").is_empty());
+    assert_eq!(
+        events(&log, "land").len(),
+        3,
+        "each of the three land requests reaches the vehicle"
+    );
     assert!(
         events(&log, "cmd").len() >= 1990,
         "{} commands received",

@@ -161,7 +161,8 @@ impl RosLink {
             .map_err(|e| format!("{}: {e}", advertise(&cfg.cmd_topic)))?;
         let takeoff = rosrust::publish(&cfg.takeoff_topic, 2)
             .map_err(|e| format!("{}: {e}", advertise(&cfg.takeoff_topic)))?;
-        let land = rosrust::publish(&cfg.land_topic, 2)
+        // Room for the three land requests sent back to back (a queue of 2 dropped the third).
+        let land = rosrust::publish(&cfg.land_topic, 8)
             .map_err(|e| format!("{}: {e}", advertise(&cfg.land_topic)))?;
         // A message published before the driver has connected is lost: give it a moment.
         let wait = Instant::now();
