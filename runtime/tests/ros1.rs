@@ -15,7 +15,8 @@ use std::collections::HashMap;
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
-use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 static SERIAL: Mutex<()> = Mutex::new(());
@@ -364,13 +365,15 @@ fn sigint_zeroes_lands_and_keeps_the_log() {
     }
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let r = rig("sigint", &[]);
-    let child = ctrlgraph(&r, "graphs/standalone/rlqr.ron", 30.0)
+    let mut child = ctrlgraph(&r, "graphs/standalone/rlqr.ron", 30.0)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_secs(5));
     signal(&child, "-INT");
+    // Issue 13: in flight, SIGINT ends the process within 2 s (land_s 0.5 s here, at most 1 s after a signal).
+    wait_exit(&mut child, Duration::from_secs(2), "SIGINT in flight");
     let o = child.wait_with_output().unwrap();
     let out = r.dir.join("out");
     let log = finish(r);
@@ -432,5 +435,254 @@ fn unreachable_master_is_a_clear_error_within_seconds() {
     assert!(
         err.contains("unreachable") && err.contains(&port.to_string()) && err.contains("roscore"),
         "{err}"
+    );
+}
+
+/// A `rosmaster` on a free port, answering; its URI.
+fn master_only(name: &str) -> (Proc, String) {
+    let port = free_port();
+    let uri = format!("http://127.0.0.1:{port}");
+    let mut m = Command::new("rosmaster");
+    m.args(["--core", "-p", &port.to_string()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null());
+    ros_env(&mut m, &uri);
+    let master = Proc(
+        m.spawn()
+            .expect("rosmaster (apt-get install python3-rosmaster)"),
+    );
+    let t0 = Instant::now();
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "{name}: rosmaster did not start"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    (master, uri)
+}
+
+fn ctrlgraph_bare(uri: &str) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_ctrlgraph"));
+    c.current_dir(root())
+        .args([
+            "run",
+            "graphs/standalone/rlqr.ron",
+            "--io",
+            "ros1",
+            "--master",
+            uri,
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    ros_env(&mut c, uri);
+    c
+}
+
+/// Waits for `child` at most `limit`; how long it took, or a failure naming `what`.
+fn wait_exit(child: &mut Child, limit: Duration, what: &str) -> Duration {
+    let t0 = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if t0.elapsed() > limit {
+            let _ = child.kill();
+            panic!("ctrlgraph still running {limit:?} after {what}");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    t0.elapsed()
+}
+
+/// Issue 13: a master that accepts TCP but never answers (`kill -STOP`) hung the process. Now the start-up check
+/// (`getPid`, 2 s to answer) gives a clear error naming the master and what to do.
+#[test]
+fn stopped_master_at_start_is_a_clear_error_within_the_timeout() {
+    if !enabled() {
+        return;
+    }
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let (master, uri) = master_only("stopped-start");
+    signal(&master.0, "-STOP");
+    let t0 = Instant::now();
+    let o = ctrlgraph_bare(&uri).output().unwrap();
+    let took = t0.elapsed();
+    drop(master);
+    assert_eq!(o.status.code(), Some(1), "{}", show(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains(&format!("the ROS master at {uri} did not answer"))
+            && err.contains("kill -CONT"),
+        "{err}"
+    );
+    // The check gives up after 2 s; the margin is for a paused or loaded VM (start-up and loading the diagram).
+    assert!(took < Duration::from_secs(8), "took {took:?}");
+}
+
+/// A stand-in master on a free port that accepts every connection and answers nothing, or (`get_pid`) only `getPid`,
+/// as rosmaster does: a stopped master, or one that answers the start-up check and then blocks rosrust's
+/// registration (which has no timeout of its own). Returns its URI and the number of calls it holds unanswered.
+/// Needs no ROS.
+fn fake_master(get_pid: bool) -> (String, Arc<AtomicUsize>) {
+    use std::io::{Read, Write};
+    let l = TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = l.local_addr().unwrap().port();
+    let held = Arc::new(AtomicUsize::new(0));
+    let h = held.clone();
+    std::thread::spawn(move || {
+        let mut keep = vec![];
+        for s in l.incoming() {
+            let Ok(mut s) = s else { continue };
+            let mut req = vec![];
+            let mut buf = [0u8; 4096];
+            // The headers and the body (Content-Length).
+            let complete = |r: &[u8]| {
+                let t = String::from_utf8_lossy(r);
+                let Some(end) = t.find("\r\n\r\n") else {
+                    return false;
+                };
+                let len = t[..end]
+                    .lines()
+                    .find_map(|l| {
+                        l.to_ascii_lowercase()
+                            .strip_prefix("content-length:")
+                            .map(|v| v.trim().parse().unwrap_or(0))
+                    })
+                    .unwrap_or(0usize);
+                r.len() >= end + 4 + len
+            };
+            s.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+            while !complete(&req) {
+                match s.read(&mut buf) {
+                    Ok(0) | Err(_) => break,
+                    Ok(n) => req.extend_from_slice(&buf[..n]),
+                }
+            }
+            if get_pid && String::from_utf8_lossy(&req).contains("<methodName>getPid</methodName>")
+            {
+                let body = "<?xml version='1.0'?>\n<methodResponse>\n<params>\n<param>\n<value><array><data>\n\
+                            <value><int>1</int></value>\n<value><string></string></value>\n\
+                            <value><int>4242</int></value>\n</data></array></value>\n</param>\n</params>\n\
+                            </methodResponse>\n";
+                let _ = write!(
+                    s,
+                    "HTTP/1.0 200 OK\r\nContent-Type: text/xml\r\nContent-Length: {}\r\n\r\n{body}",
+                    body.len()
+                );
+            } else {
+                keep.push(s);
+                h.fetch_add(1, Ordering::SeqCst);
+            }
+        }
+    });
+    (format!("http://127.0.0.1:{port}"), held)
+}
+
+/// Waits until the fake master holds a call: ctrlgraph is then blocked on it, with its signal handlers installed.
+fn wait_held(held: &AtomicUsize, what: &str) {
+    let t0 = Instant::now();
+    while held.load(Ordering::SeqCst) == 0 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "ctrlgraph never called the master ({what})"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// SIGINT while the start-up check waits on a master that does not answer: exit 130 within 2 s of the signal,
+/// nothing sent. No ROS needed, so not gated.
+#[test]
+fn sigint_while_connecting_exits_within_2_s() {
+    let (uri, held) = fake_master(false);
+    let mut child = ctrlgraph_bare(&uri).spawn().unwrap();
+    wait_held(&held, "start-up check");
+    signal(&child, "-INT");
+    let took = wait_exit(
+        &mut child,
+        Duration::from_secs(2),
+        "SIGINT while connecting",
+    );
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}\n(after {took:?})", show(&o));
+    assert!(show(&o).contains("nothing was sent"), "{}", show(&o));
+}
+
+/// A master that answers the start-up check but then never completes rosrust's registration: a clear error naming
+/// it once the registration's 5 s are up (rosrust's calls have no timeout; they run on a helper thread). No ROS
+/// needed, so not gated.
+#[test]
+fn registration_that_never_completes_is_a_clear_error() {
+    let (uri, _) = fake_master(true);
+    let t0 = Instant::now();
+    let o = ctrlgraph_bare(&uri).output().unwrap();
+    let took = t0.elapsed();
+    assert_eq!(o.status.code(), Some(1), "{}", show(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains(&format!("the ROS master at {uri} answered, then did not complete the node's registration within 5 s"))
+            && err.contains("hint:"),
+        "{err}"
+    );
+    // 5 s of registration; the margin is for a loaded VM (loading the diagram, starting the process).
+    assert!(
+        took >= Duration::from_secs(5) && took < Duration::from_secs(12),
+        "took {took:?}"
+    );
+}
+
+/// SIGINT during the registration (blocked on the half-dead master): exit 130 within 2 s of the signal.
+#[test]
+fn sigint_during_registration_exits_within_2_s() {
+    let (uri, held) = fake_master(true);
+    let mut child = ctrlgraph_bare(&uri).spawn().unwrap();
+    wait_held(&held, "registration");
+    signal(&child, "-INT");
+    let took = wait_exit(
+        &mut child,
+        Duration::from_secs(2),
+        "SIGINT during the registration",
+    );
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}\n(after {took:?})", show(&o));
+}
+
+/// Issue 13: a master stopped mid-flight (accepts TCP, never answers) went unnoticed, as the watchdog only
+/// connected. Now its `getPid` must come back within 1 s: failsafe naming the master, in stderr and summary.json,
+/// then a clean exit (unregistering from the stopped master is given up after 0.5 s).
+#[test]
+fn master_stopped_mid_flight_is_a_failsafe_naming_it() {
+    if !enabled() {
+        return;
+    }
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let mut r = rig("master-stop", &[]);
+    let mut child = ctrlgraph(&r, "graphs/standalone/lqr.ron", 30.0)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(5));
+    signal(&r.master.as_ref().unwrap().0, "-STOP");
+    // Detection within 1.2 s, hold 0.5 s, land 0.5 s, teardown ≤ 0.5 s: under 3 s; the margin is for a paused VM.
+    let took = wait_exit(
+        &mut child,
+        Duration::from_secs(15),
+        "the master was stopped",
+    );
+    let o = child.wait_with_output().unwrap();
+    let out = r.dir.join("out");
+    drop(r.master.take());
+    let _ = finish(r);
+    assert_eq!(o.status.code(), Some(3), "{}\n(after {took:?})", show(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("stopped answering") && err.contains("getPid"),
+        "{err}"
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let why = s["failsafe"].as_str().unwrap_or_default();
+    assert!(
+        why.contains("vehicle link lost") && why.contains("stopped answering"),
+        "{why}"
     );
 }

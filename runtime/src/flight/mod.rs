@@ -25,6 +25,8 @@ pub enum Ending {
     },
     /// SIGINT/SIGTERM: zero command sent, landing requested.
     Interrupted,
+    /// SIGINT/SIGTERM before the flight started (while connecting): nothing was sent, there is no log.
+    InterruptedBeforeFlight,
 }
 
 /// The outcome of a flight (ROS 1 or simulated): the result line, how it ended, and from that the exit code and
@@ -66,12 +68,22 @@ impl FlightOutcome {
         }
     }
 
+    /// A flight stopped by a signal before it started; `line` says where.
+    pub fn interrupted_before_flight(line: String) -> FlightOutcome {
+        FlightOutcome {
+            ending: Ending::InterruptedBeforeFlight,
+            line,
+            hold_s: 0.0,
+            log: PathBuf::new(),
+        }
+    }
+
     /// The process exit status: 0 completed, 3 failsafe, 130 interrupted (128 + SIGINT, as a shell reports it).
     pub fn exit_code(&self) -> u8 {
         match self.ending {
             Ending::Completed => 0,
             Ending::Failsafe { .. } => 3,
-            Ending::Interrupted => 130,
+            Ending::Interrupted | Ending::InterruptedBeforeFlight => 130,
         }
     }
 
@@ -82,6 +94,9 @@ impl FlightOutcome {
             Ending::Interrupted => {
                 Some("interrupted: zero command sent, landing requested, log complete".into())
             }
+            Ending::InterruptedBeforeFlight => Some(
+                "interrupted before the flight started: nothing was sent, no log written".into(),
+            ),
             Ending::Failsafe { reason, at_s } => {
                 let at = at_s.map(|t| format!("at {t:.2} s: ")).unwrap_or_default();
                 Some(format!(

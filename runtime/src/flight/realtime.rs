@@ -8,7 +8,7 @@
 //!        speed > max_speed_mps or distance from takeoff > max_distance_m (divergence), link (master) lost
 //!                                                    ▼
 //!                                     Failsafe: ν = 0 for hold_s ──▶ Landing ──▶ Done (exit ≠ 0)
-//! SIGINT / SIGTERM (any state): ν = 0, land at once, flush the log ──▶ Done (exit ≠ 0)
+//! SIGINT / SIGTERM (any state): ν = 0, land at once, ν = 0 for min(land_s, 1 s), flush the log ──▶ Done (exit ≠ 0)
 //! ```
 //!
 //! The link's receive side (pose) is written by another thread into a [`Latest`] seqlock, so a tick reads it
@@ -136,6 +136,10 @@ impl<const N: usize> Latest<N> {
         }
     }
 }
+
+/// After SIGINT/SIGTERM the zero command is sent for at most this long after the land request (or `land_s`, if
+/// shorter) before the process exits: whoever pressed Ctrl-C wants it to end within 2 s, whatever `land_s` says.
+pub const INTERRUPTED_LAND_MAX_S: f64 = 1.0;
 
 /// What a vehicle link offers the real-time loop.
 pub trait Link {
@@ -592,7 +596,12 @@ pub fn fly_with_clock(
             }
             State::Landing => {
                 link.send_cmd(zero);
-                finished = (t0 - state_since).as_secs_f64() >= safety.land_s;
+                let land_s = if interrupted {
+                    safety.land_s.min(INTERRUPTED_LAND_MAX_S)
+                } else {
+                    safety.land_s
+                };
+                finished = (t0 - state_since).as_secs_f64() >= land_s;
             }
         }
         let own = [

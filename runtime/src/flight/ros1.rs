@@ -13,7 +13,7 @@ use serde::Deserialize;
 use std::net::{TcpStream, ToSocketAddrs};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 use std::time::{Duration, Instant};
 
 mod msg {
@@ -86,47 +86,232 @@ fn master_addr(uri: &str) -> Result<String, String> {
     Ok(hp.to_string())
 }
 
-/// Can a TCP connection to the master be opened within `timeout`?
-fn reachable(addr: &str, timeout: Duration) -> Result<(), String> {
+/// How long the master has to answer one `getPid` call, at start-up and in the watchdog (s). rosmaster answers in
+/// well under a millisecond; a second leaves room for a loaded machine without flying blind for long.
+const MASTER_ANSWER: Duration = Duration::from_secs(1);
+/// How often the watchdog asks the master (between the end of one answer and the next call).
+const WATCH_EVERY: Duration = Duration::from_millis(200);
+/// How long the node's registration may take: rosrust's own XML-RPC calls (`/use_sim_time`, registering the
+/// subscriber and the publishers) have no timeout, so they run on a helper thread that is abandoned after this.
+const REGISTER_TIMEOUT: Duration = Duration::from_secs(5);
+/// How long the end of a flight waits for rosrust to unregister from the master (also without a timeout).
+const TEARDOWN_TIMEOUT: Duration = Duration::from_millis(500);
+/// How often a wait on a helper thread looks at the stop flag.
+const STOP_POLL: Duration = Duration::from_millis(20);
+
+/// Why a call to the master failed.
+#[derive(Debug, PartialEq)]
+enum MasterError {
+    /// No TCP connection (nothing listens, or the host is not reachable).
+    Unreachable(String),
+    /// Connected, but no complete answer within the timeout (a stopped or hung master).
+    NoAnswer(String),
+    /// Answered, but not with a ROS master's `getPid` result.
+    BadAnswer(String),
+}
+
+impl std::fmt::Display for MasterError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            MasterError::Unreachable(e) => write!(f, "unreachable ({e})"),
+            MasterError::NoAnswer(e) => write!(f, "did not answer ({e})"),
+            MasterError::BadAnswer(e) => write!(f, "answered, but not as a ROS master ({e})"),
+        }
+    }
+}
+
+/// The master's `getPid`, as a hand-written XML-RPC POST over a plain TCP stream whose connect, write and read are
+/// all bounded by `timeout` together (rosrust's client, hyper 0.10, has none). `Ok(pid)` when the master answers.
+fn master_pid(addr: &str, timeout: Duration) -> Result<i64, MasterError> {
+    use std::io::{Read, Write};
+    let deadline = Instant::now() + timeout;
+    let left = || {
+        deadline
+            .checked_duration_since(Instant::now())
+            .filter(|d| !d.is_zero())
+    };
     let sa = addr
         .to_socket_addrs()
-        .map_err(|e| format!("cannot resolve {addr}: {e}"))?
+        .map_err(|e| MasterError::Unreachable(format!("cannot resolve {addr}: {e}")))?
         .next()
-        .ok_or_else(|| format!("cannot resolve {addr}"))?;
-    TcpStream::connect_timeout(&sa, timeout)
-        .map(|_| ())
-        .map_err(|e| e.to_string())
+        .ok_or_else(|| MasterError::Unreachable(format!("cannot resolve {addr}")))?;
+    let mut s = TcpStream::connect_timeout(&sa, timeout).map_err(|e| {
+        if e.kind() == std::io::ErrorKind::TimedOut {
+            MasterError::NoAnswer(format!(
+                "no TCP connection within {} ms",
+                timeout.as_millis()
+            ))
+        } else {
+            MasterError::Unreachable(e.to_string())
+        }
+    })?;
+    let late = || {
+        MasterError::NoAnswer(format!(
+            "no answer to getPid within {} ms",
+            timeout.as_millis()
+        ))
+    };
+    let body =
+        "<?xml version=\"1.0\"?><methodCall><methodName>getPid</methodName><params><param><value>\
+                <string>/ctrlgraph_watchdog</string></value></param></params></methodCall>";
+    let req = format!(
+        "POST /RPC2 HTTP/1.0\r\nHost: {addr}\r\nContent-Type: text/xml\r\nContent-Length: {}\r\n\r\n{body}",
+        body.len()
+    );
+    s.set_write_timeout(Some(left().ok_or_else(late)?))
+        .and_then(|_| s.write_all(req.as_bytes()))
+        .map_err(|_| late())?;
+    // HTTP/1.0: the server closes the connection after the answer; stop early once the document is complete.
+    let mut got = Vec::with_capacity(512);
+    let mut buf = [0u8; 512];
+    loop {
+        let d = left().ok_or_else(late)?;
+        s.set_read_timeout(Some(d)).map_err(|_| late())?;
+        match s.read(&mut buf) {
+            Ok(0) => break,
+            Ok(n) => {
+                got.extend_from_slice(&buf[..n]);
+                if got.windows(17).any(|w| w == b"</methodResponse>") || got.len() > 1 << 16 {
+                    break;
+                }
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(_) => return Err(late()),
+        }
+    }
+    parse_pid(&String::from_utf8_lossy(&got))
+}
+
+/// The pid out of a master's answer to `getPid`: HTTP 200, then `[code, status, pid]` with code 1.
+fn parse_pid(answer: &str) -> Result<i64, MasterError> {
+    let bad = |why: &str| MasterError::BadAnswer(why.to_string());
+    let status = answer.lines().next().unwrap_or("");
+    if !status.starts_with("HTTP/") || status.split_whitespace().nth(1) != Some("200") {
+        return Err(bad(&format!("HTTP status line `{}`", status.trim())));
+    }
+    if answer.contains("<fault>") {
+        return Err(bad("an XML-RPC fault"));
+    }
+    if !answer.contains("</methodResponse>") {
+        return Err(bad("an incomplete XML-RPC answer"));
+    }
+    // The integers of the answer in order: the status code and the pid (`<int>` or `<i4>`).
+    let mut ints = vec![];
+    let mut rest = answer;
+    while let Some(i) = rest.find("<int>").or_else(|| rest.find("<i4>")) {
+        let from = &rest[i..];
+        let open = if from.starts_with("<int>") { 5 } else { 4 };
+        let end = from[open..].find('<').map_or(from.len(), |e| e + open);
+        ints.push(
+            from[open..end]
+                .trim()
+                .parse::<i64>()
+                .map_err(|_| bad("a malformed integer"))?,
+        );
+        rest = &from[end..];
+    }
+    match ints[..] {
+        [1, pid] => Ok(pid),
+        [code, _] => Err(bad(&format!("status code {code}"))),
+        _ => Err(bad("no [code, status, pid] triple")),
+    }
+}
+
+/// Runs `f` on a helper thread and waits for it at most `timeout`, returning at once when `stop` is set. `None`
+/// when it timed out or was stopped; the thread is then abandoned (it can be stuck in a call without a timeout,
+/// and the process exits soon after).
+fn bounded<T: Send + 'static>(
+    timeout: Duration,
+    stop: &AtomicBool,
+    f: impl FnOnce() -> T + Send + 'static,
+) -> Result<T, Waited> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(f());
+    });
+    let t0 = Instant::now();
+    loop {
+        if stop.load(Ordering::Relaxed) {
+            return Err(Waited::Stopped);
+        }
+        match rx.recv_timeout(STOP_POLL) {
+            Ok(v) => return Ok(v),
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) if t0.elapsed() < timeout => {}
+            Err(_) => return Err(Waited::TimedOut),
+        }
+    }
+}
+
+/// Why [`bounded`] gave up.
+#[derive(Debug, PartialEq)]
+enum Waited {
+    TimedOut,
+    Stopped,
+}
+
+/// How connecting failed: an error to report, or a signal (SIGINT/SIGTERM) before anything was sent.
+#[derive(Debug)]
+pub enum ConnectError {
+    /// The message for stderr.
+    Error(String),
+    /// Stopped by a signal while connecting; nothing was sent to the vehicle.
+    Interrupted,
+}
+
+/// The rosrust objects the node holds, made on the registration thread.
+struct Endpoints {
+    cmd: rosrust::Publisher<msg::geometry_msgs::Twist>,
+    takeoff: rosrust::Publisher<msg::std_msgs::Empty>,
+    land: rosrust::Publisher<msg::std_msgs::Empty>,
+    /// Held for its registration: dropping it unsubscribes.
+    _sub: rosrust::Subscriber,
 }
 
 /// The live link: subscribers and publishers, and a thread watching the master.
 pub struct RosLink {
     pose: Arc<Latest<4>>,
-    master_lost: Arc<AtomicBool>,
-    cmd: rosrust::Publisher<msg::geometry_msgs::Twist>,
-    takeoff: rosrust::Publisher<msg::std_msgs::Empty>,
-    land: rosrust::Publisher<msg::std_msgs::Empty>,
-    _sub: rosrust::Subscriber,
+    /// Set once by the watchdog: why the master is lost.
+    master_lost: Arc<OnceLock<String>>,
+    /// Tells the watchdog to end.
+    watch_done: Arc<AtomicBool>,
+    ends: Option<Endpoints>,
     uri: String,
     cfg: Ros1Config,
     cmd_errors: u64,
 }
 
 impl RosLink {
-    /// Connects to the master (a clear error within 2 s if it is not there), subscribes and advertises.
-    pub fn connect(cfg: &Ros1Config, master: Option<&str>) -> Result<RosLink, String> {
+    /// Connects to the master (a clear error within 2 s if it is not there or does not answer), subscribes and
+    /// advertises (given up after [`REGISTER_TIMEOUT`]). Returns early with [`ConnectError::Interrupted`] once
+    /// `stop` is set.
+    pub fn connect(
+        cfg: &Ros1Config,
+        master: Option<&str>,
+        stop: &AtomicBool,
+    ) -> Result<RosLink, ConnectError> {
         let uri = master
             .map(String::from)
             .or_else(|| cfg.master.clone())
             .or_else(|| std::env::var("ROS_MASTER_URI").ok())
             .unwrap_or_else(|| "http://127.0.0.1:11311".into());
-        let addr = master_addr(&uri)?;
-        reachable(&addr, Duration::from_secs(2)).map_err(|e| {
-            format!(
-                "error[{code}]: the ROS master at {uri} is unreachable ({e})\n  hint: start it (`roscore`, or \
-                 `rosmaster --core -p PORT`), or pass `--master http://HOST:PORT`",
-                code = Code::RosMaster,
+        let addr = master_addr(&uri).map_err(ConnectError::Error)?;
+        let interrupted = |w: Waited, timed_out: String| match w {
+            Waited::Stopped => ConnectError::Interrupted,
+            Waited::TimedOut => ConnectError::Error(timed_out),
+        };
+        // Our own bounded call first: rosrust's would wait forever on a master that accepts and never answers.
+        let a = addr.clone();
+        let check = Duration::from_secs(2);
+        bounded(check + Duration::from_millis(500), stop, move || {
+            master_pid(&a, check)
+        })
+        .map_err(|w| {
+            interrupted(
+                w,
+                master_error(&uri, &MasterError::NoAnswer("timed out".into())),
             )
-        })?;
+        })?
+        .map_err(|e| ConnectError::Error(master_error(&uri, &e)))?;
         // rosrust reads its settings from the environment, before the node starts.
         std::env::set_var("ROS_MASTER_URI", &uri);
         let host = addr.rsplit_once(':').map_or("", |(h, _)| h);
@@ -136,64 +321,133 @@ impl RosLink {
         {
             std::env::set_var("ROS_IP", "127.0.0.1");
         }
-        rosrust::try_init_with_options(&cfg.node_name, false).map_err(|e| {
-            format!(
-                "error[{code}]: cannot start the ROS node `{}` on {uri}: {e}",
-                cfg.node_name,
-                code = Code::RosInit,
-            )
-        })?;
         let epoch = Instant::now();
         let pose = Arc::new(Latest::<4>::new(epoch));
-        let p = pose.clone();
-        let sub = rosrust::subscribe(
-            &cfg.pose_topic,
-            4,
-            move |m: msg::geometry_msgs::TransformStamped| {
-                let t = &m.transform;
-                let (tr, r) = (&t.translation, &t.rotation);
-                p.write([tr.x, tr.y, tr.z, yaw_of_quaternion(r.x, r.y, r.z, r.w)]);
-            },
-        )
-        .map_err(|e| format!("cannot subscribe to {}: {e}", cfg.pose_topic))?;
-        let advertise = |topic: &str| format!("cannot advertise {topic}");
-        let cmd = rosrust::publish(&cfg.cmd_topic, 4)
-            .map_err(|e| format!("{}: {e}", advertise(&cfg.cmd_topic)))?;
-        let takeoff = rosrust::publish(&cfg.takeoff_topic, 2)
-            .map_err(|e| format!("{}: {e}", advertise(&cfg.takeoff_topic)))?;
-        // Room for the three land requests sent back to back (a queue of 2 dropped the third).
-        let land = rosrust::publish(&cfg.land_topic, 8)
-            .map_err(|e| format!("{}: {e}", advertise(&cfg.land_topic)))?;
+        let (p, c, u) = (pose.clone(), cfg.clone(), uri.clone());
+        let ends = bounded(REGISTER_TIMEOUT, stop, move || register(&c, &u, p))
+            .map_err(|w| {
+                interrupted(
+                    w,
+                    format!(
+                        "error[{code}]: the ROS master at {uri} answered, then did not complete the node's \
+                         registration within {} s (it stopped or is overloaded)\n  hint: check it with \
+                         `rosnode list`; restart it (`roscore`, or `rosmaster --core -p PORT`) and try again",
+                        REGISTER_TIMEOUT.as_secs(),
+                        code = Code::RosMaster,
+                    ),
+                )
+            })?
+            .map_err(ConnectError::Error)?;
         // A message published before the driver has connected is lost: give it a moment.
         let wait = Instant::now();
         while wait.elapsed() < Duration::from_secs(2)
-            && (cmd.subscriber_count() == 0
-                || takeoff.subscriber_count() == 0
-                || land.subscriber_count() == 0)
+            && (ends.cmd.subscriber_count() == 0
+                || ends.takeoff.subscriber_count() == 0
+                || ends.land.subscriber_count() == 0)
         {
-            std::thread::sleep(Duration::from_millis(20));
+            if stop.load(Ordering::Relaxed) {
+                return Err(ConnectError::Interrupted);
+            }
+            std::thread::sleep(STOP_POLL);
         }
-        let master_lost = Arc::new(AtomicBool::new(false));
-        let lost = master_lost.clone();
-        std::thread::spawn(move || loop {
-            std::thread::sleep(Duration::from_millis(200));
-            if reachable(&addr, Duration::from_millis(300)).is_err() {
-                lost.store(true, Ordering::Relaxed);
-                return;
+        let master_lost = Arc::new(OnceLock::new());
+        let watch_done = Arc::new(AtomicBool::new(false));
+        let (lost, done, u) = (master_lost.clone(), watch_done.clone(), uri.clone());
+        std::thread::spawn(move || {
+            while !done.load(Ordering::Relaxed) {
+                std::thread::sleep(WATCH_EVERY);
+                if let Err(e) = master_pid(&addr, MASTER_ANSWER) {
+                    let _ = lost.set(format!(
+                        "the ROS master at {u} stopped answering: getPid {e} (checked every {} ms, {} ms to answer)",
+                        WATCH_EVERY.as_millis(),
+                        MASTER_ANSWER.as_millis()
+                    ));
+                    return;
+                }
             }
         });
         Ok(RosLink {
             pose,
             master_lost,
-            cmd,
-            takeoff,
-            land,
-            _sub: sub,
+            watch_done,
+            ends: Some(ends),
             uri,
             cfg: cfg.clone(),
             cmd_errors: 0,
         })
     }
+
+    /// Ends the node: the publishers and the subscriber unregister from the master and rosrust shuts down, on a
+    /// helper thread given [`TEARDOWN_TIMEOUT`] (a stopped master would hold an unregister call forever).
+    pub fn close(&mut self) {
+        self.watch_done.store(true, Ordering::Relaxed);
+        if let Some(ends) = self.ends.take() {
+            let never = AtomicBool::new(false);
+            let _ = bounded(TEARDOWN_TIMEOUT, &never, move || {
+                drop(ends);
+                rosrust::shutdown();
+            });
+        }
+    }
+
+    /// Command publishes that failed so far.
+    pub fn cmd_errors(&self) -> u64 {
+        self.cmd_errors
+    }
+}
+
+/// The message for a master that is not there or does not answer.
+fn master_error(uri: &str, e: &MasterError) -> String {
+    let hint = match e {
+        MasterError::Unreachable(_) => {
+            "start it (`roscore`, or `rosmaster --core -p PORT`), or pass `--master http://HOST:PORT`"
+        }
+        MasterError::NoAnswer(_) => {
+            "it accepts connections but does not answer: is it stopped (`kill -CONT PID`) or hung? restart it \
+             (`roscore`, or `rosmaster --core -p PORT`), or pass `--master http://HOST:PORT`"
+        }
+        MasterError::BadAnswer(_) => "is this the ROS master's port? pass `--master http://HOST:PORT`",
+    };
+    format!(
+        "error[{code}]: the ROS master at {uri} {e}\n  hint: {hint}",
+        code = Code::RosMaster
+    )
+}
+
+/// Starts the node, subscribes to the pose and advertises the commands: rosrust's calls to the master, which
+/// can block forever (run by [`RosLink::connect`] on a helper thread).
+fn register(cfg: &Ros1Config, uri: &str, pose: Arc<Latest<4>>) -> Result<Endpoints, String> {
+    rosrust::try_init_with_options(&cfg.node_name, false).map_err(|e| {
+        format!(
+            "error[{code}]: cannot start the ROS node `{}` on {uri}: {e}",
+            cfg.node_name,
+            code = Code::RosInit,
+        )
+    })?;
+    let sub = rosrust::subscribe(
+        &cfg.pose_topic,
+        4,
+        move |m: msg::geometry_msgs::TransformStamped| {
+            let t = &m.transform;
+            let (tr, r) = (&t.translation, &t.rotation);
+            pose.write([tr.x, tr.y, tr.z, yaw_of_quaternion(r.x, r.y, r.z, r.w)]);
+        },
+    )
+    .map_err(|e| format!("cannot subscribe to {}: {e}", cfg.pose_topic))?;
+    let advertise = |topic: &str| format!("cannot advertise {topic}");
+    let cmd = rosrust::publish(&cfg.cmd_topic, 4)
+        .map_err(|e| format!("{}: {e}", advertise(&cfg.cmd_topic)))?;
+    let takeoff = rosrust::publish(&cfg.takeoff_topic, 2)
+        .map_err(|e| format!("{}: {e}", advertise(&cfg.takeoff_topic)))?;
+    // Room for the three land requests sent back to back (a queue of 2 dropped the third).
+    let land = rosrust::publish(&cfg.land_topic, 8)
+        .map_err(|e| format!("{}: {e}", advertise(&cfg.land_topic)))?;
+    Ok(Endpoints {
+        cmd,
+        takeoff,
+        land,
+        _sub: sub,
+    })
 }
 
 fn empty() -> msg::std_msgs::Empty {
@@ -205,27 +459,32 @@ impl Link for RosLink {
         self.pose.read()
     }
     fn send_cmd(&mut self, nu: [f64; 4]) {
+        let Some(e) = &self.ends else { return };
         let mut m = msg::geometry_msgs::Twist::default();
         m.linear.x = nu[0];
         m.linear.y = nu[1];
         m.linear.z = nu[2];
         m.angular.z = nu[3];
-        if self.cmd.send(m).is_err() {
+        if e.cmd.send(m).is_err() {
             self.cmd_errors += 1;
         }
     }
     fn takeoff(&mut self) {
-        let _ = self.takeoff.send(empty());
+        if let Some(e) = &self.ends {
+            let _ = e.takeoff.send(empty());
+        }
     }
     fn land(&mut self) {
         // Land is the one message that must arrive: send it a few times (bebop_autonomy ignores repeats).
-        for _ in 0..3 {
-            let _ = self.land.send(empty());
+        if let Some(e) = &self.ends {
+            for _ in 0..3 {
+                let _ = e.land.send(empty());
+            }
         }
     }
     fn health(&self) -> Result<(), String> {
-        if self.master_lost.load(Ordering::Relaxed) {
-            Err(format!("the ROS master at {} stopped answering", self.uri))
+        if let Some(why) = self.master_lost.get() {
+            Err(why.clone())
         } else if !rosrust::is_ok() {
             Err("the ROS node was shut down".into())
         } else {
@@ -260,7 +519,7 @@ pub struct Ros1Run {
     pub adapter: Option<PathBuf>,
 }
 
-/// Exit status of a flight: 0 completed, 3 ended in failsafe, 130 interrupted.
+/// Exit status of a flight: 0 completed, 3 ended in failsafe, 130 interrupted (also while connecting).
 pub fn run(r: &Ros1Run) -> Result<FlightOutcome, String> {
     let cfg = match &r.adapter {
         Some(p) => load_config(p)?,
@@ -268,7 +527,16 @@ pub fn run(r: &Ros1Run) -> Result<FlightOutcome, String> {
     };
     let loaded = crate::load::load(&r.file, &r.sets, 0).map_err(|d| d.render(false))?;
     let stop = realtime::stop_on_signals()?;
-    let mut link = RosLink::connect(&cfg, r.master.as_deref())?;
+    let mut link = match RosLink::connect(&cfg, r.master.as_deref(), &stop) {
+        Ok(l) => l,
+        Err(ConnectError::Error(e)) => return Err(e),
+        Err(ConnectError::Interrupted) => {
+            return Ok(FlightOutcome::interrupted_before_flight(format!(
+                "{}: interrupted while connecting to the ROS master; nothing was sent to the vehicle",
+                loaded.flat.name
+            )))
+        }
+    };
     let rep = realtime::fly(
         loaded.plan,
         &loaded.flat.metrics,
@@ -278,7 +546,7 @@ pub fn run(r: &Ros1Run) -> Result<FlightOutcome, String> {
         &r.out,
         &stop,
     );
-    rosrust::shutdown();
+    link.close();
     let rep = rep?;
     let t = &rep.summary["timing"];
     let mut line = format!(
@@ -296,4 +564,118 @@ pub fn run(r: &Ros1Run) -> Result<FlightOutcome, String> {
     }
     line.push_str(&format!(" → {}", rep.out_dir.display()));
     Ok(FlightOutcome::new(&rep, line, cfg.safety.hold_s))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::{Read, Write};
+    use std::net::TcpListener;
+
+    /// What rosmaster (Python's xmlrpc.server) sends for `getPid`: HTTP/1.0, `[1, "", pid]` as XML-RPC.
+    const ANSWER: &str = "HTTP/1.0 200 OK\r\nServer: BaseHTTP/0.6 Python/3.12.3\r\nContent-type: text/xml\r\n\
+        Content-length: 221\r\n\r\n<?xml version='1.0'?>\n<methodResponse>\n<params>\n<param>\n<value><array><data>\n\
+        <value><int>1</int></value>\n<value><string></string></value>\n<value><int>31337</int></value>\n\
+        </data></array></value>\n</param>\n</params>\n</methodResponse>\n";
+
+    #[test]
+    fn a_masters_get_pid_answer_gives_its_pid() {
+        assert_eq!(parse_pid(ANSWER), Ok(31337));
+        assert_eq!(
+            parse_pid(&ANSWER.replace("<int>", "<i4>").replace("</int>", "</i4>")),
+            Ok(31337)
+        );
+    }
+
+    #[test]
+    fn answers_that_are_not_a_masters_are_refused() {
+        let bad = |s: &str| matches!(parse_pid(s), Err(MasterError::BadAnswer(_)));
+        assert!(bad(&ANSWER.replace("200 OK", "404 Not Found")));
+        assert!(bad(&ANSWER.replace("<int>1</int>", "<int>-1</int>")));
+        assert!(bad(&ANSWER.replace("</methodResponse>", "")));
+        assert!(bad("HTTP/1.0 200 OK\r\n\r\n<methodResponse><fault><value><struct></struct></value></fault></methodResponse>"));
+        assert!(bad("SSH-2.0-OpenSSH_9.6\r\n"));
+        assert!(bad(""));
+    }
+
+    /// A listener that reads the request and answers with `answer` (or holds the connection when `None`).
+    fn server(answer: Option<&'static str>) -> (String, std::thread::JoinHandle<Vec<u8>>) {
+        let l = TcpListener::bind("127.0.0.1:0").unwrap();
+        let addr = l.local_addr().unwrap().to_string();
+        let h = std::thread::spawn(move || {
+            let (mut s, _) = l.accept().unwrap();
+            s.set_read_timeout(Some(Duration::from_millis(300)))
+                .unwrap();
+            let mut req = vec![0u8; 4096];
+            let n = s.read(&mut req).unwrap_or(0);
+            req.truncate(n);
+            match answer {
+                Some(a) => s.write_all(a.as_bytes()).unwrap(),
+                // Hold the connection open, unanswered, past the client's timeout.
+                None => std::thread::sleep(Duration::from_millis(1500)),
+            }
+            req
+        });
+        (addr, h)
+    }
+
+    #[test]
+    fn get_pid_over_tcp_sends_an_xml_rpc_call_and_reads_the_answer() {
+        let (addr, h) = server(Some(ANSWER));
+        assert_eq!(master_pid(&addr, Duration::from_secs(5)), Ok(31337));
+        let req = String::from_utf8(h.join().unwrap()).unwrap();
+        assert!(req.starts_with("POST /RPC2 HTTP/1.0\r\n"), "{req}");
+        let (head, body) = req.split_once("\r\n\r\n").unwrap();
+        assert!(
+            head.contains(&format!("Content-Length: {}", body.len())),
+            "{req}"
+        );
+        assert!(body.contains("<methodName>getPid</methodName>"), "{req}");
+    }
+
+    /// The point of issue 13: a server that accepts and never answers costs the timeout, not forever.
+    #[test]
+    fn a_master_that_never_answers_is_given_up_after_the_timeout() {
+        let (addr, h) = server(None);
+        let t0 = Instant::now();
+        let r = master_pid(&addr, Duration::from_millis(300));
+        let took = t0.elapsed();
+        assert!(matches!(r, Err(MasterError::NoAnswer(_))), "{r:?}");
+        // At least the timeout; at most the timeout plus scheduling slack on a loaded machine.
+        assert!(
+            took >= Duration::from_millis(300) && took < Duration::from_millis(1300),
+            "{took:?}"
+        );
+        h.join().unwrap();
+    }
+
+    #[test]
+    fn nothing_listening_is_unreachable() {
+        let port = TcpListener::bind("127.0.0.1:0")
+            .unwrap()
+            .local_addr()
+            .unwrap()
+            .port();
+        let r = master_pid(&format!("127.0.0.1:{port}"), Duration::from_millis(500));
+        assert!(matches!(r, Err(MasterError::Unreachable(_))), "{r:?}");
+        let e = master_error("http://127.0.0.1:1/", &r.unwrap_err());
+        assert!(e.contains("unreachable") && e.contains("roscore"), "{e}");
+    }
+
+    #[test]
+    fn bounded_returns_the_value_times_out_or_stops() {
+        let never = AtomicBool::new(false);
+        assert_eq!(bounded(Duration::from_secs(5), &never, || 7), Ok(7));
+        let t0 = Instant::now();
+        let r = bounded(Duration::from_millis(100), &never, || {
+            std::thread::sleep(Duration::from_secs(3))
+        });
+        assert_eq!(r, Err(Waited::TimedOut));
+        assert!(t0.elapsed() < Duration::from_secs(2));
+        let stop = AtomicBool::new(true);
+        let r = bounded(Duration::from_secs(60), &stop, || {
+            std::thread::sleep(Duration::from_secs(3))
+        });
+        assert_eq!(r, Err(Waited::Stopped));
+    }
 }
