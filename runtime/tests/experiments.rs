@@ -1,7 +1,8 @@
 //! Experiments end to end: `reproduce --quick` (tables complete, I% recomputed from the report's own MAEs, S9
 //! averaging checked against the per-run MAEs, figures valid PNG/SVG, identical numbers on 1 and 2 threads), a
 //! sharded sweep merged equal byte for byte to the unsharded one, and the replay adapter reproducing a recorded
-//! flight's commands exactly.
+//! flight's commands exactly. Symlinks planted where `reproduce`, `sweep`, `merge` and the dataset writer put their
+//! files are replaced by regular files, never followed (their targets, outside the output folder, stay as they were).
 
 use ctrlgraph::run::{run, RunOptions};
 use std::collections::HashMap;
@@ -55,8 +56,36 @@ fn reproduce(out: &Path, threads: usize) {
 #[test]
 fn reproduce_quick_end_to_end() {
     let (a, b) = (tmp("threads1"), tmp("threads2"));
+    // Links planted where the report, a table, a figure and the figures folder go, all pointing outside.
+    let outside = tmp("reproduce-outside");
+    let planted = Planted::new(&outside);
+    planted.link(&a.join("report.md"), "report.md");
+    planted.link(&a.join("results.csv"), "results.csv");
+    let outside_figures = outside.join("figures");
+    std::fs::create_dir_all(&outside_figures).unwrap();
+    std::os::unix::fs::symlink(&outside_figures, a.join("figures")).unwrap();
+    std::fs::create_dir_all(b.join("figures")).unwrap();
+    planted.link(&b.join("figures/mae_box.png"), "mae_box.png");
+    planted.link(&b.join("figures/mae_box.svg"), "mae_box.svg");
     reproduce(&a, 1);
     reproduce(&b, 2);
+    planted.assert_kept(&[
+        a.join("report.md"),
+        a.join("results.csv"),
+        b.join("figures/mae_box.png"),
+        b.join("figures/mae_box.svg"),
+    ]);
+    assert!(
+        std::fs::symlink_metadata(a.join("figures"))
+            .unwrap()
+            .is_dir(),
+        "the figures folder is still a link"
+    );
+    assert_eq!(
+        std::fs::read_dir(&outside_figures).unwrap().count(),
+        0,
+        "figures were drawn through the planted folder link"
+    );
     let ctrls = ["RLQR", "LQR", "PID", "FL"];
 
     // Every table has the 4 controllers × its architectures.
@@ -177,6 +206,47 @@ fn reproduce_quick_end_to_end() {
                 "{} differs between 1 and 2 threads",
                 name.to_string_lossy()
             );
+        }
+    }
+}
+
+/// Files outside an output folder, with symlinks to them planted inside it where a command writes.
+struct Planted {
+    dir: PathBuf,
+}
+
+impl Planted {
+    fn new(dir: &Path) -> Self {
+        Planted {
+            dir: dir.to_path_buf(),
+        }
+    }
+
+    /// Plants `link` → `OUTSIDE/<target>`, a file holding "keep me <target>".
+    fn link(&self, link: &Path, target: &str) {
+        let t = self.dir.join(target);
+        std::fs::write(&t, format!("keep me {target}")).unwrap();
+        std::os::unix::fs::symlink(&t, link).unwrap();
+    }
+
+    /// Every target still holds its text, and every path in `written` is now a regular file of its own.
+    fn assert_kept(&self, written: &[PathBuf]) {
+        for f in std::fs::read_dir(&self.dir).unwrap() {
+            let p = f.unwrap().path();
+            if p.is_file() {
+                let name = p.file_name().unwrap().to_string_lossy().into_owned();
+                assert_eq!(
+                    std::fs::read_to_string(&p).unwrap(),
+                    format!("keep me {name}"),
+                    "{} was written through a planted link",
+                    p.display()
+                );
+            }
+        }
+        for p in written {
+            let meta = std::fs::symlink_metadata(p).unwrap();
+            assert!(meta.is_file(), "{} is still a link", p.display());
+            assert!(meta.len() > 0, "{} is empty", p.display());
         }
     }
 }
@@ -314,6 +384,78 @@ fn sharded_sweep_merged_equals_unsharded() {
         !d.join("mixed").join("results.csv").exists(),
         "nothing merged"
     );
+}
+
+#[test]
+fn sweep_merge_and_dataset_replace_planted_symlinks() {
+    let d = tmp("planted");
+    let outside = tmp("planted-outside");
+    let planted = Planted::new(&outside);
+    let file = d.join("sweep.ron");
+    std::fs::write(
+        &file,
+        format!(
+            r#"Sweep(
+    name: "one_job",
+    diagram: "{}",
+    scenarios: ["nominal"],
+    seeds: 1,
+    grid: {{ "traj.radius": [0.3] }},
+)"#,
+            root().join("graphs/standalone/pid.ron").display()
+        ),
+    )
+    .unwrap();
+    let (shard, merged) = (d.join("shard"), d.join("merged"));
+    for out in [&shard, &merged] {
+        std::fs::create_dir_all(out).unwrap();
+        let tag = out.file_name().unwrap().to_string_lossy().into_owned();
+        planted.link(&out.join("results.csv"), &format!("{tag}-results.csv"));
+        planted.link(&out.join("sweep.json"), &format!("{tag}-sweep.json"));
+    }
+    let f = file.to_str().unwrap();
+    ctrlgraph(&[
+        "sweep",
+        f,
+        "--shard",
+        "0/1",
+        "--out",
+        shard.to_str().unwrap(),
+    ]);
+    ctrlgraph(&[
+        "merge",
+        "--out",
+        merged.to_str().unwrap(),
+        shard.to_str().unwrap(),
+    ]);
+    planted.assert_kept(&[
+        shard.join("results.csv"),
+        shard.join("sweep.json"),
+        merged.join("results.csv"),
+        merged.join("sweep.json"),
+    ]);
+    // The merge read the shard's real files, not the planted ones: one job, with a metric.
+    let rows = csv(&merged.join("results.csv"));
+    assert_eq!(rows.len(), 1);
+    assert!(num(&rows[0], "mae_m").is_finite());
+
+    // The dataset writer: `<name>.csv` and `<name>.meta.json`.
+    let data = ctrlgraph::campaign::dataset::Dataset {
+        name: "tiny".into(),
+        input_names: vec!["x".into()],
+        target_names: vec!["y".into()],
+        inputs: vec![vec![1.0], vec![2.0]],
+        targets: vec![vec![0.5], vec![0.25]],
+        test: vec![false, true],
+        info: serde_json::json!({}),
+    };
+    let out = d.join("dataset");
+    std::fs::create_dir_all(&out).unwrap();
+    planted.link(&out.join("tiny.csv"), "tiny.csv");
+    planted.link(&out.join("tiny.meta.json"), "tiny.meta.json");
+    let csv_path = data.write(&out).unwrap();
+    planted.assert_kept(&[csv_path.clone(), out.join("tiny.meta.json")]);
+    assert_eq!(std::fs::read_to_string(&csv_path).unwrap(), data.to_csv());
 }
 
 #[test]

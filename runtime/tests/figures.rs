@@ -1,7 +1,7 @@
 //! The figure module: every kind of figure, drawn from realistic data, gives a PNG of the right size that is not
 //! blank and a self-contained SVG carrying its title, axis labels and legend as text; the same call twice gives the
 //! same bytes; bad data (empty, NaN, a single point, equal values) still draws; an unwritable path is an error that
-//! names the file.
+//! names the file; a symlink planted where a figure goes is replaced, its target left alone.
 //!
 //! `CTRLGRAPH_KEEP_FIGURES=1 cargo test -p ctrlgraph --test figures -- --nocapture` keeps the files and prints where.
 
@@ -614,4 +614,41 @@ fn lines_are_drawn_at_their_data_coordinates() {
         "{a:?} {b:?}"
     );
     assert!((a[0].1 - b[10].1).abs() < 1.5 && (a[10].1 - b[0].1).abs() < 1.5);
+}
+
+#[test]
+fn a_symlink_planted_where_a_figure_goes_is_replaced_and_its_target_kept() {
+    // The output folder holds links named like the figure's two files, pointing at files outside it: drawing
+    // replaces the links with regular files (as a run does with log.csv) and leaves the targets alone.
+    let dir = OutDir::new("planted");
+    let outside = OutDir::new("planted-outside");
+    let mut targets = vec![];
+    for ext in ["png", "svg"] {
+        let target = outside.stem(&format!("precious.{ext}"));
+        std::fs::write(&target, "keep me").unwrap();
+        std::os::unix::fs::symlink(&target, dir.stem(&format!("fig.{ext}"))).unwrap();
+        targets.push(target);
+    }
+    let [png, svg] = figures::lines(&dir.stem("fig"), "t", "x", "y", &error_series()).unwrap();
+    for target in &targets {
+        assert_eq!(
+            std::fs::read(target).unwrap(),
+            b"keep me",
+            "{} was written through a planted link",
+            target.display()
+        );
+    }
+    for p in [&png, &svg] {
+        let meta = std::fs::symlink_metadata(p).unwrap();
+        assert!(meta.is_file(), "{} is still a link", p.display());
+    }
+    assert_eq!(png_size(&png), (1280, 800));
+    svg_body(&svg);
+    // Nothing else is left in the folder (no staging directory).
+    let mut names: Vec<String> = std::fs::read_dir(&dir.0)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["fig.png", "fig.svg"]);
 }

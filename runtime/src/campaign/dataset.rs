@@ -110,11 +110,10 @@ impl Dataset {
         std::fs::create_dir_all(dir)
             .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
         let csv = dir.join(format!("{}.csv", self.name));
-        std::fs::write(&csv, self.to_csv())
-            .map_err(|e| format!("cannot write {}: {e}", csv.display()))?;
+        crate::record::write_fresh(&csv, self.to_csv().as_bytes())?;
         let meta = dir.join(format!("{}.meta.json", self.name));
         let text = serde_json::to_string_pretty(&self.meta()).expect("json") + "\n";
-        std::fs::write(&meta, text).map_err(|e| format!("cannot write {}: {e}", meta.display()))?;
+        crate::record::write_fresh(&meta, text.as_bytes())?;
         Ok(csv)
     }
 }

@@ -176,8 +176,9 @@ pub fn reproduce(
 
 /// Writes the report, CSVs and figures of `res` into `out`.
 pub fn write(loaded: &Loaded, res: &Results, out: &Path, command: &str) -> Result<Written, String> {
-    std::fs::create_dir_all(out.join("figures"))
-        .map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    // `out` is the user's; `figures` is ours, so a link planted there is replaced rather than drawn through.
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    crate::record::create_dir_real(&out.join("figures"))?;
     let exp = &loaded.exp;
     let mut ctrls: Vec<String> = vec![];
     for c in &exp.configs {
@@ -531,8 +532,9 @@ fn file_part(s: &str) -> String {
         .map_or(s.to_string(), |x| x.to_string_lossy().into_owned())
 }
 
+/// Writes a fresh `p` (a link planted there is replaced, not followed: [`crate::record::write_fresh`]).
 fn write_file(p: &Path, text: &str) -> Result<PathBuf, String> {
-    std::fs::write(p, text).map_err(|e| format!("cannot write {}: {e}", p.display()))?;
+    crate::record::write_fresh(p, text.as_bytes())?;
     Ok(p.to_path_buf())
 }
 

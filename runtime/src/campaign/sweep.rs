@@ -318,8 +318,7 @@ pub fn run(plan: &Plan, shard: Option<Shard>, threads: usize, out: &Path) -> Res
         text.push('\n');
     }
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
-    std::fs::write(out.join("results.csv"), text)
-        .map_err(|e| format!("cannot write results.csv: {e}"))?;
+    crate::record::write_fresh(&out.join("results.csv"), text.as_bytes())?;
     let sweep_text = std::fs::read(&plan.path)
         .map_err(|e| format!("cannot read {}: {e}", plan.path.display()))?;
     SweepMeta {
@@ -388,11 +387,8 @@ impl SweepMeta {
     }
 
     fn write(&self, dir: &Path) -> Result<(), String> {
-        std::fs::write(
-            dir.join("sweep.json"),
-            serde_json::to_string_pretty(self).expect("plain data") + "\n",
-        )
-        .map_err(|e| format!("cannot write sweep.json: {e}"))
+        let text = serde_json::to_string_pretty(self).expect("plain data") + "\n";
+        crate::record::write_fresh(&dir.join("sweep.json"), text.as_bytes())
     }
 }
 
@@ -517,8 +513,7 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<usize, String> {
         text.push('\n');
     }
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
-    std::fs::write(out.join("results.csv"), text)
-        .map_err(|e| format!("cannot write results.csv: {e}"))?;
+    crate::record::write_fresh(&out.join("results.csv"), text.as_bytes())?;
     meta.shard = None;
     meta.write(out)?;
     Ok(total)

@@ -16,7 +16,8 @@
 //!
 //! One file per kind of figure ([`lines()`], [`panels()`], [`trajectory3d()`], [`boxplot()`], [`stacked_bars()`]);
 //! this file holds what they share: the look (sizes, fonts, palette), the axis, tick and legend helpers, and
-//! `render`, which draws a figure on both backends and writes the two files.
+//! `render`, which draws a figure on both backends and writes the two files through `crate::record`'s fresh-file
+//! writers: a symlink planted where a figure goes is replaced by the figure, its target left alone.
 
 mod boxplot;
 mod lines;
@@ -160,10 +161,11 @@ fn render(stem: &Path, size: (u32, u32), figure: &impl Figure) -> Result<[PathBu
         root.present().map_err(|e| e.to_string())
     })
     .map_err(|e| format!("cannot draw {}: {e}", svg.display()))?;
-    std::fs::write(&svg, text).map_err(|e| format!("cannot draw {}: {e}", svg.display()))?;
+    crate::record::write_fresh(&svg, text.as_bytes())?;
 
     // PNG: drawn into a pixel buffer first, so that a failed drawing never leaves half a picture on disk, then
-    // copied onto a file backend, which encodes it.
+    // copied onto a file backend, which encodes it. That backend opens its file by name (following any link), so it
+    // gets a staged name of `write_fresh_via`'s, then the file is moved onto `png`.
     let (w, h) = size;
     let mut pixels = vec![0u8; w as usize * h as usize * 3];
     guarded(|| {
@@ -172,15 +174,17 @@ fn render(stem: &Path, size: (u32, u32), figure: &impl Figure) -> Result<[PathBu
         root.present().map_err(|e| e.to_string())
     })
     .map_err(|e| format!("cannot draw {}: {e}", png.display()))?;
-    guarded(|| {
-        let root = BitMapBackend::new(&png, size).into_drawing_area();
-        let image: BitMapElement<'_, (i32, i32)> =
-            BitMapElement::with_ref((0, 0), size, &pixels)
-                .ok_or_else(|| "pixel buffer of the wrong size".to_string())?;
-        root.draw(&image).map_err(|e| e.to_string())?;
-        root.present().map_err(|e| e.to_string())
-    })
-    .map_err(|e| format!("cannot draw {}: {e}", png.display()))?;
+    crate::record::write_fresh_via(&png, |staged| {
+        guarded(|| {
+            let root = BitMapBackend::new(staged, size).into_drawing_area();
+            let image: BitMapElement<'_, (i32, i32)> =
+                BitMapElement::with_ref((0, 0), size, &pixels)
+                    .ok_or_else(|| "pixel buffer of the wrong size".to_string())?;
+            root.draw(&image).map_err(|e| e.to_string())?;
+            root.present().map_err(|e| e.to_string())
+        })
+        .map_err(|e| format!("cannot draw {}: {e}", png.display()))
+    })?;
     Ok([png, svg])
 }
 
