@@ -161,9 +161,62 @@ proptest! {
             .err()
             .expect("a feedthrough cycle must be rejected");
         let d = err.0.iter().find(|d| d.code == "algebraic-loop").expect("algebraic-loop diagnostic");
-        prop_assert!(d.message.contains(" → "));
         prop_assert!(d.hint.as_ref().unwrap().contains("UnitDelay"));
+        // The named path is a real cycle of this diagram: wire after wire, each into a feedthrough input, each
+        // leaving the block the previous one entered, the last entering the block the first leaves.
+        let path = loop_wires(&d.message).map_err(|e| TestCaseError::fail(format!("{e}: {}", d.message)))?;
+        prop_assert!(!path.is_empty());
+        for (k, &(src, dst, port)) in path.iter().enumerate() {
+            prop_assert_eq!(
+                blocks.get(dst).and_then(|b| b.get(port)).copied(),
+                Some((src, true)),
+                "b{}.y → b{}.in{} is not a feedthrough wire of the diagram: {}", src, dst, port, &d.message
+            );
+            let next = path[(k + 1) % path.len()].0;
+            prop_assert_eq!(dst, next, "the path does not continue from b{}: {}", dst, &d.message);
+        }
     }
+}
+
+/// The wires of an `algebraic loop: b1.y → b2.in0 → b2.y → b1.in1` message as `(source block, destination block,
+/// destination input)`.
+fn loop_wires(message: &str) -> Result<Vec<(usize, usize, usize)>, String> {
+    let text = message
+        .strip_prefix("algebraic loop: ")
+        .ok_or("no `algebraic loop: ` prefix")?;
+    let ends: Vec<&str> = text.split(" → ").collect();
+    if ends.len() % 2 != 0 {
+        return Err(format!(
+            "{} endpoints, not source/destination pairs",
+            ends.len()
+        ));
+    }
+    let block = |e: &str, port: &str| -> Result<(usize, String), String> {
+        let (b, p) = e
+            .split_once('.')
+            .ok_or(format!("`{e}` is not block.port"))?;
+        let n = b
+            .strip_prefix('b')
+            .and_then(|n| n.parse().ok())
+            .ok_or(format!("`{b}` is not a block of the diagram"))?;
+        if !p.starts_with(port) {
+            return Err(format!("`{e}`: expected a `{port}…` port"));
+        }
+        Ok((n, p[port.len()..].to_string()))
+    };
+    ends.chunks(2)
+        .map(|w| {
+            let (src, out) = block(w[0], "y")?;
+            let (dst, input) = block(w[1], "in")?;
+            if !out.is_empty() {
+                return Err(format!("`{}` is not an output", w[0]));
+            }
+            let input = input
+                .parse()
+                .map_err(|_| format!("`{}`: bad input index", w[1]))?;
+            Ok((src, dst, input))
+        })
+        .collect()
 }
 
 /// A 100 000-block chain, declared against the signal flow, plans without deep recursion (test threads have small
