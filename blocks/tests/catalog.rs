@@ -121,3 +121,111 @@ fn wind_gusts_block() {
     let t = run("", 3);
     assert!(t.iter().all(|d| d[2] == 0.0 && d[3] == 0.0));
 }
+
+/// Twenty ticks of a block's outputs under constant inputs (each input element a different value), as bits.
+/// Inferred inputs are given 8 elements, or 1 when the block refuses 8.
+fn trace(mut b: Box<dyn ctrlgraph_core::Block>) -> Vec<u64> {
+    use ctrlgraph_core::Shape;
+    let given = |n: usize| {
+        move |p: &ctrlgraph_core::PortSpec| match p.shape {
+            PortShape::Fixed(s) => s,
+            PortShape::Inferred => Shape::vector(n),
+        }
+    };
+    let spec = b.spec();
+    let wide: Vec<Shape> = spec.inputs.iter().map(given(8)).collect();
+    if b.infer(&wide).is_err() {
+        let narrow: Vec<Shape> = spec.inputs.iter().map(given(1)).collect();
+        b.infer(&narrow).expect("scalar inputs accepted");
+    }
+    let fixed = given(1);
+    let spec = b.spec();
+    let slots = |ports: &[ctrlgraph_core::PortSpec]| {
+        let mut at = 0;
+        ports
+            .iter()
+            .map(|p| {
+                let len = fixed(p).len();
+                at += len;
+                Slot {
+                    offset: at - len,
+                    len,
+                }
+            })
+            .collect::<Vec<_>>()
+    };
+    let (ins, outs) = (slots(&spec.inputs), slots(&spec.outputs));
+    let n_in: usize = ins.iter().map(|s| s.len).sum();
+    let n_out: usize = outs.iter().map(|s| s.len).sum();
+    let u: Vec<f64> = (0..n_in).map(|i| 0.1 * (i + 1) as f64).collect();
+    let zeros = vec![0.0; n_in.max(n_out)];
+    let mut y = vec![0.0; n_out];
+    let mut bits = Vec::new();
+    for i in 0..20u64 {
+        let tick = Tick {
+            index: i,
+            t: i as f64 * 0.01,
+            dt: 0.01,
+        };
+        let inputs = Inputs::new(&u, &ins, &zeros);
+        b.output(&tick, &inputs, &mut Outputs::new(&mut y, &outs));
+        b.update(&tick, &inputs);
+        bits.extend(y.iter().map(|v| v.to_bits()));
+    }
+    bits
+}
+
+/// The catalog's defaults are rendered from the values themselves, so each one must read back as diagram RON: for
+/// every kind, its example with every defaulted parameter written out as the catalog shows it is the same block
+/// (same ports, bit-identical outputs over twenty ticks).
+#[test]
+fn rendered_defaults_read_back_as_the_same_block() {
+    let r = ctrlgraph_blocks::registry();
+    let mut checked = 0;
+    for k in r.kinds() {
+        let example = parse_param_text(k.example).unwrap_or_else(|e| panic!("{}: {e}", k.name));
+        let mut explicit = example.clone();
+        for p in (k.params)() {
+            let Some(d) = &p.default else { continue };
+            if explicit.entries.iter().any(|(n, _)| n == p.name) {
+                continue;
+            }
+            let v = parse_param_text(&format!("{}: {d}", p.name))
+                .unwrap_or_else(|e| panic!("{}.{} default `{d}` is not RON: {e}", k.name, p.name));
+            explicit.entries.extend(v.entries);
+            checked += 1;
+        }
+        let mut ctx = BuildCtx::for_tests(0.01);
+        // Examples name files relative to the repository root (the Onnx example's model).
+        ctx.dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let a = k
+            .build(&example, &ctx)
+            .unwrap_or_else(|e| panic!("{}: {e:?}", k.name));
+        let b = k
+            .build(&explicit, &ctx)
+            .unwrap_or_else(|e| panic!("{} with its defaults written out: {e:?}", k.name));
+        assert_eq!(
+            format!("{:?}", a.spec()),
+            format!("{:?}", b.spec()),
+            "{}",
+            k.name
+        );
+        assert!(
+            trace(a) == trace(b),
+            "{}: outputs differ with the defaults written out",
+            k.name
+        );
+    }
+    assert!(checked > 75, "only {checked} defaults checked");
+    // The γ default is the model constant itself, not a copy of its digits.
+    let rlqr = (r.get("Rlqr").unwrap().params)();
+    let gamma = rlqr.iter().find(|p| p.name == "gamma").unwrap();
+    let expect: Vec<String> = ctrlgraph_blocks::quad::model::GAMMA
+        .iter()
+        .map(|g| format!("{g:?}"))
+        .collect();
+    assert_eq!(
+        gamma.default.as_deref(),
+        Some(format!("[{}]", expect.join(", ")).as_str())
+    );
+}

@@ -100,8 +100,9 @@ pub struct ParamDoc {
     pub name: &'static str,
     /// Rust type, as written in the declaration.
     pub ty: &'static str,
-    /// Default as written in the declaration, `None` when required.
-    pub default: Option<&'static str>,
+    /// The default value rendered as diagram RON (serialised from the value itself, so a constant such as
+    /// `GAMMA.to_vec()` shows its numbers), `None` when required.
+    pub default: Option<String>,
     /// Description.
     pub doc: &'static str,
 }
@@ -215,6 +216,21 @@ impl ParamMap {
     }
 }
 
+/// A parameter value as a diagram author writes it: one line of RON (`[1.0, 2.0]`, `(t0: 4.0, tau: 2.0)`, `"pd"`,
+/// `inf`), for the catalog's default column.
+pub fn render_default<T: serde::Serialize>(v: &T) -> String {
+    let one_line = ron::ser::PrettyConfig::new()
+        .new_line("")
+        .indentor("")
+        .separator(" ")
+        .compact_arrays(true)
+        .compact_structs(true)
+        .compact_maps(true);
+    // Every parameter type serialises (primitives, lists, derived structs); a failure would be a bug in a
+    // hand-written `Serialize`, shown rather than hidden.
+    ron::ser::to_string_pretty(v, one_line).unwrap_or_else(|e| format!("<{e}>"))
+}
+
 /// Serde's messages name Rust types (`Expected f64`); say it in a diagram author's words.
 fn plain_serde(msg: &str) -> String {
     msg.replace("f64", "a number")
@@ -276,13 +292,14 @@ macro_rules! __param_default {
 
 #[doc(hidden)]
 #[macro_export]
-macro_rules! __param_default_str {
-    () => {
+macro_rules! __param_default_doc {
+    ($ty:ty) => {
         None
     };
-    ($d:expr) => {
-        Some(stringify!($d))
-    };
+    ($ty:ty, $d:expr) => {{
+        let d: $ty = $d;
+        Some($crate::params::render_default(&d))
+    }};
 }
 
 /// Declares a block's parameter struct, its strict reader and its catalog entries in one place.
@@ -339,7 +356,7 @@ macro_rules! params {
                     $crate::params::ParamDoc {
                         name: stringify!($field),
                         ty: stringify!($ty),
-                        default: $crate::__param_default_str!($($default)?),
+                        default: $crate::__param_default_doc!($ty $(, $default)?),
                         doc: concat!($($doc),+).trim_ascii(),
                     },
                 )*]
@@ -374,4 +391,39 @@ where
         }
     }
     d.deserialize_seq(V::<N>)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::render_default;
+
+    #[derive(serde::Serialize)]
+    struct Gust {
+        t0: f64,
+        amp: f64,
+    }
+
+    /// Defaults read as a diagram author writes them, on one line, numbers shortest round-trip.
+    #[test]
+    fn defaults_render_as_one_line_of_diagram_ron() {
+        assert_eq!(render_default(&0.5), "0.5");
+        assert_eq!(render_default(&1.0), "1.0");
+        assert_eq!(render_default(&f64::INFINITY), "inf");
+        assert_eq!(render_default(&f64::NEG_INFINITY), "-inf");
+        assert_eq!(render_default(&1e-4), "0.0001");
+        assert_eq!(render_default(&3u64), "3");
+        assert_eq!(render_default(&true), "true");
+        assert_eq!(render_default(&"pd".to_string()), "\"pd\"");
+        assert_eq!(render_default(&Vec::<f64>::new()), "[]");
+        assert_eq!(render_default(&vec![4.5922, -0.398]), "[4.5922, -0.398]");
+        assert_eq!(
+            render_default(&vec![vec![1.0, 0.0], vec![0.0, 1.0]]),
+            "[[1.0, 0.0], [0.0, 1.0]]"
+        );
+        assert_eq!(
+            render_default(&vec![Gust { t0: 4.0, amp: 0.1 }]),
+            "[(t0: 4.0, amp: 0.1)]"
+        );
+        assert_eq!(render_default(&None::<String>), "None");
+    }
 }

@@ -29,7 +29,7 @@ ctrlgraph_core::params! {
         /// Yaw inertia in kg·m² (Ξ, S1).
         iz: f64 = 0.0078,
         /// Model γ for F, G in the DC-gain formula (S1).
-        gamma: Vec<f64> = vec![4.5922, 0.4349, 5.2157, 0.4364, 4.6026, 3.0992, 5.9388, -0.3980],
+        gamma: Vec<f64> = crate::quad::model::GAMMA.to_vec(),
         /// Discretisation for the DC-gain formula, "euler" or "zoh" (S2.3).
         disc: String = "euler".to_string(),
         /// Unit tag of `u_dist`: "accel" (added to u = Kx or to v of eq 18) or "cmd" (added to the PID's direct

@@ -17,7 +17,7 @@ ctrlgraph_core::params! {
         /// Derivative gains K_d per axis (S6).
         kd: Vec<f64> = vec![1.1, 1.1, 2.0, 2.0],
         /// Model γ (S1).
-        gamma: Vec<f64> = vec![4.5922, 0.4349, 5.2157, 0.4364, 4.6026, 3.0992, 5.9388, -0.3980],
+        gamma: Vec<f64> = crate::quad::model::GAMMA.to_vec(),
     }
 }
 

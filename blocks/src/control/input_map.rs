@@ -14,7 +14,7 @@ ctrlgraph_core::params! {
     /// Parameters of `InputMap`.
     pub struct InputMapParams {
         /// Model γ used by the controller (S1).
-        gamma: Vec<f64> = vec![4.5922, 0.4349, 5.2157, 0.4364, 4.6026, 3.0992, 5.9388, -0.3980],
+        gamma: Vec<f64> = crate::quad::model::GAMMA.to_vec(),
     }
 }
 

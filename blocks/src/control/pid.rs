@@ -21,7 +21,7 @@ ctrlgraph_core::params! {
         /// "direct" (ν = w, default, S5) or "eq4" (ν = Γ⁻¹(w + q̈ᵈ + Dq̇ᵈ)).
         mode: String = "direct".to_string(),
         /// Model γ, used in "eq4" mode (S1).
-        gamma: Vec<f64> = vec![4.5922, 0.4349, 5.2157, 0.4364, 4.6026, 3.0992, 5.9388, -0.3980],
+        gamma: Vec<f64> = crate::quad::model::GAMMA.to_vec(),
     }
 }
 

@@ -58,7 +58,7 @@ ctrlgraph_core::params! {
         /// Yaw inertia in kg·m² (Ξ, S1).
         iz: f64 = 0.0078,
         /// Model γ for F (S1).
-        gamma: Vec<f64> = vec![4.5922, 0.4349, 5.2157, 0.4364, 4.6026, 3.0992, 5.9388, -0.3980],
+        gamma: Vec<f64> = crate::quad::model::GAMMA.to_vec(),
         /// Discretisation of the error model, "euler" or "zoh" (S2.3).
         disc: String = "euler".to_string(),
     }

@@ -8,6 +8,7 @@
 
 use ctrlgraph_core::{ParamError, Shape};
 use serde::de::{self, Deserialize, Deserializer, SeqAccess, Visitor};
+use serde::{Serialize, Serializer};
 use std::fmt;
 
 /// A numeric parameter as written in a diagram: `2.0`, `[1.0, 2.0]` or `[[1.0, 2.0], [3.0, 4.0]]` (rows).
@@ -139,6 +140,17 @@ pub fn check_numbers(name: &str, data: &[f64], allow_infinite: bool) -> Result<(
                 "use finite numbers"
             };
             Err(ParamError::new(name, what).hint(hint))
+        }
+    }
+}
+
+/// Written back the way it was read: a number, a list, or a list of rows (for the catalog's defaults).
+impl Serialize for Array {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Array::Number(x) => s.serialize_f64(*x),
+            Array::List(v) => v.serialize(s),
+            Array::Rows(r) => r.serialize(s),
         }
     }
 }

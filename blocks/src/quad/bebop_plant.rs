@@ -12,7 +12,7 @@ ctrlgraph_core::params! {
     /// Parameters of `BebopPlant`.
     pub struct BebopPlantParams {
         /// γ of the simulated plant (S1; change it for model-mismatch studies).
-        gamma_true: Vec<f64> = vec![4.5922, 0.4349, 5.2157, 0.4364, 4.6026, 3.0992, 5.9388, -0.3980],
+        gamma_true: Vec<f64> = crate::quad::model::GAMMA.to_vec(),
         /// Mass m in kg (S1).
         mass: f64 = 0.5,
         /// Yaw inertia I_z in kg·m² (S1, BebopS).

@@ -4,36 +4,6 @@
 use ctrlgraph_core::{PortShape, PortSpec, Registry};
 use std::fmt::Write;
 
-/// A default as a diagram author would write it, from the Rust expression of the declaration.
-fn default_text(d: &str) -> String {
-    let d = d.trim();
-    let d = d.strip_suffix(".to_string()").unwrap_or(d);
-    let d = d.strip_suffix(".into()").unwrap_or(d);
-    if d == "String::new()" {
-        return "\"\"".into();
-    }
-    if d == "Vec::new()" || d == "vec![]" {
-        return "[]".into();
-    }
-    let d = d
-        .replace("f64::NEG_INFINITY", "-inf")
-        .replace("f64::INFINITY", "inf");
-    // Markdown table cells are one line; `vec![…]` reads as a plain RON list.
-    let d = d
-        .replace("vec!", "")
-        .split_whitespace()
-        .collect::<Vec<_>>()
-        .join(" ");
-    if let Some(inner) = d
-        .strip_prefix("Array::number(")
-        .and_then(|r| r.strip_suffix(')'))
-    {
-        return inner.to_string();
-    }
-    // Constants of the block library (`model::GAMMA`) are documented in the parameter's description.
-    d.replace("model::", "").replace("super::", "")
-}
-
 fn shape(p: &PortSpec) -> String {
     match p.shape {
         PortShape::Fixed(s) => s.to_string(),
@@ -118,10 +88,12 @@ pub fn markdown(reg: &Registry) -> String {
                         "| `{}` | `{}` | {} | {} |",
                         p.name,
                         p.ty.replace(' ', ""),
-                        p.default.map_or("**required**".to_string(), |d| format!(
-                            "`{}`",
-                            default_text(d).replace('|', "\\|")
-                        )),
+                        p.default
+                            .as_ref()
+                            .map_or("**required**".to_string(), |d| format!(
+                                "`{}`",
+                                d.replace('|', "\\|")
+                            )),
                         p.doc.replace('|', "\\|")
                     );
                 }
