@@ -370,13 +370,29 @@ fn onnx_block_runs_in_a_diagram() {
     let mut plan = ctrlgraph_core::load_plan(&file, &reg, &ctrlgraph_core::Overrides::default(), 0)
         .unwrap_or_else(|d| panic!("{}", d.render(false)));
     plan.run(3);
-    let m = OnnxModel::load(&dir.join("net.onnx")).unwrap();
-    let mut r = m.runner(2).unwrap();
-    let mut want = [0.0; 3];
-    r.run(&[0.3, 0.7], &mut want, true).unwrap();
-    assert_eq!(plan.signal("net.y").unwrap(), want);
-    r.run(&[0.3, 0.7], &mut want, false).unwrap();
-    assert_eq!(plan.signal("raw.y").unwrap(), want);
+    // Expected values from the fixture's weights and normalisation by the plain-loop MLP (the file is checked
+    // against those weights by `committed_fixtures_are_current`), not from the runner the block uses: the input is
+    // normalised, rounded to f32 like the model's input, and the output de-normalised.
+    let (layers, n) = (mlp_2_5_3(), norm_2_3());
+    let x = [0.3, 0.7];
+    let xn: Vec<f64> = (0..2)
+        .map(|i| f64::from(((x[i] - f64::from(n.in_mean[i])) / f64::from(n.in_std[i])) as f32))
+        .collect();
+    let net = reference(&layers, &xn);
+    let raw = reference(&layers, &x.map(|v| f64::from(v as f32)));
+    let (got, got_raw) = (plan.signal("net.y").unwrap(), plan.signal("raw.y").unwrap());
+    for o in 0..3 {
+        let want = net[o] * f64::from(n.out_std[o]) + f64::from(n.out_mean[o]);
+        assert!(
+            (got[o] - want).abs() < 1e-5 * want.abs().max(1.0),
+            "net.y {got:?}: output {o} should be {want}"
+        );
+        assert!(
+            (got_raw[o] - raw[o]).abs() < 1e-6 * raw[o].abs().max(1.0),
+            "raw.y {got_raw:?}: output {o} should be {}",
+            raw[o]
+        );
+    }
     // A cloned plan runs on its own state and gives the same numbers.
     let mut c = plan.clone();
     c.run(2);
