@@ -1,11 +1,17 @@
-//! The real-time loop and its safety state machine (docs/adapters.md), against an in-process stand-in for the
-//! vehicle: a thread that steps the simulated Bebop by the wall clock and publishes its pose at 100 Hz through the
-//! same lock-free [`Latest`] slot the ROS adapter uses. Each test asserts the command stream the "vehicle" saw.
-//! (The same scenarios through real ROS topics are in `tests/ros1.rs`, behind the `ros1` feature.)
+//! The real-time loop and its safety state machine (docs/adapters.md), against in-process stand-ins for the vehicle.
+//! Each test asserts the command stream the "vehicle" saw.
+//!
+//! Most run on the loop's virtual clock ([`Clock::new_virtual`]) against [`VirtualVehicle`], which steps the
+//! simulated Bebop and publishes its pose every 10 ms of that clock: deterministic, so every limit is stated in
+//! ticks, derived from the safety settings (issue 14: the wall-clock versions failed on a loaded 2-core machine).
+//! Two run on the wall clock, because real time is their point: a short flight against [`FakeVehicle`], a thread
+//! that steps the Bebop by the wall clock and publishes through the same lock-free [`Latest`] slot the ROS adapter
+//! uses, and the (ignored) 10-minute soak. (The same scenarios through real ROS topics are in `tests/ros1.rs`.)
 
-use ctrlgraph::flight::realtime::{fly, Latest, Link};
+use ctrlgraph::flight::realtime::{fly, fly_with_clock, Clock, FlightReport, Latest, Link};
 use ctrlgraph::scenario::Safety;
 use ctrlgraph_blocks::quad::world::BebopWorld;
+use std::cell::RefCell;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
 use std::sync::{Arc, Mutex};
@@ -27,7 +33,7 @@ enum Fault {
     NanAfter(f64),
 }
 
-/// What the vehicle saw.
+/// What the wall-clock vehicle saw (times in s since its start).
 #[derive(Default)]
 struct Record {
     cmds: Vec<(f64, [f64; 4])>,
@@ -159,29 +165,225 @@ fn load(file: &str) -> ctrlgraph::load::Loaded {
     ctrlgraph::load::load(&root().join(file), &[], 0).unwrap()
 }
 
-#[test]
-fn nominal_flight_tracks_like_the_simulated_adapter() {
-    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let l = load("graphs/standalone/rlqr.ron");
-    let mut v = FakeVehicle::start("gusts", Fault::None);
-    let out = tmp("nominal");
-    let stop = AtomicBool::new(false);
-    let r = fly(
+/// The tracker's (and the diagrams') period, 10 ms, in ns.
+const T_NS: u64 = 10_000_000;
+
+/// What the virtual vehicle saw, in ticks of 10 ms since the flight started.
+#[derive(Default)]
+struct TickRecord {
+    cmds: Vec<(u64, [f64; 4])>,
+    takeoff: Option<u64>,
+    /// The first land request.
+    land: Option<u64>,
+    /// How many commands had been sent at the first land request.
+    cmds_before_land: usize,
+}
+
+impl TickRecord {
+    /// The commands sent from the first land request on.
+    fn after_land(&self) -> &[(u64, [f64; 4])] {
+        &self.cmds[self.cmds_before_land..]
+    }
+}
+
+struct VirtualState {
+    world: BebopWorld,
+    /// 0 on the ground, 1 flying, 2 landed.
+    phase: u8,
+    /// Tracker instants processed (one every 10 ms from the epoch).
+    instants: u64,
+    published: Option<([f64; 4], Instant)>,
+    /// The command the vehicle holds (the last one received).
+    held: [f64; 4],
+    record: TickRecord,
+}
+
+/// The Bebop on the loop's virtual clock: every call first catches up with the clock, stepping the world with the
+/// held command and publishing the pose at each 10 ms instant (as `simflight`'s vehicle does, but with the faults
+/// and the record the tests need).
+struct VirtualVehicle {
+    clock: Clock,
+    epoch: Instant,
+    fault: Fault,
+    /// `health()` fails from this time on (s).
+    link_lost_at: Option<f64>,
+    /// The stop flag is set (as by SIGINT) at the first call at or after this time (s).
+    stop_at: Option<(f64, Arc<AtomicBool>)>,
+    state: RefCell<VirtualState>,
+}
+
+impl VirtualVehicle {
+    fn new(scenario: &str, fault: Fault, clock: &Clock) -> VirtualVehicle {
+        let sc = ctrlgraph::scenario::load(scenario, &root().join("graphs/standalone/rlqr.ron"))
+            .unwrap();
+        VirtualVehicle {
+            clock: clock.clone(),
+            epoch: clock.now(),
+            fault,
+            link_lost_at: None,
+            stop_at: None,
+            state: RefCell::new(VirtualState {
+                world: BebopWorld::new(&sc.world, 0.01, 0),
+                phase: 0,
+                instants: 0,
+                published: None,
+                held: [0.0; 4],
+                record: TickRecord::default(),
+            }),
+        }
+    }
+
+    /// The current tick (the clock stands exactly on tick boundaries).
+    fn tick(&self) -> u64 {
+        let ns = (self.clock.now() - self.epoch).as_nanos() as u64;
+        (ns + T_NS / 2) / T_NS
+    }
+
+    fn sync(&self) {
+        let now = self.tick();
+        let mut s = self.state.borrow_mut();
+        while s.instants <= now {
+            let n = s.instants;
+            if n > 0 && s.phase == 1 {
+                let nu = s.held;
+                s.world.step(&nu);
+            }
+            // Fault times compared in whole instants, not as n·0.01 in floating point.
+            let publish = match self.fault {
+                Fault::TrackerDies(at) => n < ticks(at),
+                _ => true,
+            };
+            if publish {
+                let q = match self.fault {
+                    Fault::NanAfter(at) if n >= ticks(at) => [f64::NAN; 4],
+                    _ => s.world.pose(),
+                };
+                s.published = Some((q, self.epoch + Duration::from_nanos(n * T_NS)));
+            }
+            s.instants += 1;
+        }
+        if let Some((at, stop)) = &self.stop_at {
+            if now >= ticks(*at) {
+                stop.store(true, Ordering::Relaxed);
+            }
+        }
+    }
+
+    /// The tick of the last pose published.
+    fn last_pose_tick(&self) -> u64 {
+        let (_, at) = self.state.borrow().published.unwrap();
+        ((at - self.epoch).as_nanos() as u64) / T_NS
+    }
+}
+
+impl Link for VirtualVehicle {
+    fn pose(&self) -> Option<([f64; 4], Instant)> {
+        self.sync();
+        self.state.borrow().published
+    }
+    fn send_cmd(&mut self, nu: [f64; 4]) {
+        self.sync();
+        let k = self.tick();
+        let s = self.state.get_mut();
+        s.held = nu;
+        s.record.cmds.push((k, nu));
+    }
+    fn takeoff(&mut self) {
+        self.sync();
+        let k = self.tick();
+        let s = self.state.get_mut();
+        s.phase = 1;
+        s.record.takeoff = Some(k);
+    }
+    fn land(&mut self) {
+        self.sync();
+        let k = self.tick();
+        let s = self.state.get_mut();
+        s.phase = 2;
+        if s.record.land.is_none() {
+            s.record.land = Some(k);
+            s.record.cmds_before_land = s.record.cmds.len();
+        }
+    }
+    fn health(&self) -> Result<(), String> {
+        match self.link_lost_at {
+            Some(at) if self.tick() >= ticks(at) => Err("master unreachable".into()),
+            _ => Ok(()),
+        }
+    }
+    fn describe(&self) -> String {
+        "in-process virtual vehicle".into()
+    }
+}
+
+/// Flies `file` against `v` on its virtual clock.
+fn fly_virtual(
+    file: &str,
+    v: &mut VirtualVehicle,
+    safety: &Safety,
+    duration: f64,
+    out: &Path,
+    stop: &AtomicBool,
+) -> Result<FlightReport, String> {
+    let l = load(file);
+    let clock = v.clock.clone();
+    fly_with_clock(
         l.plan,
         &l.flat.metrics,
+        v,
+        safety,
+        duration,
+        out,
+        stop,
+        &clock,
+    )
+}
+
+/// Ticks of `s` seconds at 10 ms.
+fn ticks(s: f64) -> u64 {
+    (s / 0.01).round() as u64
+}
+
+/// The log's `state` column, one entry per row.
+fn log_states(out: &Path) -> Vec<u8> {
+    std::fs::read_to_string(out.join("log.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|r| r.split(',').nth(2).unwrap().parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn nominal_flight_tracks_like_the_simulated_adapter() {
+    let clock = Clock::new_virtual();
+    let mut v = VirtualVehicle::new("gusts", Fault::None, &clock);
+    let out = tmp("nominal");
+    let safety = quick_safety();
+    let stop = AtomicBool::new(false);
+    let r = fly_virtual(
+        "graphs/standalone/rlqr.ron",
         &mut v,
-        &quick_safety(),
+        &safety,
         6.0,
         &out,
         &stop,
     )
     .unwrap();
-    v.finish();
     assert!(r.failsafe.is_none(), "{:?}", r.failsafe);
     let s = &r.summary;
     assert_eq!(s["control_ticks"].as_u64(), Some(600));
+    // The state machine's ticks: the first pose at tick 0 (takeoff), takeoff_s waiting, the duration flying,
+    // land_s landing, and the tick that ends it.
+    let expected = 1 + ticks(safety.takeoff_s) + ticks(6.0) + ticks(safety.land_s);
+    assert_eq!(s["ticks"].as_u64(), Some(expected));
+    let rec = &v.state.borrow().record;
+    assert_eq!(rec.takeoff, Some(0));
+    let land = rec.land.expect("landed");
+    assert_eq!(land, ticks(safety.takeoff_s) + ticks(6.0));
     let mae = s["metrics"]["mae_m"].as_f64().unwrap();
-    // The same 6 s in the simulated adapter (no pacing, exact velocity): within 30 %.
+    // The same 6 s in the simulated adapter (exact velocity, no takeoff): within 30 % (the flight estimates the
+    // velocity from the pose).
     let sim = ctrlgraph::run::run(&ctrlgraph::run::RunOptions {
         file: root().join("graphs/standalone/rlqr.ron"),
         scenario: Some("gusts".into()),
@@ -194,38 +396,25 @@ fn nominal_flight_tracks_like_the_simulated_adapter() {
     let sim_mae = sim.summary.metric("mae_m").unwrap();
     assert!(
         (mae - sim_mae).abs() <= 0.3 * sim_mae,
-        "real-time MAE {mae} vs simulated {sim_mae}"
+        "virtual-clock flight MAE {mae} vs simulated {sim_mae}"
     );
-    // The command stream ended with zeros after the land request, and the log has every tick.
-    let rec = v.record.lock().unwrap();
-    let land = rec.land.expect("landed");
-    assert!(rec
-        .cmds
-        .iter()
-        .filter(|(t, _)| *t > land)
-        .all(|(_, c)| *c == [0.0; 4]));
-    let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
-    assert_eq!(
-        log.lines().count() - 1,
-        s["ticks"].as_u64().unwrap() as usize
-    );
-    eprintln!(
-        "real-time MAE {mae:.4} m vs simulated {sim_mae:.4} m; timing {}",
-        s["timing"]
-    );
+    // Zeros from the land request on; the log has every tick; on the virtual clock no tick is late.
+    assert!(rec.after_land().iter().all(|(_, c)| *c == [0.0; 4]));
+    assert_eq!(log_states(&out).len() as u64, expected);
+    assert_eq!(s["timing"]["missed_deadlines"].as_u64(), Some(0));
+    assert_eq!(s["timing"]["start_late_us"]["max"].as_f64(), Some(0.0));
 }
 
-/// When the tracker dies, the command is zero within 100 ms of the last pose, and the vehicle lands after the hold.
+/// When the tracker dies, the command is zero at the first tick whose pose is older than the watchdog limit, and
+/// the vehicle lands `hold_s` later.
 #[test]
 fn tracker_loss_zeroes_the_command_then_lands() {
-    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let l = load("graphs/standalone/rlqr.ron");
-    let mut v = FakeVehicle::start("gusts", Fault::TrackerDies(1.5));
+    let clock = Clock::new_virtual();
+    let mut v = VirtualVehicle::new("gusts", Fault::TrackerDies(1.5), &clock);
     let stop = AtomicBool::new(false);
     let safety = quick_safety();
-    let r = fly(
-        l.plan,
-        &l.flat.metrics,
+    let r = fly_virtual(
+        "graphs/standalone/rlqr.ron",
         &mut v,
         &safety,
         10.0,
@@ -233,48 +422,38 @@ fn tracker_loss_zeroes_the_command_then_lands() {
         &stop,
     )
     .unwrap();
-    v.finish();
     let why = r.failsafe.expect("failsafe");
     assert!(why.contains("pose stale"), "{why}");
-    let (_, last_pose_at) = v.pose.read().unwrap();
-    let last = (last_pose_at - v.epoch).as_secs_f64();
-    let rec = v.record.lock().unwrap();
-    let first_zero_after = rec
+    // The last pose is the tracker's last instant before 1.5 s.
+    let last = v.last_pose_tick();
+    assert_eq!(last, 149);
+    let rec = &v.state.borrow().record;
+    let first_zero = rec
         .cmds
         .iter()
-        .filter(|(t, _)| *t > last)
-        .find(|(_, c)| *c == [0.0; 4])
-        .map(|(t, _)| *t)
+        .find(|(k, c)| *k > last && *c == [0.0; 4])
+        .map(|(k, _)| *k)
         .expect("a zero command after the tracker died");
-    assert!(
-        first_zero_after - last <= 0.100,
-        "zero command {:.0} ms after the last pose",
-        (first_zero_after - last) * 1e3
-    );
-    // Nothing but zeros from then on, and a land request after the hold.
+    // Stale means older than pose_timeout_s (50 ms = 5 ticks): the 6th tick after the last pose.
+    assert_eq!(first_zero - last, ticks(safety.pose_timeout_s) + 1);
     assert!(rec
         .cmds
         .iter()
-        .filter(|(t, _)| *t >= first_zero_after)
+        .filter(|(k, _)| *k >= first_zero)
         .all(|(_, c)| *c == [0.0; 4]));
-    let land = rec.land.expect("land requested");
-    assert!(
-        land - first_zero_after >= safety.hold_s - 0.02,
-        "landed {:.2} s after the failsafe",
-        land - first_zero_after
+    assert_eq!(
+        rec.land.expect("land requested") - first_zero,
+        ticks(safety.hold_s)
     );
-    assert!(land - first_zero_after <= safety.hold_s + 0.1);
 }
 
 #[test]
 fn nan_pose_is_a_failsafe_naming_the_tick() {
-    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let l = load("graphs/standalone/pid.ron");
-    let mut v = FakeVehicle::start("nominal", Fault::NanAfter(1.0));
+    let clock = Clock::new_virtual();
+    let mut v = VirtualVehicle::new("nominal", Fault::NanAfter(1.0), &clock);
     let stop = AtomicBool::new(false);
-    let r = fly(
-        l.plan,
-        &l.flat.metrics,
+    let r = fly_virtual(
+        "graphs/standalone/pid.ron",
         &mut v,
         &quick_safety(),
         10.0,
@@ -282,14 +461,14 @@ fn nan_pose_is_a_failsafe_naming_the_tick() {
         &stop,
     )
     .unwrap();
-    v.finish();
     let why = r.failsafe.expect("failsafe");
+    // NaN from the instant at 1.0 s, which tick 100 reads.
     assert!(
-        why.contains("non-finite pose") && why.contains("tick"),
+        why.contains("non-finite pose") && why.contains("(tick 100)"),
         "{why}"
     );
-    let rec = v.record.lock().unwrap();
-    assert!(rec.land.is_some());
+    let rec = &v.state.borrow().record;
+    assert_eq!(rec.land, Some(100 + ticks(quick_safety().hold_s)));
     assert!(
         rec.cmds
             .iter()
@@ -300,95 +479,124 @@ fn nan_pose_is_a_failsafe_naming_the_tick() {
 
 #[test]
 fn lost_link_is_a_failsafe() {
-    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let l = load("graphs/standalone/lqr.ron");
-    let mut v = FakeVehicle::start("nominal", Fault::None);
-    let healthy = v.healthy.clone();
-    let t = std::thread::spawn(move || {
-        std::thread::sleep(Duration::from_millis(1200));
-        healthy.store(false, Ordering::Relaxed);
-    });
+    let clock = Clock::new_virtual();
+    let mut v = VirtualVehicle::new("nominal", Fault::None, &clock);
+    v.link_lost_at = Some(1.2);
     let stop = AtomicBool::new(false);
-    let r = fly(
-        l.plan,
-        &l.flat.metrics,
+    let safety = quick_safety();
+    let r = fly_virtual(
+        "graphs/standalone/lqr.ron",
         &mut v,
-        &quick_safety(),
+        &safety,
         10.0,
         &tmp("link"),
         &stop,
     )
     .unwrap();
-    t.join().unwrap();
-    v.finish();
     let why = r.failsafe.expect("failsafe");
     assert!(
         why.contains("vehicle link lost: master unreachable"),
         "{why}"
     );
-    assert!(v.record.lock().unwrap().land.is_some());
+    let rec = &v.state.borrow().record;
+    assert_eq!(rec.land, Some(120 + ticks(safety.hold_s)));
+    let failsafe_t = r.summary["states"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|x| x["state"] == "failsafe")
+        .and_then(|x| x["t"].as_f64());
+    assert_eq!(failsafe_t, Some(1.2));
 }
 
-/// SIGINT/SIGTERM set the stop flag: zero command, land at once, and a log complete up to that tick.
+/// SIGINT/SIGTERM set the stop flag: zero command, land at the next tick, and a log complete up to the end.
 #[test]
 fn stop_flag_zeroes_lands_and_keeps_the_log() {
-    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-    let l = load("graphs/standalone/rlqr.ron");
-    let mut v = FakeVehicle::start("gusts", Fault::None);
+    let clock = Clock::new_virtual();
+    let mut v = VirtualVehicle::new("gusts", Fault::None, &clock);
     let stop = Arc::new(AtomicBool::new(false));
-    let s2 = stop.clone();
-    let epoch = v.epoch;
-    let t = std::thread::spawn(move || {
-        std::thread::sleep(Duration::from_millis(1500));
-        s2.store(true, Ordering::Relaxed);
-        epoch.elapsed().as_secs_f64()
-    });
+    v.stop_at = Some((1.5, stop.clone()));
     let out = tmp("stop");
     let safety = quick_safety();
-    let r = fly(l.plan, &l.flat.metrics, &mut v, &safety, 10.0, &out, &stop).unwrap();
-    let signalled = t.join().unwrap();
-    v.finish();
+    let r = fly_virtual(
+        "graphs/standalone/rlqr.ron",
+        &mut v,
+        &safety,
+        10.0,
+        &out,
+        &stop,
+    )
+    .unwrap();
     assert!(r.interrupted);
-    let rec = v.record.lock().unwrap();
+    let rec = &v.state.borrow().record;
+    // The flag is set during tick 150; the loop reads it at the start of a tick: 151.
     let land = rec.land.expect("land");
-    assert!(
-        land - signalled < 0.05,
-        "land {:.0} ms after the signal",
-        (land - signalled) * 1e3
-    );
-    assert!(rec
-        .cmds
-        .iter()
-        .filter(|(t, _)| *t > land)
-        .all(|(_, c)| *c == [0.0; 4]));
-    let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
-    let rows: Vec<&str> = log.lines().skip(1).collect();
-    assert_eq!(rows.len(), r.summary["ticks"].as_u64().unwrap() as usize);
-    // The last rows are the landing state (code 4), written after the signal.
-    assert!(
-        rows.last().unwrap().split(',').nth(2) == Some("4"),
-        "{}",
-        rows.last().unwrap()
-    );
-    let wall_last: f64 = rows
-        .last()
-        .unwrap()
-        .split(',')
-        .nth(1)
-        .unwrap()
-        .parse()
-        .unwrap();
-    assert!(wall_last >= signalled - 0.05 + safety.land_s - 0.05);
+    assert_eq!(land, 151);
+    assert!(rec.after_land().iter().all(|(_, c)| *c == [0.0; 4]));
+    let states = log_states(&out);
+    assert_eq!(states.len() as u64, r.summary["ticks"].as_u64().unwrap());
+    // land_s of landing (code 4) after the land request, then the end.
+    assert_eq!(states.len() as u64, land + ticks(safety.land_s) + 1);
+    assert!(states[land as usize..].iter().all(|s| *s == 4));
+}
+
+/// Issue 13: a signal in any state (waiting for the pose, taking off, flying, in failsafe) sends zero and land at
+/// the next tick, and the flight ends at most 1 s later even when land_s is longer.
+#[test]
+fn a_signal_in_every_state_lands_and_ends_within_a_second() {
+    let safety = Safety {
+        takeoff_s: 1.0,
+        hold_s: 3.0,
+        land_s: 5.0,
+        ..Safety::default()
+    };
+    // (state the signal finds, tracker fault, signal time s)
+    let cases = [
+        ("wait_pose", Fault::TrackerDies(0.0), 0.5),
+        ("takeoff", Fault::None, 0.5),
+        ("flying", Fault::None, 2.0),
+        ("failsafe", Fault::TrackerDies(1.5), 2.5),
+    ];
+    for (state, fault, at) in cases {
+        let clock = Clock::new_virtual();
+        let mut v = VirtualVehicle::new("gusts", fault, &clock);
+        let stop = Arc::new(AtomicBool::new(false));
+        v.stop_at = Some((at, stop.clone()));
+        let out = tmp(&format!("signal-{state}"));
+        let r = fly_virtual(
+            "graphs/standalone/rlqr.ron",
+            &mut v,
+            &safety,
+            10.0,
+            &out,
+            &stop,
+        )
+        .unwrap_or_else(|e| panic!("{state}: {e}"));
+        assert!(r.interrupted, "{state}");
+        let seen = r.summary["states"].as_array().unwrap();
+        assert_eq!(seen[seen.len() - 2]["state"], state, "{state}: {seen:?}");
+        let rec = &v.state.borrow().record;
+        let land = rec
+            .land
+            .unwrap_or_else(|| panic!("{state}: no land request"));
+        assert_eq!(land, ticks(at) + 1, "{state}");
+        assert!(rec.after_land().iter().all(|(_, c)| *c == [0.0; 4]));
+        // INTERRUPTED_LAND_MAX_S = 1 s of landing, not land_s = 5 s.
+        assert_eq!(
+            log_states(&out).len() as u64,
+            land + ticks(1.0) + 1,
+            "{state}"
+        );
+    }
 }
 
 #[test]
 fn oracle_diagrams_are_refused_for_a_real_vehicle() {
-    let l = load("graphs/arch2/rlqr.ron");
-    let mut v = FakeVehicle::start("nominal", Fault::None);
+    let clock = Clock::new_virtual();
+    let mut v = VirtualVehicle::new("nominal", Fault::None, &clock);
     let stop = AtomicBool::new(false);
-    let e = fly(
-        l.plan,
-        &l.flat.metrics,
+    let e = fly_virtual(
+        "graphs/arch2/rlqr.ron",
         &mut v,
         &quick_safety(),
         1.0,
@@ -396,8 +604,57 @@ fn oracle_diagrams_are_refused_for_a_real_vehicle() {
         &stop,
     )
     .unwrap_err();
-    v.finish();
     assert!(e.contains("force") && e.contains("simulation only"), "{e}");
+}
+
+/// The loop on the wall clock (sleeping to each deadline) against a vehicle thread on the wall clock: the flight
+/// completes and logs every tick. Real time is the point here, so the limits are loose: a 1 s pose watchdog (a
+/// paused or loaded VM can hold the vehicle thread for hundreds of ms) and no assertion on lateness.
+#[test]
+fn wall_clock_flight_completes_and_logs_every_tick() {
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let l = load("graphs/standalone/rlqr.ron");
+    let mut v = FakeVehicle::start("gusts", Fault::None);
+    let out = tmp("wall");
+    let safety = Safety {
+        pose_timeout_s: 1.0,
+        frozen_pose_s: 0.0,
+        ..quick_safety()
+    };
+    let stop = AtomicBool::new(false);
+    let r = fly(l.plan, &l.flat.metrics, &mut v, &safety, 2.0, &out, &stop).unwrap();
+    v.finish();
+    assert!(r.failsafe.is_none(), "{:?}", r.failsafe);
+    let s = &r.summary;
+    assert_eq!(s["control_ticks"].as_u64(), Some(200));
+    // At least the state machine's ticks (more if the first pose came late).
+    let ticks_run = s["ticks"].as_u64().unwrap();
+    assert!(
+        ticks_run > 200 + ticks(safety.takeoff_s) + ticks(safety.land_s),
+        "{ticks_run}"
+    );
+    assert_eq!(log_states(&out).len() as u64, ticks_run);
+    let rec = v.record.lock().unwrap();
+    let land = rec.land.expect("landed");
+    assert!(rec
+        .cmds
+        .iter()
+        .filter(|(t, _)| *t > land)
+        .all(|(_, c)| *c == [0.0; 4]));
+    for k in ["p50", "p99", "max"] {
+        assert!(
+            s["timing"]["start_late_us"][k]
+                .as_f64()
+                .is_some_and(|x| x >= 0.0),
+            "{s}"
+        );
+        assert!(
+            s["timing"]["tick_work_us"][k]
+                .as_f64()
+                .is_some_and(|x| x > 0.0),
+            "{s}"
+        );
+    }
 }
 
 fn rss_kib() -> u64 {

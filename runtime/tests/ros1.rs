@@ -121,9 +121,9 @@ fn rig(name: &str, node_args: &[&str]) -> Rig {
     }
 }
 
-/// The adapter file of a test. The default watchdog (50 ms) is what the tracker-loss test checks; the others use
-/// 250 ms, because on a loaded 2-core CI machine the Python node itself can pause for more than 50 ms, and those tests
-/// are about something else.
+/// The adapter file of a test. The watchdog is 250 ms, not the 50 ms default: on a loaded 2-core CI machine the
+/// Python node itself can pause for more than 50 ms (issue 14), and the tracker-loss test checks the watchdog's
+/// logic against whatever limit it is given.
 fn adapter_file(dir: &Path, pose_timeout_s: f64) -> PathBuf {
     let p = dir.join("adapter.ron");
     std::fs::write(
@@ -240,7 +240,15 @@ fn flies_rlqr_like_the_simulated_adapter() {
         (mae - sim_mae).abs() <= 0.3 * sim_mae,
         "ROS MAE {mae} vs simulated {sim_mae}"
     );
-    assert!(on_time >= 99.0, "{on_time} % of ticks on time");
+    // Lateness (`on_time`) is printed, not asserted: on a shared machine it measures the machine, not the loop
+    // (the soak in tests/realtime.rs is the real-time measurement). That every tick ran and was logged is asserted.
+    assert_eq!(s["control_ticks"].as_u64(), Some(2000));
+    let rows = std::fs::read_to_string(out.join("log.csv"))
+        .unwrap()
+        .lines()
+        .count()
+        - 1;
+    assert_eq!(Some(rows as u64), s["ticks"].as_u64(), "log rows vs ticks");
     assert_eq!(events(&log, "takeoff").len(), 1);
     assert_eq!(
         events(&log, "land").len(),
@@ -254,19 +262,61 @@ fn flies_rlqr_like_the_simulated_adapter() {
     );
 }
 
+/// ctrlgraph's own flight log: the columns `wall_s`, `state`, `pose_age_s` of every row.
+fn flight_log(out: &Path) -> Vec<(f64, u8, f64)> {
+    let text = std::fs::read_to_string(out.join("log.csv")).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| head.iter().position(|c| *c == n).unwrap();
+    let (w, s, a) = (col("wall_s"), col("state"), col("pose_age_s"));
+    lines
+        .map(|l| {
+            let v: Vec<&str> = l.split(',').collect();
+            // Before the first pose the age is infinite.
+            let age = v[a].parse().unwrap_or(f64::INFINITY);
+            (v[w].parse().unwrap(), v[s].parse().unwrap(), age)
+        })
+        .collect()
+}
+
+/// The tracker stops: the failsafe trips at the first tick whose pose is older than the watchdog limit, zero
+/// commands reach the vehicle, and the land request comes `hold_s` later. The exact timing is read from
+/// ctrlgraph's log, in the loop's own clock; only the end-to-end check (node to ctrlgraph and back, two processes
+/// on a shared machine) has a margin. The limit is 0.25 s, not the 50 ms default, so that a loaded machine pausing
+/// the Python node does not trip it before the tracker stops; the logic tested is the same.
 #[test]
-fn tracker_loss_zeroes_within_100_ms_and_lands_after_the_hold() {
+fn tracker_loss_trips_at_the_watchdog_limit_and_lands_after_the_hold() {
     if !enabled() {
         return;
     }
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let (limit, hold) = (0.25, 0.5);
     let r = rig("tracker", &["--stop-pose-after", "4"]);
-    let o = ctrlgraph_with(&r, "graphs/standalone/rlqr.ron", 20.0, 0.05)
+    let o = ctrlgraph_with(&r, "graphs/standalone/rlqr.ron", 20.0, limit)
         .output()
         .unwrap();
+    let out = r.dir.join("out");
     let log = finish(r);
     assert_eq!(o.status.code(), Some(3), "{}", show(&o));
     assert!(show(&o).contains("pose stale"), "{}", show(&o));
+    let rows = flight_log(&out);
+    let fs = rows.iter().position(|r| r.1 == 3).expect("a failsafe row");
+    assert_eq!(rows[fs - 1].1, 2, "flying before the failsafe");
+    assert!(
+        rows[fs - 1].2 <= limit && rows[fs].2 > limit,
+        "{:?} {:?}",
+        rows[fs - 1],
+        rows[fs]
+    );
+    let landing = rows.iter().position(|r| r.1 == 4).expect("a landing row");
+    let held = |i: usize| rows[i].0 - rows[fs].0;
+    assert!(
+        held(landing - 1) < hold && held(landing) >= hold,
+        "{} {}",
+        held(landing - 1),
+        held(landing)
+    );
+    // End to end: zero commands reach the vehicle after the tracker stopped, and nothing else from then on.
     let stop = f(events(&log, "pose_stop")[0], "t");
     let cmds = events(&log, "cmd");
     let first_zero = cmds
@@ -274,8 +324,9 @@ fn tracker_loss_zeroes_within_100_ms_and_lands_after_the_hold() {
         .find(|c| f(c, "t") > stop && is_zero(c))
         .map(|c| f(c, "t"))
         .expect("a zero command");
+    // limit + 1 s: the node and ctrlgraph each can be held off the CPU for hundreds of ms on a loaded machine.
     assert!(
-        first_zero - stop <= 0.100,
+        first_zero - stop <= limit + 1.0,
         "zero {:.0} ms after the tracker stopped",
         (first_zero - stop) * 1e3
     );
@@ -283,12 +334,7 @@ fn tracker_loss_zeroes_within_100_ms_and_lands_after_the_hold() {
         .iter()
         .filter(|c| f(c, "t") >= first_zero)
         .all(|c| is_zero(c)));
-    let land = f(events(&log, "land")[0], "t");
-    assert!(
-        (land - first_zero - 0.5).abs() < 0.15,
-        "land {:.2} s after the failsafe (hold 0.5 s)",
-        land - first_zero
-    );
+    assert!(!events(&log, "land").is_empty(), "no land request");
 }
 
 #[test]
@@ -325,25 +371,13 @@ fn master_killed_is_a_failsafe_and_a_clean_exit() {
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_secs(5));
-    let killed = Instant::now();
     drop(r.master.take());
-    let t0 = Instant::now();
-    while child.try_wait().unwrap().is_none() {
-        assert!(
-            t0.elapsed() < Duration::from_secs(10),
-            "ctrlgraph did not exit after the master died"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    let exited = killed.elapsed();
+    // Detection within 1.2 s, hold 0.5 s, land 0.5 s: under 3 s here; 10 s is the margin for a paused VM.
+    let exited = wait_exit(&mut child, Duration::from_secs(10), "the master died");
     let o = child.wait_with_output().unwrap();
     let log = finish(r);
-    assert_eq!(o.status.code(), Some(3), "{}", show(&o));
+    assert_eq!(o.status.code(), Some(3), "{}\n(after {exited:?})", show(&o));
     assert!(show(&o).contains("master"), "{}", show(&o));
-    assert!(
-        exited < Duration::from_secs(5),
-        "exited {exited:?} after the master died"
-    );
     // The commands that still reached the vehicle after the failsafe are zeros.
     let cmds = events(&log, "cmd");
     let last_nonzero = cmds
@@ -386,9 +420,11 @@ fn sigint_zeroes_lands_and_keeps_the_log() {
         .iter()
         .filter(|c| f(c, "t") > t_land)
         .all(|c| is_zero(c)));
+    // Sent in the same tick as the land request; they travel on two connections, so the node can see them apart
+    // by as much as a loaded machine delays one of them: 0.5 s.
     assert!(
         cmds.iter()
-            .any(|c| is_zero(c) && (f(c, "t") - t_land).abs() < 0.05),
+            .any(|c| is_zero(c) && (f(c, "t") - t_land).abs() < 0.5),
         "no zero command with the land"
     );
     let s: serde_json::Value =
@@ -425,8 +461,9 @@ fn unreachable_master_is_a_clear_error_within_seconds() {
         ])
         .output()
         .unwrap();
+    // Refused at once (the check's deadline is 2 s); 8 s is the margin for a loaded VM starting the process.
     assert!(
-        t0.elapsed() < Duration::from_secs(4),
+        t0.elapsed() < Duration::from_secs(8),
         "took {:?}",
         t0.elapsed()
     );
