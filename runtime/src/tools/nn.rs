@@ -238,6 +238,104 @@ mod tests {
         assert!(s.contains("inputs: 2, outputs: 3"), "{s}");
     }
 
+    /// `nn eval`'s numbers, with and without `--raw`, against a forward pass written here with plain loops on the
+    /// weights put into the model (3 → 4 ReLU → 2 with a normalisation; the rows leave some hidden units clipped).
+    #[test]
+    fn eval_values_match_a_plain_forward_pass() {
+        use ctrlgraph_blocks::neural::export::{mlp_to_onnx, Dense, Normalization};
+        let w1: [[f32; 3]; 4] = [
+            [0.5, -1.0, 0.25],
+            [-0.75, 0.125, 1.5],
+            [1.0, 1.0, -0.5],
+            [0.0, -2.0, 0.375],
+        ];
+        let b1: [f32; 4] = [0.1, -0.2, 0.0, 0.3];
+        let w2: [[f32; 4]; 2] = [[1.0, -0.5, 0.25, 2.0], [-1.5, 0.75, 1.0, -0.125]];
+        let b2: [f32; 2] = [0.05, -0.4];
+        let (in_mean, in_std) = ([1.0f32, -2.0, 0.5], [2.0f32, 0.5, 4.0]);
+        let (out_mean, out_std) = ([10.0f32, -1.0], [3.0f32, 0.25]);
+        let layers = [
+            Dense {
+                inputs: 3,
+                outputs: 4,
+                weights: w1.iter().flatten().copied().collect(),
+                bias: b1.to_vec(),
+                relu: true,
+            },
+            Dense {
+                inputs: 4,
+                outputs: 2,
+                weights: w2.iter().flatten().copied().collect(),
+                bias: b2.to_vec(),
+                relu: false,
+            },
+        ];
+        let norm = Normalization {
+            in_mean: in_mean.to_vec(),
+            in_std: in_std.to_vec(),
+            out_mean: out_mean.to_vec(),
+            out_std: out_std.to_vec(),
+        };
+        let model = std::env::temp_dir().join(format!("cg-nn-{}-forward.onnx", std::process::id()));
+        std::fs::write(&model, mlp_to_onnx(&layers, Some(&norm), &[]).unwrap()).unwrap();
+        let rows = [
+            [0.5, 1.0, -3.0],
+            [2.0, -2.5, 0.25],
+            [-1.0, 0.0, 8.0],
+            [1.0, -2.0, 0.5],
+        ];
+        let text: String = rows
+            .iter()
+            .map(|r| format!("{},{},{}\n", r[0], r[1], r[2]))
+            .collect();
+        let csv = tmp("forward.csv", &text);
+        let forward = |r: &[f64; 3], normalize: bool| -> [f64; 2] {
+            let f = f64::from;
+            let x: Vec<f64> = (0..3)
+                .map(|i| {
+                    if normalize {
+                        (r[i] - f(in_mean[i])) / f(in_std[i])
+                    } else {
+                        r[i]
+                    }
+                })
+                .collect();
+            let h: Vec<f64> = (0..4)
+                .map(|j| (f(b1[j]) + (0..3).map(|i| f(w1[j][i]) * x[i]).sum::<f64>()).max(0.0))
+                .collect();
+            let mut y = [0.0; 2];
+            for (o, yo) in y.iter_mut().enumerate() {
+                *yo = f(b2[o]) + (0..4).map(|j| f(w2[o][j]) * h[j]).sum::<f64>();
+                if normalize {
+                    *yo = *yo * f(out_std[o]) + f(out_mean[o]);
+                }
+            }
+            y
+        };
+        for raw in [false, true] {
+            let out = eval(&model, &csv, raw).unwrap();
+            let got: Vec<Vec<f64>> = out
+                .lines()
+                .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+                .collect();
+            assert_eq!(got.len(), rows.len(), "{out}");
+            for (r, g) in rows.iter().zip(&got) {
+                let want = forward(r, !raw);
+                assert_eq!(g.len(), 2, "{out}");
+                for o in 0..2 {
+                    // The network runs in f32: agreement to its precision.
+                    assert!(
+                        (g[o] - want[o]).abs() < 1e-5 * want[o].abs().max(1.0),
+                        "raw: {raw}, row {r:?}: got {g:?}, want {want:?}"
+                    );
+                }
+            }
+        }
+        for p in [model, csv] {
+            let _ = std::fs::remove_file(p);
+        }
+    }
+
     #[test]
     fn eval_rows_and_bad_rows() {
         let m = root().join("tests/fixtures/models/mlp_2_5_3.onnx");
