@@ -2,100 +2,27 @@
 //! again on the same inputs, and the outputs repeat bit for bit, both against the first run and against a clone
 //! taken before it. This is what lets each block define its initial state once and have `new` and `reset` share it.
 
-use ctrlgraph_core::registry::parse_param_text;
-use ctrlgraph_core::{Block, BuildCtx, Inputs, Outputs, PortShape, Shape, Slot, Tick};
-use std::path::PathBuf;
+mod common;
 
-const DT: f64 = 0.01;
-const TICKS: u64 = 50;
-
-/// Consecutive slots for `shapes` in one buffer.
-fn layout(shapes: &[Shape]) -> Vec<Slot> {
-    let mut at = 0;
-    shapes
-        .iter()
-        .map(|s| {
-            let slot = Slot {
-                offset: at,
-                len: s.len(),
-            };
-            at += s.len();
-            slot
-        })
-        .collect()
-}
-
-/// All outputs of `TICKS` ticks (output, then update) on inputs that change every tick.
-fn run(b: &mut dyn Block, in_shapes: &[Shape], out_shapes: &[Shape]) -> Vec<u64> {
-    let (ins, outs) = (layout(in_shapes), layout(out_shapes));
-    let n_in: usize = in_shapes.iter().map(|s| s.len()).sum();
-    let n_out: usize = out_shapes.iter().map(|s| s.len()).sum();
-    let zeros = vec![0.0; in_shapes.iter().map(|s| s.len()).max().unwrap_or(0)];
-    let mut u = vec![0.0; n_in];
-    let mut y = vec![0.0; n_out];
-    let mut bits = Vec::new();
-    for k in 0..TICKS {
-        for (i, x) in u.iter_mut().enumerate() {
-            *x = 0.1 * (0.37 * k as f64 + i as f64).sin();
-        }
-        let tick = Tick {
-            index: k,
-            t: k as f64 * DT,
-            dt: DT,
-        };
-        b.output(
-            &tick,
-            &Inputs::new(&u, &ins, &zeros),
-            &mut Outputs::new(&mut y, &outs),
-        );
-        b.update(&tick, &Inputs::new(&u, &ins, &zeros));
-        bits.extend(y.iter().map(|v| v.to_bits()));
-    }
-    bits
-}
-
-fn fixed(p: &ctrlgraph_core::PortSpec) -> Shape {
-    match p.shape {
-        PortShape::Fixed(s) => s,
-        PortShape::Inferred => panic!("port `{}` still inferred", p.name),
-    }
-}
+use common::{every_kind, run};
 
 #[test]
 fn reset_restores_the_initial_state_of_every_kind() {
-    let reg = ctrlgraph_blocks::registry();
-    let mut ctx = BuildCtx::for_tests(DT);
-    // Catalog examples name files relative to the repository root (the Onnx model).
-    ctx.dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let kinds = every_kind();
     let mut checked = 0;
-    for k in reg.kinds() {
-        let p = parse_param_text(k.example).unwrap();
-        let mut b = k
-            .build(&p, &ctx)
-            .unwrap_or_else(|e| panic!("{}: {e:?}", k.name));
-        let spec = b.spec();
-        let in_shapes: Vec<Shape> = spec
-            .inputs
-            .iter()
-            .map(|p| match p.shape {
-                PortShape::Fixed(s) => s,
-                PortShape::Inferred => Shape::vector(4),
-            })
-            .collect();
-        b.infer(&in_shapes).unwrap();
-        let out_shapes: Vec<Shape> = b.spec().outputs.iter().map(fixed).collect();
-        let mut fresh = b.clone();
-        let first = run(&mut *b, &in_shapes, &out_shapes);
-        b.reset();
-        let again = run(&mut *b, &in_shapes, &out_shapes);
+    for mut k in kinds {
+        let mut fresh = k.block.clone();
+        let first = run(&mut *k.block, &k.ins, &k.outs, true);
+        k.block.reset();
+        let again = run(&mut *k.block, &k.ins, &k.outs, true);
         assert!(
             first == again,
             "{}: a reset run differs from the first",
-            k.name
+            k.kind
         );
-        let cloned = run(&mut *fresh, &in_shapes, &out_shapes);
-        assert!(first == cloned, "{}: a fresh clone differs", k.name);
+        let cloned = run(&mut *fresh, &k.ins, &k.outs, true);
+        assert!(first == cloned, "{}: a fresh clone differs", k.kind);
         checked += 1;
     }
-    assert_eq!(checked, reg.kinds().count());
+    assert_eq!(checked, ctrlgraph_blocks::registry().kinds().count());
 }
