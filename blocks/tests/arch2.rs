@@ -327,11 +327,6 @@ fn kalman_five_updates_match_independent_computation() {
             &mut Outputs::new(&mut y, &outs),
         );
         kf_direct.update(&tick, &Inputs::new(&buf, &ins, &[0.0; 8]));
-        println!(
-            "tick {i}: d_hat = {:?}, dd_hat = {:?}",
-            drive.y(0),
-            drive.y(1)
-        );
     }
     let p = kf_direct.covariance();
     let p_err = (0..16)
@@ -685,19 +680,68 @@ fn arch2_improves_every_controller_on_gusts() {
             a2.mae,
             base.mae
         );
+        assert_filter_error(c, &a2);
     }
 }
 
-/// The S11 default scenario (gusts + turbulence σ_w = 0.015 N, seeds 0..4): report only (numpy's turbulence is
-/// not reproducible, S10), and check that Architecture 2 still helps every controller.
+/// The filtered force of the oracle stand-in (docs/model.md S7.2 and S11.3: "|d̂_a − d| mean 0.016 N", printed to
+/// 3 decimals). The documented max, 0.073 N, came from numpy's turbulence, which this stream does not reproduce
+/// (S10; 0.085 N here), so the max is bounded instead: below 2σ = 0.1 N of the raw oracle N(0, 0.05²), whose own
+/// largest error over these ~10⁴ samples per run is about 4σ.
+fn assert_filter_error(c: Ctrl, a2: &Row) {
+    assert!(
+        (a2.kf_mean - 0.016).abs() <= 0.0005,
+        "{c:?}: mean |d̂_a − d| = {:.5} N, documented 0.016 N",
+        a2.kf_mean
+    );
+    assert!(
+        a2.kf_max < 0.1,
+        "{c:?}: max |d̂_a − d| = {:.4} N (t ≥ 3 s)",
+        a2.kf_max
+    );
+}
+
+/// docs/architectures.md, table "`gusts_turbulence` (5 runs)", columns "standalone" and "Arch 2, oracle": MAE / peak
+/// (m, 4 decimals), I% (1 decimal), control share (%, whole). This loop is the diagrams' (same block ids, hence the
+/// same noise streams; see `run`). FL's share is the one of docs/model.md S11.3, 5 %: this loop counts the feedback
+/// part v − q̈ᵈ − u_dist, the diagram's metric counts q̈ᵈ as the controller's too (3 % there).
+const PUBLISHED: [(Ctrl, [f64; 2], [f64; 4]); 4] = [
+    (Ctrl::Rlqr, [0.0613, 0.1223], [0.0513, 0.0920, 16.3, 31.0]),
+    (Ctrl::Lqr, [0.0570, 0.0904], [0.0476, 0.0895, 16.5, 42.0]),
+    (
+        Ctrl::PidDirect,
+        [0.1015, 0.1710],
+        [0.0957, 0.1382, 5.7, 10.0],
+    ),
+    (Ctrl::Fl, [0.0851, 0.2010], [0.0820, 0.1910, 3.6, 5.0]),
+];
+
+/// The S11 default scenario (gusts + turbulence σ_w = 0.015 N, seeds 0..4): the published MAE, peak, I% and share
+/// of every controller with the oracle, and the filter's error.
 #[test]
-fn arch2_gusts_and_turbulence_report() {
+fn arch2_gusts_and_turbulence_give_the_published_numbers() {
+    // A value printed with `d` decimals must round to the printed digits.
+    let near =
+        |got: f64, printed: f64, d: i32| (got - printed).abs() <= 0.5 * 10f64.powi(-d) + 1e-12;
     for (c, base, a2) in table(&WindConfig::default(), 5, "gusts + turbulence") {
+        let (_, b, o) = PUBLISHED.iter().find(|p| p.0 == c).unwrap();
+        let imp = (1.0 - a2.mae / base.mae) * 100.0;
         assert!(
-            a2.mae < base.mae,
-            "{c:?}: Arch 2 MAE {} ≥ standalone {}",
-            a2.mae,
-            base.mae
+            near(base.mae, b[0], 4) && near(base.peak, b[1], 4),
+            "{c:?} standalone: {:.6} / {:.6}, published {b:?}",
+            base.mae,
+            base.peak
         );
+        assert!(
+            near(a2.mae, o[0], 4)
+                && near(a2.peak, o[1], 4)
+                && near(imp, o[2], 1)
+                && near(a2.share * 100.0, o[3], 0),
+            "{c:?} oracle: {:.6} / {:.6}, I% {imp:.3}, share {:.2} %; published {o:?}",
+            a2.mae,
+            a2.peak,
+            a2.share * 100.0
+        );
+        assert_filter_error(c, &a2);
     }
 }
