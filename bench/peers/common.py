@@ -62,7 +62,7 @@ def _matrix_after(text: str, anchor: str, rows: int, cols: int) -> np.ndarray:
     """The first bracketed matrix following the regex ``anchor`` (e.g. ``"ctrl"\\s*:\\s*Gain\\(\\s*k\\s*:``)."""
     m = re.search(anchor, text)
     if m is None:
-        raise ValueError(f"{DIAGRAM}: pattern {anchor!r} not found")
+        raise ValueError(f"pattern {anchor!r} not found in the diagram")
     start = text.index("[", m.end())
     depth, end = 0, start
     for end in range(start, len(text)):
@@ -71,7 +71,7 @@ def _matrix_after(text: str, anchor: str, rows: int, cols: int) -> np.ndarray:
             break
     nums = [float(v) for v in re.findall(_NUM, text[start : end + 1])]
     if len(nums) != rows * cols:
-        raise ValueError(f"{DIAGRAM}: {anchor!r} has {len(nums)} numbers, expected {rows}x{cols}")
+        raise ValueError(f"{anchor!r} has {len(nums)} numbers, expected {rows}x{cols}")
     return np.array(nums).reshape(rows, cols)
 
 
@@ -80,7 +80,14 @@ def parse_diagram(path: Path = DIAGRAM) -> dict[str, np.ndarray | float]:
     text = _strip_comments(path.read_text())
     period = float(re.search(r"period\s*:\s*(" + _NUM + ")", text).group(1))
     plant = text[re.search(r'"plant"\s*:\s*DiscreteStateSpace\(', text).end() :]
+    # The generic-block variant (lqr_generic.ron) writes eq 4 as element-wise gains Λ (`lam`) and Γ⁻¹ (`map`).
+    extra = {
+        key: _matrix_after(text, rf'"{name}"\s*:\s*Gain\(\s*k\s*:', 1, 4).ravel()
+        for key, name in (("lam", "lam"), ("gamma_inv", "map"))
+        if re.search(rf'"{name}"\s*:\s*Gain\(', text)
+    }
     return {
+        **extra,
         "period": period,
         "k": _matrix_after(text, r'"ctrl"\s*:\s*Gain\(\s*k\s*:', 4, 8),
         "a": _matrix_after(plant, r"\ba\s*:", 8, 8),
@@ -122,6 +129,11 @@ def load_problem(path: Path = DIAGRAM) -> Problem:
     assert np.max(np.abs(ad_model - d["a"])) <= 1e-12, "diagram `a` is not I + T[[0,I],[0,-Lambda]]"
     assert np.max(np.abs(bd_model - d["b"])) <= 1e-12, "diagram `b` is not T[[0],[Gamma]]"
     assert np.array_equal(d["c"], np.eye(8)), "diagram `c` is not the identity"
+    if "lam" in d:
+        assert np.max(np.abs(d["lam"] - LAMBDA_DIAG)) <= 1e-15, f"diagram `lam` {d['lam']} is not diag(Lambda)"
+    if "gamma_inv" in d:
+        err = np.max(np.abs(d["gamma_inv"] - GAMMA_INV_DIAG))
+        assert err <= 1e-15, f"diagram `map` {d['gamma_inv']} is not diag(Gamma^-1) (off by {err:.1e})"
     return Problem(k=d["k"], ad=d["a"], bd=d["b"], gamma_inv=GAMMA_INV_DIAG, lam=LAMBDA_DIAG)
 
 

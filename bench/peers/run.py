@@ -45,6 +45,7 @@ sys.path.insert(0, str(HERE))
 import common  # noqa: E402
 from common import MAE_RTOL, N, REPO_ROOT, rel_diff  # noqa: E402
 
+# Set from --diagram: graphs/bench/lqr_euler.ron (the quadrotor blocks) or lqr_generic.ron (generic blocks only).
 DIAGRAM_REL = "graphs/bench/lqr_euler.ron"
 
 
@@ -218,7 +219,7 @@ def _f(v, fmt):
 
 
 def markdown(rows: list[Row], cg: dict | None, env: dict, ref_label: str) -> str:
-    out = ["# ctrlgraph vs Python peers: `graphs/bench/lqr_euler.ron`, 6000 ticks (60 s at 100 Hz)", ""]
+    out = [f"# ctrlgraph vs Python peers: `{DIAGRAM_REL}`, 6000 ticks (60 s at 100 Hz)", ""]
     out.append(f"MAE agreement: |MAE_peer − MAE_ref| ≤ {MAE_RTOL:g}·MAE_ref, reference = {ref_label}.")
     out.append("µs/tick = median wall time of the whole 60 s simulation (model construction included unless")
     out.append("a compile time is shown separately) ÷ 6000.  Speed-up = peer µs/tick ÷ ctrlgraph episode µs/tick.")
@@ -273,9 +274,20 @@ def markdown(rows: list[Row], cg: dict | None, env: dict, ref_label: str) -> str
     return "\n".join(out) + "\n"
 
 
+def set_diagram(rel: str) -> None:
+    global DIAGRAM_REL
+    DIAGRAM_REL = rel
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--ctrlgraph", default="target/release/ctrlgraph", help="ctrlgraph binary (relative to repo root)")
+    ap.add_argument(
+        "--diagram",
+        default="graphs/bench/lqr_euler.ron",
+        help="ctrlgraph's diagram of the loop (relative to repo root): graphs/bench/lqr_euler.ron or "
+        "graphs/bench/lqr_generic.ron (the same loop from generic blocks)",
+    )
     ap.add_argument("--repeats", type=int, default=5, help="timed repeats (slow peers: max(2, R // 2))")
     ap.add_argument("--out", default="runs/peers", help="output folder (relative to repo root)")
     ap.add_argument("--only", default="numpy,control,bdsim,collimator", help="comma-separated peers")
@@ -292,6 +304,7 @@ def main() -> int:
         "not installed is a failure",
     )
     a = ap.parse_args()
+    set_diagram(a.diagram)
 
     only = [s.strip() for s in a.only.split(",") if s.strip()]
     unknown = [s for s in only if s not in PEERS]
@@ -303,7 +316,7 @@ def main() -> int:
 
     global COLLIMATOR_PYTHON
     COLLIMATOR_PYTHON = a.collimator_python
-    prob = common.load_problem()
+    prob = common.load_problem(REPO_ROOT / DIAGRAM_REL)
     print(f"diagram {DIAGRAM_REL}: K = scipy DARE gain (≤ 1e-9), Ad/Bd = Euler S1 model: ok")
 
     cg = None

@@ -105,9 +105,23 @@ fn independent_loop() -> (f64, f64, f64) {
 
 #[test]
 fn peer_diagram_matches_an_independent_loop() {
-    let out = std::env::temp_dir().join(format!("ctrlgraph-peer-{}", std::process::id()));
+    matches_the_independent_loop(file());
+}
+
+/// The same loop built from generic blocks only (Sine, Concat, Select, Sum, Gain, DiscreteStateSpace) computes the
+/// same numbers as the independent loop.
+#[test]
+fn generic_block_peer_diagram_matches_an_independent_loop() {
+    matches_the_independent_loop(
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../graphs/bench/lqr_generic.ron"),
+    );
+}
+
+fn matches_the_independent_loop(file: PathBuf) {
+    let stem = file.file_stem().unwrap().to_string_lossy().into_owned();
+    let out = std::env::temp_dir().join(format!("ctrlgraph-peer-{stem}-{}", std::process::id()));
     let r = run(&RunOptions {
-        file: file(),
+        file,
         duration: Some(60.0),
         seed: 0,
         runs: 1,
@@ -132,7 +146,7 @@ fn peer_diagram_matches_an_independent_loop() {
     ] {
         assert!(
             (a - b).abs() <= 1e-9 * b.abs(),
-            "{name}: ctrlgraph {a:.15}, independent loop {b:.15}"
+            "{stem} {name}: ctrlgraph {a:.15}, independent loop {b:.15}"
         );
     }
     // Not a degenerate loop: it tracks (the initial 0.3 m error decays) and never saturates.
