@@ -1,19 +1,26 @@
 //! Running a diagram: load and check it, bind its `Io` block to a world, tick it, record the probes to
 //! `log.csv`, compute the metrics and write `summary.json`.
+//!
+//! Memory does not depend on the run's length: the log is streamed to disk, one run's metrics are accumulated as
+//! it goes and the tick times go into a fixed histogram. Only `--runs N > 1` keeps something per tick (one `f64`
+//! per tick per `TrackingError`, to average the runs as S9 asks), and it is refused before running when that does
+//! not fit in the memory the system reports available (docs/scaling.md).
 
-use crate::episode::{self, NoWorld, Observer, Stop, Timing};
+use crate::episode::{self, NoWorld, Observer, Ran, Stop, Timing};
 use crate::load::{load, locate_io, Loaded};
 use crate::record::summary::TickTiming;
 use crate::record::{Metrics, Recorder, Summary};
 use crate::scenario::{self, Scenario};
-use crate::world::SimBebop;
+use crate::stats::LogHistogram;
+use crate::world::{Adapter, SimBebop};
 use ctrlgraph_core::Plan;
 use ctrlgraph_core::{Code, Diagnostic, Diagnostics};
 use serde_json::{json, Map, Value};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// Longest run accepted, in ticks (the metrics keep one number per tick).
+/// Longest run accepted, in ticks: 10⁹ ticks at 100 Hz is about four months simulated. One run needs no memory
+/// per tick; `--runs N > 1` needs 8 bytes per tick per `TrackingError` (8 GB at this limit).
 pub const MAX_TICKS: f64 = 1e9;
 
 /// What to run.
@@ -140,7 +147,14 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
     let ticks = ticks_f as usize;
     let runs = opts.runs.max(1);
     let mut metrics =
-        Metrics::new(&flat.metrics, &plan, ticks).map_err(|d| RunError::Load(Diagnostics(d)))?;
+        Metrics::streaming(&flat.metrics, &plan).map_err(|d| RunError::Load(Diagnostics(d)))?;
+    if runs > 1 {
+        // S9 averages the per-tick error over the runs before taking MAE and peak: keep that series.
+        fits_in_memory(runs, ticks, metrics.series_bytes(ticks), mem_available())
+            .map_err(load_err)?;
+        metrics = Metrics::new(&flat.metrics, &plan, ticks)
+            .map_err(|d| RunError::Load(Diagnostics(d)))?;
+    }
     let out_dir = opts
         .out
         .clone()
@@ -148,7 +162,7 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
     let _lock = crate::record::lock::lock_out_dir(&out_dir).map_err(RunError::Io)?;
     let fresh = plan.clone();
     let mut per_run = vec![];
-    let mut tick_ns: Vec<f64> = Vec::with_capacity(ticks * runs as usize);
+    let mut tick_ns = LogHistogram::new();
     let wall = Instant::now();
     let mut failure: Option<String> = None;
     // Ticks per run, as written to the summary: the failing run's count when a signal became non-finite.
@@ -185,10 +199,9 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
             metrics: &mut metrics,
             rec: rec.as_mut(),
         };
-        let timing = Timing::Ticks(&mut tick_ns);
         let ran = match world.as_mut() {
-            Some(w) => episode::run(&mut plan, w, ticks, &mut observer, timing),
-            None => episode::run(&mut plan, &mut NoWorld, ticks, &mut observer, timing),
+            Some(w) => timed(&mut plan, w, ticks, &mut observer, &mut tick_ns),
+            None => timed(&mut plan, &mut NoWorld, ticks, &mut observer, &mut tick_ns),
         };
         match ran.stop {
             None => {}
@@ -210,17 +223,11 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
     }
     let wall_s = wall.elapsed().as_secs_f64();
     let agg = metrics.aggregate();
-    let mean_us = if tick_ns.is_empty() {
-        0.0
-    } else {
-        tick_ns.iter().sum::<f64>() / tick_ns.len() as f64 / 1e3
-    };
-    let mut pct = |p: f64| crate::stats::pct(&mut tick_ns, p) / 1e3;
     let tick_us = TickTiming {
-        mean: mean_us,
-        p50: pct(0.5),
-        p99: pct(0.99),
-        max: pct(1.0),
+        mean: tick_ns.mean() / 1e3,
+        p50: tick_ns.quantile(0.5) / 1e3,
+        p99: tick_ns.quantile(0.99) / 1e3,
+        max: tick_ns.max() / 1e3,
     };
     let summary = Summary {
         diagram: flat.name.clone(),
@@ -262,6 +269,67 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
         out_dir,
         line,
     })
+}
+
+/// `episode::run` with each tick's time added to `hist`: the episode's own `Timing::Ticks` keeps one number per
+/// tick, here it passes through a one-element buffer into the fixed-size histogram.
+fn timed<W: Adapter + ?Sized>(
+    plan: &mut Plan,
+    world: &mut W,
+    ticks: usize,
+    observer: &mut Record,
+    hist: &mut LogHistogram,
+) -> Ran {
+    let mut one = Vec::with_capacity(1);
+    for k in 0..ticks {
+        let r = episode::tick(k, plan, world, observer, &mut Timing::Ticks(&mut one));
+        if let Some(ns) = one.pop() {
+            hist.add(ns);
+        }
+        if let Err(stop) = r {
+            return Ran {
+                ticks: k + 1,
+                stop: Some(stop),
+            };
+        }
+    }
+    Ran { ticks, stop: None }
+}
+
+/// The memory the system reports available (`MemAvailable` of /proc/meminfo), bytes; `None` where there is no
+/// such file (not Linux) or it cannot be read.
+pub fn mem_available() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line["MemAvailable:".len()..]
+        .trim()
+        .strip_suffix("kB")?
+        .trim()
+        .parse()
+        .ok()?;
+    Some(kib * 1024)
+}
+
+/// `--runs N` keeps `need` bytes of per-tick series: refuse before running when that exceeds `avail` (unknown
+/// `avail`: go ahead).
+fn fits_in_memory(
+    runs: u32,
+    ticks: usize,
+    need: u64,
+    avail: Option<u64>,
+) -> Result<(), Diagnostic> {
+    match avail {
+        Some(avail) if need > avail => Err(Diagnostic::new(
+            Code::BadDuration,
+            format!(
+                "--runs {runs} over {ticks:e} ticks keeps each TrackingError's per-tick error to average the runs (docs/model.md S9): {:.1} GB, more than the {:.1} GB available (MemAvailable in /proc/meminfo)",
+                need as f64 / 1e9,
+                avail as f64 / 1e9
+            ),
+        )
+        .hint("shorten --duration, or run the seeds one at a time (`--runs 1 --seed K`, whose memory does not grow with the duration) and average their summary.json")),
+        _ => Ok(()),
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -324,15 +392,57 @@ struct Record<'a> {
     rec: Option<&'a mut Recorder>,
 }
 
-impl Observer for Record<'_> {
-    fn observe(&mut self, _k: usize, plan: &Plan) -> Result<(), String> {
-        self.metrics.record(plan);
-        self.non_finite(_k, plan)
-    }
-    fn non_finite(&mut self, _k: usize, plan: &Plan) -> Result<(), String> {
+impl Record<'_> {
+    /// This tick's CSV row, when a log is written.
+    fn row(&mut self, plan: &Plan) -> Result<(), String> {
         match self.rec.as_mut() {
             Some(r) => r.row(plan),
             None => Ok(()),
+        }
+    }
+}
+
+impl Observer for Record<'_> {
+    fn observe(&mut self, _k: usize, plan: &Plan) -> Result<(), String> {
+        self.metrics.record(plan);
+        self.row(plan)
+    }
+    fn non_finite(&mut self, _k: usize, plan: &Plan) -> Result<(), String> {
+        self.row(plan)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn runs_are_refused_only_when_their_series_exceeds_the_available_memory() {
+        assert!(fits_in_memory(2, 1000, 8000, Some(8000)).is_ok());
+        assert!(fits_in_memory(2, 1000, 8000, None).is_ok());
+        let e = fits_in_memory(3, 100_000_000, 1_600_000_000, Some(1_200_000_000)).unwrap_err();
+        let text = e.to_string();
+        assert!(text.contains("--runs 3 over 1e8 ticks"), "{text}");
+        assert!(
+            text.contains("1.6 GB, more than the 1.2 GB available"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn mem_available_reads_proc_meminfo() {
+        if let Ok(text) = std::fs::read_to_string("/proc/meminfo") {
+            let kib: u64 = text
+                .lines()
+                .find_map(|l| l.strip_prefix("MemAvailable:"))
+                .and_then(|v| v.split_whitespace().next()?.parse().ok())
+                .unwrap();
+            // It moves between the two reads; within 1 GiB.
+            let got = mem_available().unwrap() as i64;
+            assert!(
+                (got - (kib * 1024) as i64).abs() < 1 << 30,
+                "{got} vs {kib} KiB"
+            );
         }
     }
 }

@@ -7,7 +7,9 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 use std::path::Path;
 
-/// Tick timing of a run, µs (the whole tick: world, diagram, metrics and the log row).
+/// Tick timing of a run, µs (the whole tick: world, diagram, metrics and the log row). `mean` and `max` are exact;
+/// `p50` and `p99` come from a fixed-size histogram ([`crate::stats::LogHistogram`]), within 0.8 % of the exact
+/// percentile, so that a long run keeps no sample per tick.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 #[serde(default)]
 pub struct TickTiming {
