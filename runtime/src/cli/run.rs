@@ -38,6 +38,18 @@ impl FromStr for Io {
     }
 }
 
+/// The world as `--io` spells it (`replay:DIR` with its folder), so messages name it as the user typed it.
+impl std::fmt::Display for Io {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Io::Sim => f.write_str("sim"),
+            Io::SimFlight => f.write_str("simflight"),
+            Io::Replay(d) => write!(f, "replay:{}", d.display()),
+            Io::Ros1 => f.write_str("ros1"),
+        }
+    }
+}
+
 #[derive(clap::Args)]
 pub struct Args {
     /// Diagram file.
@@ -208,5 +220,17 @@ impl Args {
             "this ctrlgraph was built without ROS 1 support",
             "rebuild with the `ros1` feature: cargo run --release --features ros1 -- run FILE --io ros1 (docs/adapters.md)",
         ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn io_prints_as_it_is_spelled() {
+        for s in ["sim", "simflight", "ros1", "replay:runs/rlqr"] {
+            assert_eq!(Io::from_str(s).unwrap().to_string(), s);
+        }
     }
 }

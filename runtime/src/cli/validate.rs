@@ -31,10 +31,7 @@ fn check_binding(
     if l.plan.io().is_empty() {
         return Err(Diagnostic::new(
             Code::IoBinding,
-            format!(
-                "--io {}: the diagram has no `Io` block, so there is no world to bind",
-                io_name(io)
-            ),
+            format!("--io {io}: the diagram has no `Io` block, so there is no world to bind"),
         )
         .hint("validate it without --io / --scenario; it runs on its own"));
     }
@@ -59,15 +56,6 @@ fn check_binding(
         Io::Ros1 => ctrlgraph::flight::realtime::check_io(&l.plan).map_err(binding)?,
     }
     Ok(())
-}
-
-fn io_name(io: &Io) -> String {
-    match io {
-        Io::Sim => "sim".into(),
-        Io::SimFlight => "simflight".into(),
-        Io::Replay(d) => format!("replay:{}", d.display()),
-        Io::Ros1 => "ros1".into(),
-    }
 }
 
 impl Args {
@@ -101,7 +89,7 @@ impl Args {
                     l.plan.wires().len(),
                     world
                         .as_ref()
-                        .map(|io| format!(", binds to --io {}", io_name(io)))
+                        .map(|io| format!(", binds to --io {io}"))
                         .unwrap_or_default()
                 ),
                 Err(d) => {
