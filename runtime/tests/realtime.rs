@@ -209,6 +209,9 @@ struct VirtualVehicle {
     link_lost_at: Option<f64>,
     /// The stop flag is set (as by SIGINT) at the first call at or after this time (s).
     stop_at: Option<(f64, Arc<AtomicBool>)>,
+    /// Every send fails from this time on (s), as a publish with no connection does.
+    fail_sends_at: Option<f64>,
+    send_errors: u64,
     state: RefCell<VirtualState>,
 }
 
@@ -222,6 +225,8 @@ impl VirtualVehicle {
             fault,
             link_lost_at: None,
             stop_at: None,
+            fail_sends_at: None,
+            send_errors: 0,
             state: RefCell::new(VirtualState {
                 world: BebopWorld::new(&sc.world, 0.01, 0),
                 phase: 0,
@@ -284,6 +289,10 @@ impl Link for VirtualVehicle {
     fn send_cmd(&mut self, nu: [f64; 4]) {
         self.sync();
         let k = self.tick();
+        if self.fail_sends_at.is_some_and(|at| k >= ticks(at)) {
+            self.send_errors += 1;
+            return;
+        }
         let s = self.state.get_mut();
         s.held = nu;
         s.record.cmds.push((k, nu));
@@ -310,6 +319,9 @@ impl Link for VirtualVehicle {
             Some(at) if self.tick() >= ticks(at) => Err("master unreachable".into()),
             _ => Ok(()),
         }
+    }
+    fn send_errors(&self) -> u64 {
+        self.send_errors
     }
     fn describe(&self) -> String {
         "in-process virtual vehicle".into()
@@ -588,6 +600,60 @@ fn a_signal_in_every_state_lands_and_ends_within_a_second() {
             "{state}"
         );
     }
+}
+
+/// Issue 14: failed sends were counted and never reported. They reach summary.json, a log column (cumulative, so
+/// the log tells when) and a warning for stderr.
+#[test]
+fn failed_sends_reach_the_summary_the_log_and_stderr() {
+    let clock = Clock::new_virtual();
+    let mut v = VirtualVehicle::new("gusts", Fault::None, &clock);
+    v.fail_sends_at = Some(1.0);
+    let out = tmp("send-errors");
+    let safety = quick_safety();
+    let stop = AtomicBool::new(false);
+    let r = fly_virtual(
+        "graphs/standalone/rlqr.ron",
+        &mut v,
+        &safety,
+        2.0,
+        &out,
+        &stop,
+    )
+    .unwrap();
+    assert!(r.failsafe.is_none(), "{:?}", r.failsafe);
+    // One command per tick from tick 1 (takeoff) to the last, tick takeoff + 2 s + land, and a second one at the
+    // tick the landing starts (the diagram's, then the zero): all of those from tick 100 (1.0 s) on fail.
+    let last = ticks(safety.takeoff_s) + ticks(2.0) + ticks(safety.land_s);
+    assert_eq!(v.send_errors, (last - 100 + 1) + 1);
+    assert!(v.state.borrow().record.cmds.iter().all(|(k, _)| *k < 100));
+    assert_eq!(r.summary["send_errors"].as_u64(), Some(v.send_errors));
+    let text = std::fs::read_to_string(out.join("log.csv")).unwrap();
+    let head: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let col = head
+        .iter()
+        .position(|c| *c == "send_errors")
+        .expect("a send_errors column");
+    let column: Vec<u64> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(col).unwrap().parse().unwrap())
+        .collect();
+    assert!(
+        column[..100].iter().all(|n| *n == 0),
+        "no failure before tick 100"
+    );
+    assert!(column[100] >= 1 && column.windows(2).all(|w| w[0] <= w[1]));
+    assert_eq!(column.last().copied(), Some(v.send_errors));
+    let o = ctrlgraph::flight::FlightOutcome::new(&r, String::new(), safety.hold_s);
+    let m = o.message().expect("a warning");
+    assert!(
+        m.contains(&format!(
+            "warning: {} message(s) to the vehicle could not be sent",
+            v.send_errors
+        )),
+        "{m}"
+    );
 }
 
 #[test]

@@ -442,11 +442,9 @@ fn sigint_zeroes_lands_and_keeps_the_log() {
     );
 }
 
+/// Nothing listens on the port: needs no ROS (the error comes before rosrust starts), so not gated.
 #[test]
 fn unreachable_master_is_a_clear_error_within_seconds() {
-    if !enabled() {
-        return;
-    }
     let port = free_port();
     let t0 = Instant::now();
     let o = Command::new(env!("CARGO_BIN_EXE_ctrlgraph"))

@@ -41,6 +41,8 @@ pub struct FlightOutcome {
     pub hold_s: f64,
     /// The flight log.
     pub log: PathBuf,
+    /// Messages to the vehicle the link failed to send (summary.json `send_errors`).
+    pub send_errors: u64,
 }
 
 impl FlightOutcome {
@@ -65,6 +67,7 @@ impl FlightOutcome {
             line,
             hold_s,
             log: rep.out_dir.join("log.csv"),
+            send_errors: rep.summary["send_errors"].as_u64().unwrap_or(0),
         }
     }
 
@@ -75,6 +78,7 @@ impl FlightOutcome {
             line,
             hold_s: 0.0,
             log: PathBuf::new(),
+            send_errors: 0,
         }
     }
 
@@ -87,9 +91,9 @@ impl FlightOutcome {
         }
     }
 
-    /// What goes to stderr, if anything.
+    /// What goes to stderr, if anything: how the flight ended, then a warning if messages to the vehicle failed.
     pub fn message(&self) -> Option<String> {
-        match &self.ending {
+        let ending = match &self.ending {
             Ending::Completed => None,
             Ending::Interrupted => {
                 Some("interrupted: zero command sent, landing requested, log complete".into())
@@ -106,6 +110,18 @@ impl FlightOutcome {
                     code = Code::Failsafe,
                 ))
             }
+        };
+        let warning = (self.send_errors > 0).then(|| {
+            format!(
+                "warning: {} message(s) to the vehicle could not be sent (the vehicle may have missed commands or \
+                 the land request; `send_errors` in summary.json and in {} tells when)",
+                self.send_errors,
+                self.log.display()
+            )
+        });
+        match (ending, warning) {
+            (Some(e), Some(w)) => Some(format!("{e}\n{w}")),
+            (e, w) => e.or(w),
         }
     }
 }

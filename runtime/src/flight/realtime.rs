@@ -157,6 +157,11 @@ pub trait Link {
     fn land(&mut self);
     /// `Err(why)` once the link is lost (e.g. the ROS master died).
     fn health(&self) -> Result<(), String>;
+    /// Messages to the vehicle (commands, takeoff, land) the link failed to send so far: in the log and the
+    /// summary, as the vehicle may have missed them.
+    fn send_errors(&self) -> u64 {
+        0
+    }
     /// One line for the summary.
     fn describe(&self) -> String;
 }
@@ -204,8 +209,8 @@ pub struct FlightReport {
     pub out_dir: PathBuf,
 }
 
-/// The flight log's own columns, between `t` and the probes.
-const FLIGHT_COLUMNS: [&str; 7] = [
+/// The flight log's own columns, between `t` and the probes (`send_errors`: the link's failed sends so far).
+const FLIGHT_COLUMNS: [&str; 8] = [
     "wall_s",
     "state",
     "pose_age_s",
@@ -213,6 +218,7 @@ const FLIGHT_COLUMNS: [&str; 7] = [
     "sent.cmd[1]",
     "sent.cmd[2]",
     "sent.cmd[3]",
+    "send_errors",
 ];
 
 /// What the flight loop tracks about the pose stream in `Flying`: the velocity estimate, the frozen-pose detector
@@ -612,6 +618,7 @@ pub fn fly_with_clock(
             sent[1],
             sent[2],
             sent[3],
+            link.send_errors() as f64,
         ];
         log.row_with(plan.time(), &own, &plan)?;
         let done = clock.now();
@@ -637,6 +644,7 @@ pub fn fly_with_clock(
         "ticks": ticks_run,
         "failsafe": failsafe,
         "interrupted": interrupted,
+        "send_errors": link.send_errors(),
         "states": transitions,
         "timing": {
             "start_late_us": {"p50": pct(&mut late_ns, 0.5) / 1e3, "p99": pct(&mut late_ns, 0.99) / 1e3, "max": pct(&mut late_ns, 1.0) / 1e3},

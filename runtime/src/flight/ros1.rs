@@ -72,18 +72,27 @@ pub fn load_config(path: &Path) -> Result<Ros1Config, String> {
         })
 }
 
-/// `host:port` of a master URI `http://host:port/`.
+/// `host:port` of a master URI `http://HOST:PORT` (a trailing `/` or path is ignored, as ROS does).
 fn master_addr(uri: &str) -> Result<String, String> {
+    let shape = "must look like http://HOST:PORT (e.g. http://127.0.0.1:11311)";
     let rest = uri
         .strip_prefix("http://")
-        .ok_or_else(|| format!("master URI `{uri}` must look like http://HOST:PORT"))?;
-    let hp = rest.trim_end_matches('/');
-    if !hp.contains(':') {
+        .ok_or_else(|| format!("master URI `{uri}` {shape}"))?;
+    let hp = rest.split('/').next().unwrap_or("");
+    let Some((host, port)) = hp.rsplit_once(':').filter(|(h, _)| !h.ends_with(':')) else {
         return Err(format!(
-            "master URI `{uri}` has no port (the default is 11311)"
+            "master URI `{uri}` has no port (the default is 11311: http://{hp}:11311)"
         ));
+    };
+    if host.is_empty() {
+        return Err(format!("master URI `{uri}` has no host; it {shape}"));
     }
-    Ok(hp.to_string())
+    match port.parse::<u16>() {
+        Ok(p) if p > 0 => Ok(hp.to_string()),
+        _ => Err(format!(
+            "master URI `{uri}`: the port `{port}` is not a number from 1 to 65535"
+        )),
+    }
 }
 
 /// How long the master has to answer one `getPid` call, at start-up and in the watchdog (s). rosmaster answers in
@@ -277,7 +286,8 @@ pub struct RosLink {
     ends: Option<Endpoints>,
     uri: String,
     cfg: Ros1Config,
-    cmd_errors: u64,
+    /// Publishes that failed (commands, takeoff, land).
+    send_errors: u64,
 }
 
 impl RosLink {
@@ -373,7 +383,7 @@ impl RosLink {
             ends: Some(ends),
             uri,
             cfg: cfg.clone(),
-            cmd_errors: 0,
+            send_errors: 0,
         })
     }
 
@@ -388,11 +398,6 @@ impl RosLink {
                 rosrust::shutdown();
             });
         }
-    }
-
-    /// Command publishes that failed so far.
-    pub fn cmd_errors(&self) -> u64 {
-        self.cmd_errors
     }
 }
 
@@ -466,21 +471,28 @@ impl Link for RosLink {
         m.linear.z = nu[2];
         m.angular.z = nu[3];
         if e.cmd.send(m).is_err() {
-            self.cmd_errors += 1;
+            self.send_errors += 1;
         }
     }
     fn takeoff(&mut self) {
         if let Some(e) = &self.ends {
-            let _ = e.takeoff.send(empty());
+            if e.takeoff.send(empty()).is_err() {
+                self.send_errors += 1;
+            }
         }
     }
     fn land(&mut self) {
         // Land is the one message that must arrive: send it a few times (bebop_autonomy ignores repeats).
         if let Some(e) = &self.ends {
             for _ in 0..3 {
-                let _ = e.land.send(empty());
+                if e.land.send(empty()).is_err() {
+                    self.send_errors += 1;
+                }
             }
         }
+    }
+    fn send_errors(&self) -> u64 {
+        self.send_errors
     }
     fn health(&self) -> Result<(), String> {
         if let Some(why) = self.master_lost.get() {
@@ -677,5 +689,130 @@ mod tests {
             std::thread::sleep(Duration::from_secs(3))
         });
         assert_eq!(r, Err(Waited::Stopped));
+    }
+
+    #[test]
+    fn master_addr_takes_host_and_port_of_an_http_uri() {
+        assert_eq!(
+            master_addr("http://127.0.0.1:11311").as_deref(),
+            Ok("127.0.0.1:11311")
+        );
+        assert_eq!(
+            master_addr("http://lab-pc:11312/").as_deref(),
+            Ok("lab-pc:11312")
+        );
+        assert_eq!(
+            master_addr("http://10.0.0.2:1/RPC2").as_deref(),
+            Ok("10.0.0.2:1")
+        );
+        assert_eq!(
+            master_addr("http://[::1]:11311/").as_deref(),
+            Ok("[::1]:11311")
+        );
+    }
+
+    #[test]
+    fn master_addr_refuses_what_is_not_http_host_port_and_says_so() {
+        let err = |u: &str| master_addr(u).unwrap_err();
+        for u in [
+            "https://lab-pc:11311",
+            "lab-pc:11311",
+            "",
+            "HTTP://lab-pc:11311",
+        ] {
+            assert!(
+                err(u).contains("must look like http://HOST:PORT"),
+                "{u}: {}",
+                err(u)
+            );
+        }
+        assert!(
+            err("http://lab-pc").contains("no port (the default is 11311: http://lab-pc:11311)")
+        );
+        assert!(err("http://lab-pc/").contains("no port"));
+        assert!(err("http://[::1]").contains("no port"));
+        assert!(err("http://:11311").contains("no host"));
+        for (u, p) in [
+            ("http://lab-pc:abc", "abc"),
+            ("http://lab-pc:0", "0"),
+            ("http://lab-pc:65536", "65536"),
+            ("http://lab-pc:", ""),
+        ] {
+            assert!(
+                err(u).contains(&format!("the port `{p}` is not a number from 1 to 65535")),
+                "{u}: {}",
+                err(u)
+            );
+        }
+    }
+
+    fn adapter(name: &str, text: &str) -> std::path::PathBuf {
+        let d = std::env::temp_dir().join(format!("ctrlgraph-adapter-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let p = d.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    #[test]
+    fn an_adapter_file_sets_what_it_names_and_keeps_the_documented_defaults() {
+        let c = load_config(&adapter(
+            "some.ron",
+            "Ros1Config(\n    master: Some(\"http://lab-pc:11311\"),\n    cmd_topic: \"/b2/cmd_vel\",\n    \
+             safety: (pose_timeout_s: 0.1, hold_s: 1.5),\n)\n",
+        ))
+        .unwrap();
+        assert_eq!(c.master.as_deref(), Some("http://lab-pc:11311"));
+        assert_eq!(c.cmd_topic, "/b2/cmd_vel");
+        assert_eq!((c.safety.pose_timeout_s, c.safety.hold_s), (0.1, 1.5));
+        // The rest as docs/adapters.md lists the defaults.
+        assert_eq!(c.node_name, "ctrlgraph");
+        assert_eq!(c.pose_topic, "/vicon/bebop/bebop");
+        assert_eq!(c.takeoff_topic, "/bebop/takeoff");
+        assert_eq!(c.land_topic, "/bebop/land");
+        assert_eq!(
+            (
+                c.safety.first_pose_timeout_s,
+                c.safety.takeoff_s,
+                c.safety.land_s
+            ),
+            (5.0, 3.0, 1.0)
+        );
+        assert_eq!(
+            (
+                c.safety.frozen_pose_s,
+                c.safety.max_speed_mps,
+                c.safety.max_distance_m
+            ),
+            (0.3, 3.0, 5.0)
+        );
+        let empty = load_config(&adapter("empty.ron", "Ros1Config()")).unwrap();
+        assert_eq!((empty.master, empty.safety.pose_timeout_s), (None, 0.05));
+    }
+
+    #[test]
+    fn a_bad_adapter_file_is_an_error_naming_the_file_line_and_the_docs() {
+        let p = adapter(
+            "typo.ron",
+            "Ros1Config(\n    node_name: \"x\",\n    pose_topik: \"/p\",\n)\n",
+        );
+        let e = load_config(&p).unwrap_err();
+        assert!(
+            e.contains("pose_topik") && e.contains("docs/adapters.md"),
+            "{e}"
+        );
+        assert!(e.contains(&format!("{}:3:", p.display())), "{e}");
+        let e = load_config(&adapter(
+            "bad_safety.ron",
+            "Ros1Config(safety: (hold_s: \"long\"))",
+        ))
+        .unwrap_err();
+        assert!(e.contains(":1:") && e.contains("docs/adapters.md"), "{e}");
+        let missing = p.with_file_name("absent.ron");
+        let e = load_config(&missing).unwrap_err();
+        assert!(
+            e.starts_with(&format!("cannot read adapter file {}", missing.display())),
+            "{e}"
+        );
     }
 }
