@@ -1,6 +1,7 @@
 //! The `generic` family: domain-free building blocks every diagram needs.
 //!
-//! - sources: [`Constant`](constant::Constant), [`Step`](step::Step), [`Sine`](sine::Sine), [`Clock`](clock::Clock);
+//! - sources: [`Constant`](constant::Constant), [`Step`](step::Step), [`Sine`](sine::Sine), [`Clock`](clock::Clock),
+//!   [`TimeSeries`](time_series::TimeSeries);
 //! - math: [`Gain`](gain::Gain), [`Sum`](sum::Sum), [`Product`](product::Product),
 //!   [`Saturation`](saturation::Saturation);
 //! - routing: [`Concat`](concat::Concat), [`Select`](select::Select), [`Split`](split::Split);
@@ -31,6 +32,7 @@ pub mod split;
 pub mod state_space;
 pub mod step;
 pub mod sum;
+pub mod time_series;
 pub mod unit_delay;
 pub mod values;
 pub mod zero_order_hold;
@@ -59,6 +61,7 @@ pub fn register(r: &mut Registry) {
     integrator::register(r);
     probe::register(r);
     gaussian_noise::register(r);
+    time_series::register(r);
 }
 
 #[cfg(test)]
@@ -70,7 +73,7 @@ mod tests {
     #[test]
     fn every_example_builds_and_resolves() {
         let r = super::testutil::registry();
-        assert_eq!(r.kinds().count(), 17);
+        assert_eq!(r.kinds().count(), 18);
         for k in r.kinds() {
             assert_eq!(k.family, "generic");
             assert!(
