@@ -6,6 +6,7 @@
 //! `tools::bench` keeps one timed copy of the loop with a clock reading between the phases; the real-time flight
 //! loop (`flight::realtime`) calls [`tick`] from its safety state machine.
 
+use crate::stats::LogHistogram;
 use crate::world::Adapter;
 use ctrlgraph_core::exec::NonFinite;
 use ctrlgraph_core::Plan;
@@ -80,8 +81,9 @@ pub struct Ran {
 pub enum Timing<'a> {
     /// None.
     Off,
-    /// The whole tick, in ns, one value per completed tick (pushed: give the vector its capacity beforehand).
-    Ticks(&'a mut Vec<f64>),
+    /// The whole tick, in ns, added per completed tick to a fixed-size histogram (memory independent of the
+    /// episode's length).
+    Ticks(&'a mut LogHistogram),
     /// The diagram's part (output + update phases, without the world and the observer), summed in seconds.
     Phases(&'a mut f64),
 }
@@ -94,7 +96,7 @@ impl Timing<'_> {
     #[inline]
     fn tick_end(&mut self, t0: Option<Instant>) {
         if let (Timing::Ticks(ns), Some(t0)) = (self, t0) {
-            ns.push(t0.elapsed().as_nanos() as f64);
+            ns.add(t0.elapsed().as_nanos() as f64);
         }
     }
     #[inline]

@@ -6,13 +6,13 @@
 //! per tick per `TrackingError`, to average the runs as S9 asks), and it is refused before running when that does
 //! not fit in the memory the system reports available (docs/scaling.md).
 
-use crate::episode::{self, NoWorld, Observer, Ran, Stop, Timing};
+use crate::episode::{self, NoWorld, Observer, Stop, Timing};
 use crate::load::{load, locate_io, Loaded};
 use crate::record::summary::TickTiming;
 use crate::record::{Metrics, Recorder, Summary};
 use crate::scenario::{self, Scenario};
 use crate::stats::LogHistogram;
-use crate::world::{Adapter, SimBebop};
+use crate::world::SimBebop;
 use ctrlgraph_core::Plan;
 use ctrlgraph_core::{Code, Diagnostic, Diagnostics};
 use serde_json::{json, Map, Value};
@@ -200,8 +200,20 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
             rec: rec.as_mut(),
         };
         let ran = match world.as_mut() {
-            Some(w) => timed(&mut plan, w, ticks, &mut observer, &mut tick_ns),
-            None => timed(&mut plan, &mut NoWorld, ticks, &mut observer, &mut tick_ns),
+            Some(w) => episode::run(
+                &mut plan,
+                w,
+                ticks,
+                &mut observer,
+                Timing::Ticks(&mut tick_ns),
+            ),
+            None => episode::run(
+                &mut plan,
+                &mut NoWorld,
+                ticks,
+                &mut observer,
+                Timing::Ticks(&mut tick_ns),
+            ),
         };
         match ran.stop {
             None => {}
@@ -269,31 +281,6 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
         out_dir,
         line,
     })
-}
-
-/// `episode::run` with each tick's time added to `hist`: the episode's own `Timing::Ticks` keeps one number per
-/// tick, here it passes through a one-element buffer into the fixed-size histogram.
-fn timed<W: Adapter + ?Sized>(
-    plan: &mut Plan,
-    world: &mut W,
-    ticks: usize,
-    observer: &mut Record,
-    hist: &mut LogHistogram,
-) -> Ran {
-    let mut one = Vec::with_capacity(1);
-    for k in 0..ticks {
-        let r = episode::tick(k, plan, world, observer, &mut Timing::Ticks(&mut one));
-        if let Some(ns) = one.pop() {
-            hist.add(ns);
-        }
-        if let Err(stop) = r {
-            return Ran {
-                ticks: k + 1,
-                stop: Some(stop),
-            };
-        }
-    }
-    Ran { ticks, stop: None }
 }
 
 /// The memory the system reports available (`MemAvailable` of /proc/meminfo), bytes; `None` where there is no
