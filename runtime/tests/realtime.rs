@@ -709,16 +709,39 @@ fn wall_clock_flight_completes_and_logs_every_tick() {
         .all(|(_, c)| *c == [0.0; 4]));
     for k in ["p50", "p99", "max"] {
         assert!(
-            s["timing"]["start_late_us"][k]
-                .as_f64()
-                .is_some_and(|x| x >= 0.0),
-            "{s}"
-        );
-        assert!(
             s["timing"]["tick_work_us"][k]
                 .as_f64()
                 .is_some_and(|x| x > 0.0),
             "{s}"
+        );
+    }
+    // The streaming start-lateness statistics against the log: tick k started at wall_s, its deadline was k·10 ms,
+    // so sorting those differences gives the exact quantiles (nearest rank, as `stats::pct`); the histogram's are
+    // within 1/128 of them (±1 ns of truncation), its maximum exact.
+    let text = std::fs::read_to_string(out.join("log.csv")).unwrap();
+    let mut late_us: Vec<f64> = text
+        .lines()
+        .skip(1)
+        .enumerate()
+        .map(|(k, l)| {
+            let wall: f64 = l.split(',').nth(1).unwrap().parse().unwrap();
+            (wall - k as f64 * 0.01) * 1e6
+        })
+        .collect();
+    late_us.sort_by(f64::total_cmp);
+    let exact = |p: f64| late_us[((late_us.len() - 1) as f64 * p).round() as usize];
+    let got = |k: &str| s["timing"]["start_late_us"][k].as_f64().unwrap();
+    assert!(
+        (got("max") - exact(1.0)).abs() < 1e-3,
+        "max {} vs {}",
+        got("max"),
+        exact(1.0)
+    );
+    for (k, p) in [("p50", 0.5), ("p99", 0.99)] {
+        let (g, e) = (got(k), exact(p));
+        assert!(
+            (g - e).abs() <= e / 128.0 + 2e-3,
+            "{k}: {g} µs vs {e} µs from the log"
         );
     }
 }

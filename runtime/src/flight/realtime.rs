@@ -23,7 +23,7 @@
 use crate::episode::{self, Stop, Timing};
 use crate::record::{Metrics, Recorder};
 use crate::scenario::Safety;
-use crate::stats::pct;
+use crate::stats::LogHistogram;
 use crate::world::Adapter;
 use ctrlgraph_blocks::quad::velocity::VelocityFilter;
 use ctrlgraph_core::{Plan, Slot};
@@ -438,14 +438,11 @@ pub fn fly_with_clock(
     let mut transitions: Vec<Value> = vec![json!({"t": 0.0, "state": state.name()})];
     let mut failsafe: Option<String> = None;
     let mut interrupted = false;
-    // Room for the takeoff, failsafe and landing ticks too (hold_s + land_s + takeoff_s at this period, and more
-    // for a slow first pose), written once now so that the flight's RSS stays flat.
-    let extra = ((safety.takeoff_s + safety.hold_s + safety.land_s + safety.first_pose_timeout_s)
-        / period)
-        .clamp(0.0, 1e7) as usize
-        + 16;
-    let mut late_ns = crate::stats::prefaulted(ticks + extra);
-    let mut work_ns = crate::stats::prefaulted(ticks + extra);
+    // Tick timing as streaming histograms: a fixed 30 KB each however long the flight (a Vec per tick grew with
+    // it), p50/p99 within 0.8 %, max exact; adding neither allocates nor grows the resident set past those pages.
+    let mut late_ns = LogHistogram::new();
+    let mut work_ns = LogHistogram::new();
+    let mut ticks_run = 0usize;
     let mut missed = 0usize;
     let mut flying_ticks = 0usize;
     let mut k: u64 = 0;
@@ -460,7 +457,8 @@ pub fn fly_with_clock(
         let deadline = start + t_period.mul_f64(k as f64);
         clock.wait_until(deadline);
         let t0 = clock.now();
-        late_ns.push((t0 - deadline).as_secs_f64() * 1e9);
+        late_ns.add((t0 - deadline).as_secs_f64() * 1e9);
+        ticks_run += 1;
         let wall = (t0 - start).as_secs_f64();
         if stop.load(Ordering::Relaxed) && !interrupted {
             interrupted = true;
@@ -622,7 +620,7 @@ pub fn fly_with_clock(
         ];
         log.row_with(plan.time(), &own, &plan)?;
         let done = clock.now();
-        work_ns.push((done - t0).as_secs_f64() * 1e9);
+        work_ns.add((done - t0).as_secs_f64() * 1e9);
         if done > deadline + t_period {
             missed += 1;
         }
@@ -632,7 +630,6 @@ pub fn fly_with_clock(
         }
     }
     log.finish()?;
-    let ticks_run = late_ns.len();
     let on_time = 100.0 * (ticks_run - missed) as f64 / ticks_run.max(1) as f64;
     let m = metrics.finish_run();
     let summary = json!({
@@ -647,8 +644,8 @@ pub fn fly_with_clock(
         "send_errors": link.send_errors(),
         "states": transitions,
         "timing": {
-            "start_late_us": {"p50": pct(&mut late_ns, 0.5) / 1e3, "p99": pct(&mut late_ns, 0.99) / 1e3, "max": pct(&mut late_ns, 1.0) / 1e3},
-            "tick_work_us": {"p50": pct(&mut work_ns, 0.5) / 1e3, "p99": pct(&mut work_ns, 0.99) / 1e3, "max": pct(&mut work_ns, 1.0) / 1e3},
+            "start_late_us": {"p50": late_ns.quantile(0.5) / 1e3, "p99": late_ns.quantile(0.99) / 1e3, "max": late_ns.max() / 1e3},
+            "tick_work_us": {"p50": work_ns.quantile(0.5) / 1e3, "p99": work_ns.quantile(0.99) / 1e3, "max": work_ns.max() / 1e3},
             "missed_deadlines": missed,
             "on_time_pct": on_time,
         },
