@@ -231,44 +231,6 @@ fn header_parser_reads_several_expectations() {
     assert!(parse_header(Path::new("t.ron"), "Diagram()").is_err());
 }
 
-/// The `ctrlgraph` binary belongs to another package, so `CARGO_BIN_EXE_ctrlgraph` is not set for these tests; it is
-/// looked up next to the test executable (`target/<profile>/ctrlgraph`) and the test is skipped when it has not been
-/// built (`cargo build` builds it).
-#[test]
-fn validate_command_reports_fixtures() {
-    let exe = option_env!("CARGO_BIN_EXE_ctrlgraph")
-        .map(PathBuf::from)
-        .or_else(|| {
-            let me = std::env::current_exe().ok()?;
-            let profile_dir = me.parent()?.parent()?;
-            let p = profile_dir.join(format!("ctrlgraph{}", std::env::consts::EXE_SUFFIX));
-            p.is_file().then_some(p)
-        });
-    let Some(exe) = exe else {
-        eprintln!("skipped: the ctrlgraph binary is not built (run `cargo build`)");
-        return;
-    };
-    let dir = fixture_dir();
-    let out = std::process::Command::new(&exe)
-        .arg("validate")
-        .arg(dir.join("unknown_kind.ron"))
-        .arg(dir.join("algebraic_loop_3.ron"))
-        .env("NO_COLOR", "1")
-        .output()
-        .expect("ctrlgraph runs");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "stderr:\n{stderr}");
-    for needle in [
-        "unknown_kind.ron",
-        "unknown-kind",
-        "Gian",
-        "algebraic_loop_3.ron",
-        "algebraic-loop",
-        "2 of 2 files invalid",
-    ] {
-        assert!(
-            stderr.contains(needle),
-            "`{needle}` missing from:\n{stderr}"
-        );
-    }
-}
+// `ctrlgraph validate` on these fixtures, through the binary, is runtime/tests/validate_fixtures.rs: that package
+// owns the binary, so Cargo builds it first and passes its path (`CARGO_BIN_EXE_ctrlgraph` is not set here, and a
+// binary looked up in target/ could be missing or stale).
