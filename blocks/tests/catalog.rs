@@ -58,6 +58,20 @@ fn build_err(kind: &str, params: &str) -> Vec<ctrlgraph_core::ParamError> {
 fn bad_parameters_are_param_errors() {
     let e = build_err("RecursiveLqr", "q: [1, 1, 1, 1, 1, 1, 1]");
     assert_eq!(e[0].message, "`q` must have 8 entries, got 7");
+    // A NaN weight or an infinite R would only show up as a non-finite gain at run time.
+    let e = build_err("RecursiveLqr", "q: [1, 1, 1, 1, NaN, 1, 1, 1], r: [inf]");
+    let params: Vec<_> = e.iter().map(|e| e.param.as_deref()).collect();
+    assert_eq!(params, [Some("r"), Some("q")], "{e:?}");
+    // A bare number for a list parameter is a list of one: broadcast where the block broadcasts (`r`), a length
+    // error naming the need where it does not (`q`).
+    let r = ctrlgraph_blocks::registry();
+    let lqr = r.get("RecursiveLqr").unwrap();
+    let ctx = BuildCtx::for_tests(0.01);
+    assert!(lqr
+        .build(&parse_param_text("r: 0.15").unwrap(), &ctx)
+        .is_ok());
+    let e = build_err("RecursiveLqr", "q: 1.0");
+    assert_eq!(e[0].message, "`q` must have 8 entries, got 1");
     let e = build_err("Rlqr", "h: \"diag\", disc: \"tustin\", ef: [[1.0]]");
     assert_eq!(e.len(), 3, "{e:?}");
     let e = build_err("Rlqr", "limit: true, eg: [0.0]");

@@ -188,6 +188,14 @@ impl ParamMap {
                         .into_rust::<T>()
                         .ok()
                 }
+                // A list parameter written as a bare number (`r: 0.15`, or `--set ctrl.r=0.15`) is a list of
+                // one: blocks that broadcast it do, the others report the length they need.
+                Err(_)
+                    if matches!(v, Value::Number(_))
+                        && Value::Seq(vec![v.clone()]).into_rust::<T>().is_ok() =>
+                {
+                    Value::Seq(vec![v.clone()]).into_rust::<T>().ok()
+                }
                 Err(e) => {
                     errs.push(
                         ParamError::new(

@@ -58,18 +58,17 @@ impl RecursiveLqr {
             entries(
                 "r",
                 &r,
-                |v| v > 0.0,
-                "`r` entries must be positive (R ≻ 0)",
+                |v| v > 0.0 && v.is_finite(),
+                "`r` entries must be positive and finite (R ≻ 0)",
                 &mut errs,
             );
         }
         if p.q.len() == 8 {
-            // NaN is left to the executor's NaN guard, as it always was here.
             entries(
                 "q",
                 &q,
-                |v| v >= 0.0 || v.is_nan(),
-                "`q` entries must be zero or positive (Q ⪰ 0)",
+                |v| v >= 0.0 && v.is_finite(),
+                "`q` entries must be zero or positive, and finite (Q ⪰ 0)",
                 &mut errs,
             );
         }
