@@ -101,7 +101,11 @@ impl Block for Gain {
         let u = u.get(Self::IN_U);
         let out = y.get(Self::OUT_Y);
         match &self.mode {
-            Mode::Scalar(k) => out.iter_mut().zip(u).for_each(|(o, u)| *o = k * u),
+            // A scalar signal is the common case (PID gains, chains): one multiply, without the loop's set-up.
+            Mode::Scalar(k) => match (out, u) {
+                ([o], [x]) => *o = k * x,
+                (out, u) => out.iter_mut().zip(u).for_each(|(o, u)| *o = k * u),
+            },
             Mode::Elementwise(k) => out
                 .iter_mut()
                 .zip(u)
