@@ -105,19 +105,19 @@ codes! {
     /// `Io` ports the world cannot provide, or a `--scenario` for a diagram without `Io`
     IoBinding = "io-binding", tested: "(CLI test)";
     /// `--duration` not positive, or more ticks than a run may have
-    BadDuration = "bad-duration", tested: "(none)";
+    BadDuration = "bad-duration", tested: "`runtime/tests/codes.rs` (`--duration=-1`, 0, inf, NaN; 10⁹ + 1 ticks)";
     /// a diagram's metric of an unknown kind, with bad parameters, or on signals that do not fit
-    BadMetric = "bad-metric", tested: "(none)";
+    BadMetric = "bad-metric", tested: "`tests/tests/limits.rs` (`TrackingError` norm `l3`)";
     /// `--scenario` names neither a shipped scenario nor a file (with "did you mean")
     UnknownScenario = "unknown-scenario", tested: "(CLI test)";
     /// a diagram, scenario, sweep or experiment file that cannot be read
     FileUnreadable = "file-unreadable", tested: "(CLI test)";
     /// a sweep without scenarios or seeds, or a grid over a parameter the diagram does not have
-    BadSweep = "bad-sweep", tested: "(none)";
+    BadSweep = "bad-sweep", tested: "`runtime/tests/codes.rs` on `tests/fixtures/codes/sweep_*.ron`";
     /// an experiment file without configurations, scenarios or seeds, or with a configuration twice
-    BadExperiment = "bad-experiment", tested: "(none)";
+    BadExperiment = "bad-experiment", tested: "`runtime/tests/codes.rs` on `tests/fixtures/codes/experiment_*.ron`";
     /// a scenario's injected fault with invalid settings
-    BadFault = "bad-fault", tested: "(none)";
+    BadFault = "bad-fault", tested: "`runtime/tests/codes.rs` on `tests/fixtures/codes/scenario_fault_*.ron`";
     /// a signal became NaN or infinite during a run: names `block.port[i]` and the tick; the log up to it is kept
     NonFinite = "non-finite", tested: "(run-time)";
     /// a flight stopped by the safety state machine (lost pose, NaN, link loss, stop signal); zero command, then land
@@ -125,7 +125,7 @@ codes! {
     /// the ROS master is unreachable
     RosMaster = "ros-master", tested: "(ROS test)";
     /// the ROS node cannot be started
-    RosInit = "ros-init", tested: "(none)";
+    RosInit = "ros-init", tested: "`runtime/tests/codes.rs` (`adapter_bad_node_name.ron`, a stand-in master; no ROS needed)";
 }
 
 impl Code {

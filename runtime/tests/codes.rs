@@ -1,0 +1,337 @@
+//! Must-fail cases of the diagnostic codes that are not about a diagram (`bad-duration`, `bad-sweep`,
+//! `bad-experiment`, `bad-fault`, `ros-init`), through the real binary: each input exits 1, prints `error[code]`
+//! and a message that names the option or file and says what is allowed. The input files are in
+//! `tests/fixtures/codes/`, each headed by the command that shows its error.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn fixture(name: &str) -> String {
+    format!("tests/fixtures/codes/{name}")
+}
+
+/// A fresh, empty folder for one case's output (a refused command must leave it as it was).
+fn scratch(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("cg-codes-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Runs `ctrlgraph ARGS` from the repository root, without colours: (exit code, stdout + stderr).
+fn ctrlgraph(args: &[&str]) -> (i32, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_ctrlgraph"))
+        .args(args)
+        .current_dir(root())
+        .env("NO_COLOR", "1")
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    (o.status.code().unwrap_or(-1), text)
+}
+
+/// Asserts exit status 1 and `error[code]` in the output, and that every one of `says` is in it; returns the output.
+fn fails_with(args: &[&str], code: &str, says: &[&str]) -> String {
+    let (status, out) = ctrlgraph(args);
+    assert_eq!(
+        status,
+        1,
+        "ctrlgraph {}: exit status\n{out}",
+        args.join(" ")
+    );
+    assert!(
+        out.contains(&format!("error[{code}]")),
+        "ctrlgraph {}: no error[{code}]\n{out}",
+        args.join(" ")
+    );
+    for s in says {
+        assert!(
+            out.contains(s),
+            "ctrlgraph {}: `{s}` missing\n{out}",
+            args.join(" ")
+        );
+    }
+    out
+}
+
+/// Nothing was written into the output folder.
+fn untouched(dir: &Path) {
+    let left: Vec<_> = std::fs::read_dir(dir).unwrap().flatten().collect();
+    assert!(left.is_empty(), "{}: {left:?}", dir.display());
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn duration_not_positive_or_not_finite_is_bad_duration() {
+    // clap reads `-1` after a space as an unknown flag (a usage error, exit 2), so the value is attached with `=`.
+    for (arg, shown) in [
+        ("--duration=-1", "got -1"),
+        ("--duration=0", "got 0"),
+        ("--duration=inf", "got inf"),
+        ("--duration=NaN", "got NaN"),
+    ] {
+        let out = scratch("duration");
+        fails_with(
+            &[
+                "run",
+                "graphs/standalone/rlqr.ron",
+                arg,
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            "bad-duration",
+            &["--duration must be positive", shown],
+        );
+        untouched(&out);
+    }
+}
+
+#[test]
+fn duration_of_more_ticks_than_the_limit_is_bad_duration() {
+    // The diagram's period, read from its file: the tick count below is computed here, not taken from the code.
+    let text = std::fs::read_to_string(root().join("graphs/standalone/rlqr.ron")).unwrap();
+    let period: f64 = text
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("period:"))
+        .and_then(|v| v.trim().trim_end_matches(',').parse().ok())
+        .expect("rlqr.ron has `period: …,`");
+    assert_eq!(period, 0.01);
+    const LIMIT: f64 = 1e9; // a run's ticks at most (docs/diagram-language.md, "Limits")
+                            // 2·10⁷ s = 2·10⁹ ticks, twice the limit; one tick over it (10⁷ s + 1 period) is refused as well.
+    for (duration, ticks) in [(2e7, 2e7 / period), (1e7 + period, LIMIT + 1.0)] {
+        assert!(ticks > LIMIT);
+        let out = scratch("ticks");
+        let arg = format!("--duration={duration}");
+        fails_with(
+            &[
+                "run",
+                "graphs/standalone/rlqr.ron",
+                &arg,
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            "bad-duration",
+            &[
+                &format!("{duration} s at a period of {period} s is {ticks:e} ticks"),
+                &format!("more than the limit of {LIMIT:e}"),
+                "shorten --duration or lengthen the diagram's period",
+            ],
+        );
+        untouched(&out);
+    }
+}
+
+#[test]
+fn sweep_without_seeds_scenarios_or_grid_values_is_bad_sweep() {
+    for (file, says) in [
+        (
+            "sweep_no_seeds.ron",
+            "a sweep needs at least one scenario and one seed",
+        ),
+        (
+            "sweep_no_scenarios.ron",
+            "a sweep needs at least one scenario and one seed",
+        ),
+        (
+            "sweep_empty_grid_values.ron",
+            "grid parameter `traj.radius` has no values",
+        ),
+    ] {
+        let out = scratch("sweep");
+        let f = fixture(file);
+        fails_with(
+            &["sweep", &f, "--out", out.to_str().unwrap()],
+            "bad-sweep",
+            &[says, &format!("({f}:1:1)")],
+        );
+        untouched(&out);
+    }
+}
+
+/// A grid over a parameter the diagram's block does not have is refused when the sweep is read, before any job:
+/// the error is the diagram's own `unknown-param`, at the block in the diagram, with the parameters it accepts.
+#[test]
+fn sweep_grid_over_a_parameter_the_diagram_lacks_is_refused_before_running() {
+    let out = scratch("sweep-param");
+    fails_with(
+        &[
+            "sweep",
+            &fixture("sweep_unknown_param.ron"),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "unknown-param",
+        &[
+            "block `ctrl` (Rlqr): unknown parameter `gian`",
+            "graphs/standalone/rlqr.ron:15:9",
+            "valid parameters: mu,",
+        ],
+    );
+    untouched(&out);
+}
+
+#[test]
+fn experiment_without_configurations_or_seeds_or_with_one_twice_is_bad_experiment() {
+    for (file, says, problems) in [
+        (
+            "experiment_no_configs.ron",
+            &[
+                "`configs` is empty",
+                "`reference: \"standalone\"` is not the `arch` of any configuration",
+            ][..],
+            2,
+        ),
+        (
+            "experiment_config_twice.ron",
+            &["configuration RLQR / standalone appears twice"][..],
+            // LQR / standalone, and RLQR under another architecture, are no duplicates.
+            1,
+        ),
+        (
+            "experiment_no_seeds.ron",
+            &[
+                "`scenarios` and `quick.scenarios` need at least one scenario",
+                "`seeds` and `quick.seeds` must be at least 1",
+            ][..],
+            2,
+        ),
+    ] {
+        let out = scratch("experiment");
+        let f = fixture(file);
+        let text = fails_with(
+            &[
+                "reproduce",
+                "--experiment",
+                &f,
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            "bad-experiment",
+            says,
+        );
+        assert!(text.contains(&format!("({f}:1:1)")), "{text}");
+        assert_eq!(
+            text.matches("error[bad-experiment]").count(),
+            problems,
+            "{text}"
+        );
+        assert!(text.contains(&format!("{problems} problem")), "{text}");
+        untouched(&out);
+    }
+}
+
+#[test]
+fn scenario_fault_with_invalid_settings_is_bad_fault_and_nothing_flies() {
+    for (file, says) in [
+        (
+            "scenario_fault_negative_duration.ron",
+            "scenario `fault_negative_duration`, fault Dropout { at: 3.0, duration: -0.5 }: `duration` must be a finite number > 0, got -0.5",
+        ),
+        (
+            "scenario_fault_latency_too_long.ron",
+            "scenario `fault_latency_too_long`, fault Latency { at: 6.0, duration: 2.0, delay: 30.0 }: `delay` of 30 s is more than the 10 s the simulated link queues",
+        ),
+        (
+            "scenario_fault_nan_start.ron",
+            "scenario `fault_nan_start`, fault Diverge { at: NaN }: `at` must be a finite number ≥ 0, got NaN",
+        ),
+    ] {
+        let out = scratch("fault");
+        let f = fixture(file);
+        fails_with(
+            &[
+                "run",
+                "graphs/standalone/rlqr.ron",
+                "--scenario",
+                &f,
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            "bad-fault",
+            &[says],
+        );
+        untouched(&out);
+    }
+}
+
+/// A stand-in ROS master on a free loopback port that answers `getPid` as rosmaster does and closes every other
+/// call: ctrlgraph's start-up check passes, so what fails next is the node's own start. Returns its URI and the
+/// number of `getPid` calls answered. Needs no ROS.
+#[cfg(feature = "ros1")]
+fn get_pid_master() -> (String, std::sync::Arc<std::sync::atomic::AtomicUsize>) {
+    use std::io::{Read, Write};
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = l.local_addr().unwrap().port();
+    let answered = std::sync::Arc::new(AtomicUsize::new(0));
+    let n = answered.clone();
+    std::thread::spawn(move || {
+        for s in l.incoming() {
+            let Ok(mut s) = s else { continue };
+            s.set_read_timeout(Some(std::time::Duration::from_secs(2)))
+                .unwrap();
+            let (mut req, mut buf) = (vec![], [0u8; 4096]);
+            while !String::from_utf8_lossy(&req).contains("</methodCall>") {
+                match s.read(&mut buf) {
+                    Ok(0) | Err(_) => break,
+                    Ok(k) => req.extend_from_slice(&buf[..k]),
+                }
+            }
+            if String::from_utf8_lossy(&req).contains("<methodName>getPid</methodName>") {
+                let body =
+                    "<?xml version='1.0'?>\n<methodResponse><params><param><value><array><data>\
+                            <value><int>1</int></value><value><string></string></value>\
+                            <value><int>4242</int></value></data></array></value></param></params>\
+                            </methodResponse>\n";
+                let _ = write!(
+                    s,
+                    "HTTP/1.0 200 OK\r\nContent-Type: text/xml\r\nContent-Length: {}\r\n\r\n{body}",
+                    body.len()
+                );
+                n.fetch_add(1, Ordering::SeqCst);
+            }
+        }
+    });
+    (format!("http://127.0.0.1:{port}"), answered)
+}
+
+/// rosrust refuses a node name with `/` before it calls the master: `ros-init`, naming the node and the master.
+#[cfg(feature = "ros1")]
+#[test]
+fn node_name_rosrust_refuses_is_ros_init() {
+    let (uri, answered) = get_pid_master();
+    let out = scratch("ros-init");
+    fails_with(
+        &[
+            "run",
+            "graphs/standalone/rlqr.ron",
+            "--io",
+            "ros1",
+            "--master",
+            &uri,
+            "--adapter",
+            &fixture("adapter_bad_node_name.ron"),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "ros-init",
+        &[
+            &format!("cannot start the ROS node `bebop/ctrlgraph` on {uri}"),
+            "limited to letters, numbers and underscores",
+        ],
+    );
+    // The start-up check reached the master, so the error is the node's start and not `ros-master`.
+    assert!(
+        answered.load(std::sync::atomic::Ordering::SeqCst) >= 1,
+        "the master was never asked"
+    );
+    untouched(&out);
+}
