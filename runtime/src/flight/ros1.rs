@@ -584,18 +584,19 @@ mod tests {
     use std::io::{Read, Write};
     use std::net::TcpListener;
 
-    /// What rosmaster (Python's xmlrpc.server) sends for `getPid`: HTTP/1.0, `[1, "", pid]` as XML-RPC.
-    const ANSWER: &str = "HTTP/1.0 200 OK\r\nServer: BaseHTTP/0.6 Python/3.12.3\r\nContent-type: text/xml\r\n\
-        Content-length: 221\r\n\r\n<?xml version='1.0'?>\n<methodResponse>\n<params>\n<param>\n<value><array><data>\n\
-        <value><int>1</int></value>\n<value><string></string></value>\n<value><int>31337</int></value>\n\
-        </data></array></value>\n</param>\n</params>\n</methodResponse>\n";
+    /// What rosmaster sends for `getPid`, byte for byte (Debian's python3-rosmaster, Python 3.11, asked by hand
+    /// with the request `master_pid` sends): `[1, "", pid]`.
+    const ANSWER: &str = "HTTP/1.1 200 OK\r\nServer: BaseHTTP/0.6 Python/3.11.2\r\nDate: Wed, 16 Dec 2026 10:51:34 GMT\r\n\
+        Content-type: text/xml\r\nContent-length: 231\r\n\r\n<?xml version='1.0'?>\n<methodResponse>\n<params>\n\
+        <param>\n<value><array><data>\n<value><int>1</int></value>\n<value><string></string></value>\n\
+        <value><int>28919</int></value>\n</data></array></value>\n</param>\n</params>\n</methodResponse>\n";
 
     #[test]
     fn a_masters_get_pid_answer_gives_its_pid() {
-        assert_eq!(parse_pid(ANSWER), Ok(31337));
+        assert_eq!(parse_pid(ANSWER), Ok(28919));
         assert_eq!(
             parse_pid(&ANSWER.replace("<int>", "<i4>").replace("</int>", "</i4>")),
-            Ok(31337)
+            Ok(28919)
         );
     }
 
@@ -634,7 +635,7 @@ mod tests {
     #[test]
     fn get_pid_over_tcp_sends_an_xml_rpc_call_and_reads_the_answer() {
         let (addr, h) = server(Some(ANSWER));
-        assert_eq!(master_pid(&addr, Duration::from_secs(5)), Ok(31337));
+        assert_eq!(master_pid(&addr, Duration::from_secs(5)), Ok(28919));
         let req = String::from_utf8(h.join().unwrap()).unwrap();
         assert!(req.starts_with("POST /RPC2 HTTP/1.0\r\n"), "{req}");
         let (head, body) = req.split_once("\r\n\r\n").unwrap();
