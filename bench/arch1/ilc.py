@@ -45,18 +45,20 @@ SETTLED_TICKS = 300
 
 
 def phase_only(d, settled):
-    """The offset made a function of the point on the circle alone: per phase ωt mod 2π (PHASE_BINS bins), the
-    mean over the ticks from `settled` on at that phase (both laps where there are two), then played at every tick
-    of that phase. Architecture 1's network sees that point (qᵈ, q̇ᵈ), not the time, so such an offset is one it can
-    represent exactly. The initial transient is left out of the mean: it is one lap's start only, and the network
-    tells it apart by the drone's state, not by the reference."""
+    """The offset made a function of the point on the circle alone: per phase ωt mod 2π (PHASE_BINS bins), a
+    weighted mean over the ticks at that phase (both laps), then played at every tick of that phase.
+    Architecture 1's network sees that point (qᵈ, q̇ᵈ), not the time, so such an offset is one it can represent
+    exactly. The initial transient is left out of the mean (weight 0 before `settled` ticks, ramping to 1 over the
+    next `settled` ticks so the mean has no step where lap 1 starts to count): it is one lap's start only, and the
+    network tells it apart by the drone's state, not by the reference."""
     n = len(d)
     b = [int((OMEGA * i * PERIOD) % (2 * math.pi) / (2 * math.pi) * PHASE_BINS) % PHASE_BINS for i in range(n)]
-    total, count = [0.0] * PHASE_BINS, [0] * PHASE_BINS
-    for i in range(settled, n):
-        total[b[i]] += d[i]
-        count[b[i]] += 1
-    return [total[b[i]] / count[b[i]] if count[b[i]] else d[i] for i in range(n)]
+    total, weight = [0.0] * PHASE_BINS, [0.0] * PHASE_BINS
+    for i in range(n):
+        w = min(1.0, max(0.0, (i - settled) / settled))
+        total[b[i]] += w * d[i]
+        weight[b[i]] += w
+    return [total[b[i]] / weight[b[i]] if weight[b[i]] > 0 else d[i] for i in range(n)]
 
 
 def write_offset(path, dx, dy, h):

@@ -64,6 +64,29 @@ def correction_vs_oracle(c):
     return res
 
 
+def max_command(out, summary, t0):
+    """Largest |ν| (the `drone.cmd` signal, probed as map.nu or ctrl.nu) over t ≥ t0, over the runs."""
+    m = 0.0
+    for L in logs(out, summary):
+        cols = [k for k in L if k.startswith(("map.nu[", "ctrl.nu["))]
+        m = max([m] + [abs(L[k][i]) for k in cols for i, t in enumerate(L["t"]) if t >= t0 - 1e-9])
+    return m
+
+
+def commands_table():
+    """max |ν| of standalone, time-indexed and phase-only oracle flights (gusts_turbulence, seeds 0..4): whole
+    flight / t ≥ 3 s / t ≥ 5 s."""
+    rows = []
+    for c in CONTROLLERS:
+        cells = [c.upper()]
+        for out in (f"{OUT}/gusts_turbulence/standalone_{c}", f"{ilc.OUT}/{c}_gusts_turbulence/eval",
+                    f"{ilc.OUT}/{c}_gusts_turbulence_phase/eval"):
+            s = run_summary(out)
+            cells.append(" / ".join(f"{max_command(out, s, t0):.3f}" for t0 in (0.0, 3.0, 5.0)))
+        rows.append(cells)
+    return table(["controller", "standalone", "ILC oracle", "ILC oracle, phase only"], rows)
+
+
 def run_summary(out):
     """The summary.json of a finished run."""
     with open(os.path.join(ROOT, out, "summary.json")) as f:
@@ -109,6 +132,9 @@ def main():
         crow.append([c.upper(), f"{nx * 1000:.1f} / {dx * 1000:.1f} mm, ρ = {rx:+.2f}",
                      f"{ny * 1000:.1f} / {dy * 1000:.1f} mm, ρ = {ry:+.2f}"])
     print(table(["controller", "x: network / oracle", "y: network / oracle"], crow))
+
+    print("\nLargest command max |ν|, gusts_turbulence: whole flight / t ≥ 3 s / t ≥ 5 s\n")
+    print(commands_table())
 
 
 if __name__ == "__main__":
