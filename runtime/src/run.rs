@@ -129,10 +129,13 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
         .or(scenario.as_ref().map(|s| s.duration))
         .unwrap_or(10.0);
     if !(duration.is_finite() && duration > 0.0) {
-        return Err(load_err(Diagnostic::new(
-            Code::BadDuration,
-            format!("--duration must be positive, got {duration}"),
-        )));
+        return Err(load_err(
+            Diagnostic::new(
+                Code::BadDuration,
+                format!("--duration must be a positive, finite number of seconds, got {duration}"),
+            )
+            .hint("e.g. --duration 25"),
+        ));
     }
     let ticks_f = (duration / plan.period()).round();
     if ticks_f > MAX_TICKS {

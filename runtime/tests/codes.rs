@@ -71,24 +71,25 @@ fn untouched(dir: &Path) {
 
 #[test]
 fn duration_not_positive_or_not_finite_is_bad_duration() {
-    // clap reads `-1` after a space as an unknown flag (a usage error, exit 2), so the value is attached with `=`.
-    for (arg, shown) in [
-        ("--duration=-1", "got -1"),
-        ("--duration=0", "got 0"),
-        ("--duration=inf", "got inf"),
-        ("--duration=NaN", "got NaN"),
+    // `--duration -1` after a space too: a negative number is a bad duration, not an unknown flag.
+    for (args, shown) in [
+        (&["--duration", "-1"][..], "got -1"),
+        (&["--duration=-1"][..], "got -1"),
+        (&["--duration=0"][..], "got 0"),
+        (&["--duration=inf"][..], "got inf"),
+        (&["--duration=NaN"][..], "got NaN"),
     ] {
         let out = scratch("duration");
+        let mut argv = vec!["run", "graphs/standalone/rlqr.ron"];
+        argv.extend_from_slice(args);
+        argv.extend_from_slice(&["--out", out.to_str().unwrap()]);
         fails_with(
-            &[
-                "run",
-                "graphs/standalone/rlqr.ron",
-                arg,
-                "--out",
-                out.to_str().unwrap(),
-            ],
+            &argv,
             "bad-duration",
-            &["--duration must be positive", shown],
+            &[
+                "--duration must be a positive, finite number of seconds",
+                shown,
+            ],
         );
         untouched(&out);
     }

@@ -64,7 +64,8 @@ pub struct Args {
     #[arg(long, default_value_t = 1)]
     runs: u32,
     /// Run length in seconds (default: the scenario's, or 10 s without a world).
-    #[arg(long)]
+    // A negative value is a bad duration (told as such), not an unknown flag.
+    #[arg(long, allow_negative_numbers = true)]
     duration: Option<f64>,
     /// Override a parameter or constant: `--set ctrl.alpha=0.3`, `--set alpha=0.3`.
     #[arg(long = "set", value_name = "ID.PARAM=VALUE")]

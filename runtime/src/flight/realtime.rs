@@ -421,7 +421,8 @@ pub fn fly_with_clock(
     let _lock = crate::record::lock::lock_out_dir(out)?;
     let period = plan.period();
     let ticks = (duration / period).round() as usize;
-    let mut metrics = Metrics::new(metrics_decl, &plan, ticks)
+    // Streaming: a flight's memory does not grow with its duration (one run, so no per-tick series is needed).
+    let mut metrics = Metrics::streaming(metrics_decl, &plan)
         .map_err(|d| ctrlgraph_core::Diagnostics(d).render(false))?;
     // Flushed every second: a crash loses at most the last second.
     let mut log = Recorder::with_columns(
