@@ -46,7 +46,7 @@ fn tracking(norm: &str) -> Result<serde_json::Map<String, serde_json::Value>, Ru
         &format!("track_{norm}.ron"),
         &format!(
             r#"Diagram(name: "track", period: 0.5,
-                blocks: {{ "a": Constant(value: [3.0, 4.0, 0.0]), "r": Constant(value: [0.0, 0.0, 0.0]) }},
+                blocks: {{ "a": Step(time: 1.0, before: [3.0, 4.0, 0.0], after: [6.0, 8.0, 0.0]), "r": Constant(value: [0.0, 0.0, 0.0]) }},
                 wires: [], probes: ["a.y"],
                 metrics: [TrackingError(actual: "a.y", reference: "r.y", norm: "{norm}", peak_after: 0.0)])"#
         ),
@@ -66,13 +66,15 @@ fn tracking(norm: &str) -> Result<serde_json::Map<String, serde_json::Value>, Ru
 
 #[test]
 fn tracking_error_norms_by_hand() {
-    // Error (3, 4, 0) at every tick: |3| + |4| + |0| = 7 in ℓ1, √(9 + 16) = 5 in ℓ2; mean and peak alike.
+    // Ticks at t = 0, 0.5, 1, 1.5 s: error (3, 4, 0) twice, then (6, 8, 0) twice. ℓ1: 7, 7, 14, 14 (mean 10.5,
+    // peak 14); ℓ2: 5, 5, 10, 10 (mean 7.5, peak 10). A root-mean-square over time would give 7.91 for ℓ2, a norm of
+    // the mean error vector 7.5 too but 10.5 → 10.5 for ℓ1 only by accident, so both norms are checked.
     let l1 = tracking("l1").unwrap();
-    assert_eq!(l1["mae_m"], 7.0);
-    assert_eq!(l1["peak_m"], 7.0);
+    assert_eq!(l1["mae_m"], 10.5);
+    assert_eq!(l1["peak_m"], 14.0);
     let l2 = tracking("l2").unwrap();
-    assert_eq!(l2["mae_m"], 5.0);
-    assert_eq!(l2["peak_m"], 5.0);
+    assert_eq!(l2["mae_m"], 7.5);
+    assert_eq!(l2["peak_m"], 10.0);
     match tracking("l3") {
         Err(RunError::Load(d)) => {
             let text = d.render(false);
