@@ -27,6 +27,7 @@ const WITHOUT_UPDATE: &[&str] = &[
     "Split",
     "Step",
     "Sum",
+    "TimeSeries",
     "WindGusts",
 ];
 

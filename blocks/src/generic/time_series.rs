@@ -221,8 +221,10 @@ impl Block for TimeSeries {
             &self.table[k * self.width..(k + 1) * self.width],
         );
     }
-    // No state: the row follows from the tick index alone, so `update` is the default no-op. `has_update` keeps
-    // its default (true) until blocks/tests/has_update.rs lists this kind among those the executor skips.
+    /// No state: the row follows from the tick index alone, so the executor skips `update`.
+    fn has_update(&self) -> bool {
+        false
+    }
 }
 
 /// Registers `TimeSeries`.
