@@ -1,11 +1,13 @@
 //! The hot path does not allocate: a counting global allocator sees zero allocations while the executor ticks every
 //! shipped flight diagram (standalone, Arch 1, Arch 2, Arch 1+2) against the simulated Bebop (recording off,
-//! metrics on).
+//! metrics on), and while a recorded log replays into a controller (`--io replay:DIR`, velocity differenced from
+//! the logged pose).
 
 use ctrlgraph::record::metrics::Metrics;
 use ctrlgraph::world::{Adapter, SimBebop};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
 
 struct Counting;
 
@@ -33,8 +35,12 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static A: Counting = Counting;
 
+/// The counter is global: one test counts at a time.
+static SERIAL: Mutex<()> = Mutex::new(());
+
 #[test]
 fn ticking_allocates_nothing() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     // Every shipped flight diagram: the standalone controllers and all three architectures (the DNN diagrams run
     // their networks on the Onnx block's dense path, which allocates nothing either).
@@ -76,4 +82,46 @@ fn ticking_allocates_nothing() {
             f.display()
         );
     }
+}
+
+#[test]
+fn replaying_a_log_allocates_nothing() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let f = root.join("graphs/standalone/pid.ron");
+    let mut plan = ctrlgraph::load::load(&f, &[], 3).unwrap().plan;
+    // A pose-only log (as a tracker records it), so the feed also differences the velocity each tick.
+    let ticks = 3000;
+    let dir = std::env::temp_dir().join(format!("cg-noalloc-replay-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let log = dir.join("log.csv");
+    let mut text = String::from("t,drone.pose[0],drone.pose[1],drone.pose[2],drone.pose[3]\n");
+    for k in 0..ticks {
+        let t = k as f64 * plan.period();
+        text.push_str(&format!(
+            "{t},{},{},1,{}\n",
+            0.3 * (0.5 * t).cos(),
+            0.3 * (0.5 * t).sin(),
+            0.5 * t
+        ));
+    }
+    std::fs::write(&log, text).unwrap();
+    let (mut feed, _) = ctrlgraph::world::replay::LogFeed::bind(&plan, &log).unwrap();
+    ALLOCS.store(0, Ordering::Relaxed);
+    ARMED.store(true, Ordering::Relaxed);
+    for _ in 0..ticks {
+        feed.sense(&mut plan);
+        plan.output_phase();
+        let ok = plan.check_finite().is_ok();
+        feed.act(&plan);
+        plan.update_phase();
+        assert!(ok);
+    }
+    ARMED.store(false, Ordering::Relaxed);
+    std::fs::remove_dir_all(&dir).ok();
+    assert_eq!(
+        ALLOCS.load(Ordering::Relaxed),
+        0,
+        "replay allocated on the hot path"
+    );
 }

@@ -57,14 +57,15 @@ pub fn read_log(path: &Path) -> Result<Log, String> {
     }
     // A flight's log (it has a `state` column) also holds the rows of take-off, failsafe and landing, in which the
     // diagram did not tick and `t` stands still: replay the flying ticks only, where `t` advances.
+    // The first row never advances (nothing before it); a row is kept when its `t` exceeds the previous row's,
+    // kept or not. `retain` moves the kept rows down in place: a long flight's log is not copied.
     if columns.iter().any(|c| c == "state") && rows.len() > 1 {
-        let mut kept = Vec::with_capacity(rows.len());
-        for k in 1..rows.len() {
-            if rows[k][0] > rows[k - 1][0] {
-                kept.push(rows[k].clone());
-            }
-        }
-        rows = kept;
+        let mut prev: Option<f64> = None;
+        rows.retain(|r| {
+            let advances = prev.is_some_and(|p| r[0] > p);
+            prev = Some(r[0]);
+            advances
+        });
     }
     if rows.is_empty() {
         return Err(format!("{}: no rows", path.display()));
@@ -83,7 +84,11 @@ enum Source {
 pub struct LogFeed {
     log: Rc<Log>,
     feeds: Vec<(Slot, Source)>,
-    prev_pose: Vec<Option<Vec<f64>>>,
+    /// Per feed, the pose of the previous tick (a differenced feed's; empty for the others), sized at binding.
+    prev_pose: Vec<Vec<f64>>,
+    /// Whether `prev_pose` holds a tick yet (the first tick's velocity is 0).
+    have_prev: bool,
+    /// One feed's values of this tick, sized at binding for the widest feed: `sense` allocates nothing.
     vbuf: Vec<f64>,
     row: usize,
     period: f64,
@@ -154,13 +159,21 @@ impl LogFeed {
                 log_path.display()
             ));
         }
-        let n = feeds.len();
+        let prev_pose = feeds
+            .iter()
+            .map(|(_, src)| match src {
+                Source::Differenced(c) => vec![0.0; c.len()],
+                Source::Columns(_) => vec![],
+            })
+            .collect();
+        let widest = feeds.iter().map(|(s, _)| s.len).max().unwrap_or(0);
         Ok((
             LogFeed {
                 log,
                 feeds,
-                prev_pose: vec![None; n],
-                vbuf: vec![],
+                prev_pose,
+                have_prev: false,
+                vbuf: Vec::with_capacity(widest),
                 row: 0,
                 period,
             },
@@ -180,33 +193,35 @@ impl Adapter for LogFeed {
             return;
         };
         let period = self.period;
-        for (fi, (slot, src)) in self.feeds.iter().enumerate() {
-            let vbuf = &mut self.vbuf;
+        let have_prev = self.have_prev;
+        let vbuf = &mut self.vbuf;
+        for ((slot, src), prev) in self.feeds.iter().zip(&mut self.prev_pose) {
+            vbuf.clear();
             match src {
-                Source::Columns(c) => {
-                    vbuf.clear();
-                    vbuf.extend(c.iter().map(|&i| row[i]));
-                }
+                Source::Columns(c) => vbuf.extend(c.iter().map(|&i| row[i])),
                 Source::Differenced(c) => {
-                    let now: Vec<f64> = c.iter().map(|&i| row[i]).collect();
-                    vbuf.clear();
-                    match &self.prev_pose[fi] {
-                        Some(p) => vbuf.extend(now.iter().zip(p).enumerate().map(|(j, (a, b))| {
-                            let mut d = a - b;
+                    for (j, (&i, p)) in c.iter().zip(prev.iter_mut()).enumerate() {
+                        let now = row[i];
+                        // The first tick has no previous pose: velocity 0.
+                        vbuf.push(if have_prev {
+                            let mut d = now - *p;
                             if j == 3 {
+                                // Yaw: the step wrapped into [-π, π), so a crossing of ±π is a small step.
                                 d = (d + std::f64::consts::PI)
                                     .rem_euclid(2.0 * std::f64::consts::PI)
                                     - std::f64::consts::PI;
                             }
                             d / period
-                        })),
-                        None => vbuf.extend(std::iter::repeat_n(0.0, now.len())),
+                        } else {
+                            0.0
+                        });
+                        *p = now;
                     }
-                    self.prev_pose[fi] = Some(now);
                 }
             }
             plan.write(*slot, vbuf);
         }
+        self.have_prev = true;
     }
 
     fn act(&mut self, _plan: &Plan) {
@@ -231,4 +246,71 @@ fn missing(log: &Path, block: &str, port: &str, names: &[String]) -> String {
         "record the run with the signal probed, e.g. `ctrlgraph run … --probe {block}.{port}`, or add it to the diagram's `probes`"
     ))])
     .render(false)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    /// Wraps an angle into [-π, π), as a tracker records yaw.
+    fn wrap(a: f64) -> f64 {
+        (a + PI).rem_euclid(2.0 * PI) - PI
+    }
+
+    /// A flight's log: three take-off rows at t = 0 (`t` stands still), then ten flying ticks of a pose moving at
+    /// (2, -1, 0) m/s, yaw turning at 5 rad/s from 3 rad (so it crosses ±π on the way).
+    fn flight_log(path: &Path) {
+        let mut text =
+            String::from("t,drone.pose[0],drone.pose[1],drone.pose[2],drone.pose[3],state\n");
+        let pose = |t: f64| [2.0 * t, -t, 1.0, wrap(3.0 + 5.0 * t)];
+        for _ in 0..3 {
+            let p = pose(0.0);
+            text.push_str(&format!("0,{},{},{},{},1\n", p[0], p[1], p[2], p[3]));
+        }
+        for k in 1..=10 {
+            let t = k as f64 * 0.01;
+            let p = pose(t);
+            text.push_str(&format!("{t},{},{},{},{},2\n", p[0], p[1], p[2], p[3]));
+        }
+        std::fs::write(path, text).unwrap();
+    }
+
+    #[test]
+    fn a_flights_log_feeds_its_flying_ticks_and_a_differenced_velocity() {
+        let dir = std::env::temp_dir().join(format!("cg-replay-unit-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let log = dir.join("log.csv");
+        flight_log(&log);
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let mut plan = crate::load::load(&root.join("graphs/standalone/pid.ron"), &[], 3)
+            .unwrap()
+            .plan;
+        let (mut feed, notes) = LogFeed::bind(&plan, &log).unwrap();
+        assert_eq!(notes.len(), 1, "{notes:?}");
+        // Only the rows where `t` advances: the ten flying ticks.
+        let ts: Vec<f64> = feed.log().rows.iter().map(|r| r[0]).collect();
+        let want: Vec<f64> = (1..=10).map(|k| k as f64 * 0.01).collect();
+        assert_eq!(ts, want);
+        let io = &plan.io()[0];
+        let slot = |name: &str| io.outputs.iter().find(|(p, _)| p == name).unwrap().1;
+        let (pose, vel) = (slot("pose"), slot("vel"));
+        for k in 1..=10 {
+            feed.sense(&mut plan);
+            let t = k as f64 * 0.01;
+            assert!((plan.read(pose)[0] - 2.0 * t).abs() < 1e-12);
+            let v = plan.read(vel);
+            // No pose before the first tick: velocity 0; then the constant rates, yaw's across the wrap too.
+            let expected = if k == 1 {
+                [0.0; 4]
+            } else {
+                [2.0, -1.0, 0.0, 5.0]
+            };
+            for (got, want) in v.iter().zip(expected) {
+                assert!((got - want).abs() < 1e-6, "tick {k}: {v:?}");
+            }
+            feed.act(&plan);
+        }
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }
