@@ -112,7 +112,7 @@ codes! {
     UnknownScenario = "unknown-scenario", tested: "(CLI test)";
     /// a diagram, scenario, sweep or experiment file that cannot be read
     FileUnreadable = "file-unreadable", tested: "(CLI test)";
-    /// a sweep without scenarios or seeds, or a grid over a parameter the diagram does not have
+    /// a sweep without scenarios or seeds, or a grid parameter without values (a parameter the diagram lacks is `unknown-param`)
     BadSweep = "bad-sweep", tested: "`runtime/tests/codes.rs` on `tests/fixtures/codes/sweep_*.ron`";
     /// an experiment file without configurations, scenarios or seeds, or with a configuration twice
     BadExperiment = "bad-experiment", tested: "`runtime/tests/codes.rs` on `tests/fixtures/codes/experiment_*.ron`";
