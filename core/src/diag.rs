@@ -198,14 +198,53 @@ impl fmt::Display for Diagnostics {
 
 impl std::error::Error for Diagnostics {}
 
+/// Why `text` cannot be a RON file at all (a binary, `/etc/passwd`, a CSV), or `None` when it may be one, mistakes
+/// and all. Asked only once parsing failed: the error about such a file names it and shows none of its text, so a
+/// path that points at the wrong file does not print a line of it (a system file, a binary's bytes).
+pub fn not_ron_text(text: &str) -> Option<&'static str> {
+    if text.contains('\0') {
+        return Some("it holds NUL bytes (a binary file, not text)");
+    }
+    // What may come before the value: a byte-order mark, whitespace, comments, `#![enable(…)]` attributes.
+    let mut rest = text.trim_start_matches('\u{feff}');
+    loop {
+        rest = rest.trim_start();
+        if let Some(r) = rest.strip_prefix("//") {
+            rest = r.find('\n').map_or("", |i| &r[i..]);
+        } else if let Some(r) = rest.strip_prefix("/*") {
+            rest = r.find("*/").map_or("", |i| &r[i + 2..]);
+        } else if let Some(r) = rest.strip_prefix("#![") {
+            rest = r.find(']').map_or("", |i| &r[i + 1..]);
+        } else {
+            break;
+        }
+    }
+    let after_name = rest.trim_start_matches(|c: char| c.is_ascii_alphanumeric() || c == '_');
+    let named = after_name.len() < rest.len() && !rest.starts_with(|c: char| c.is_ascii_digit());
+    let opens = |r: &str| r.is_empty() || r.starts_with(['(', '[', '{']);
+    // An empty file, a bracket, or a name followed by `(` (`Diagram(`) or by nothing (a truncated file).
+    if opens(rest) || (named && opens(after_name.trim_start())) {
+        return None;
+    }
+    Some("it does not begin like one (a RON file begins with a value such as `Diagram(`)")
+}
+
 /// Turning RON errors of other files (scenarios, experiments) into located diagnostics.
 pub trait SourceFileExt {
-    /// A `syntax` diagnostic at the error's position.
+    /// A `syntax` diagnostic at the error's position; for a file that is not RON text at all (see
+    /// [`not_ron_text`]) one naming the file, without a position or any of its text.
     fn ron_error(&self, e: &ron::error::SpannedError, hint: &str) -> Diagnostic;
 }
 
 impl SourceFileExt for SourceFile {
     fn ron_error(&self, e: &ron::error::SpannedError, hint: &str) -> Diagnostic {
+        if let Some(why) = not_ron_text(&self.text) {
+            return Diagnostic::new(
+                Code::Syntax,
+                format!("`{}` is not a RON file: {why}", self.path.display()),
+            )
+            .hint(hint.to_string());
+        }
         let offset = self.offset_of(e.span.start.line, e.span.start.col);
         Diagnostic::new(Code::Syntax, format!("{}", e.code))
             .hint(hint.to_string())

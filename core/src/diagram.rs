@@ -161,7 +161,9 @@ pub struct Diagram {
 }
 
 impl Diagram {
-    /// Parses a diagram from its text. A syntax or structure error is returned located.
+    /// Parses a diagram from its text. A syntax or structure error is returned located; a file that is not RON text
+    /// at all (a binary, `/etc/passwd`: see [`not_ron_text`](crate::diag::not_ron_text)) gives a diagnostic that
+    /// names the file and has no location, so none of the file's text is shown.
     pub fn parse(source: SourceFile) -> Result<Diagram, Diagnostic> {
         let opts = ron::Options::default().with_recursion_limit(64);
         let raw: RawDiagram = match opts.from_str(&source.text) {
@@ -195,6 +197,13 @@ impl Diagram {
 }
 
 fn syntax_diagnostic(source: &SourceFile, e: &ron::error::SpannedError) -> Diagnostic {
+    if let Some(why) = crate::diag::not_ron_text(&source.text) {
+        return Diagnostic::new(
+            Code::Syntax,
+            format!("`{}` is not a RON diagram: {why}", source.path.display()),
+        )
+        .hint("a diagram is a RON text file that begins with `Diagram(`; see docs/diagram-language.md");
+    }
     let pos = e.span.start;
     let offset = source.offset_of(pos.line, pos.col);
     let msg = e.code.to_string();

@@ -39,13 +39,17 @@ pub fn read_bounded(path: &Path, max: u64) -> io::Result<Vec<u8>> {
     Ok(bytes)
 }
 
-/// Reads a UTF-8 text file of at most [`MAX_TEXT_BYTES`].
+/// Reads a UTF-8 text file of at most [`MAX_TEXT_BYTES`]. Other bytes are an error that says where they start and
+/// quotes none of the file (it may be a binary, or not the user's file at all).
 pub fn read_text(path: &Path) -> io::Result<String> {
     let bytes = read_bounded(path, MAX_TEXT_BYTES)?;
-    String::from_utf8(bytes).map_err(|_| {
+    String::from_utf8(bytes).map_err(|e| {
         io::Error::new(
             io::ErrorKind::InvalidData,
-            "stream did not contain valid UTF-8",
+            format!(
+                "not UTF-8 text (the bytes from offset {} are not valid UTF-8): a binary file, or not a RON file",
+                e.utf8_error().valid_up_to()
+            ),
         )
     })
 }
@@ -74,6 +78,20 @@ mod tests {
 
 #[cfg(test)]
 mod size_tests {
+    #[test]
+    fn a_file_that_is_not_utf8_is_refused_saying_where() {
+        let p = std::env::temp_dir().join(format!("cg-bin-{}", std::process::id()));
+        // Valid up to byte 9, then a lone continuation byte.
+        std::fs::write(&p, b"Diagram(\n\x80\xff rest").unwrap();
+        let e = super::read_text(&p).unwrap_err().to_string();
+        assert!(
+            e.starts_with("not UTF-8 text (the bytes from offset 9 "),
+            "{e}"
+        );
+        assert!(!e.contains("Diagram"), "{e}");
+        std::fs::remove_file(&p).ok();
+    }
+
     #[test]
     fn an_oversized_file_is_refused_by_its_size() {
         let p = std::env::temp_dir().join(format!("cg-big-{}", std::process::id()));

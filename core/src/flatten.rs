@@ -920,6 +920,18 @@ fn inline_subsystem(
     };
     let inner = match Diagram::parse(SourceFile::new(&path, text)) {
         Ok(i) => i,
+        // Not a diagram's text at all (no location, see `Diagram::parse`): point at the line that names the file.
+        Err(e) if e.at.is_none() => {
+            cx.diags.push(
+                Diagnostic::new(
+                    Code::SubsystemFile,
+                    format!("subsystem `{local_id}`: {}", e.message),
+                )
+                .hint("`file` names a part's diagram (a `.ron` file that begins with `Diagram(`), relative to the folder of the diagram that uses it")
+                .at(&d.source, file_span),
+            );
+            return;
+        }
         Err(e) => {
             cx.diags.push(e);
             return;

@@ -907,3 +907,110 @@ fn extreme_periods_and_every_are_refused_with_their_codes() {
         );
     }
 }
+
+// ---------------------------------------------------------------------------------------------------------------
+// Files that are not diagrams, and the limits' messages.
+
+/// A folder of its own under the system's temporary folder, removed by the caller.
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("cg-mutation-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A diagram whose part `p` is the file `file`, and `file:line:col` of that file's string in it.
+fn parent_of(dir: &Path, file: &str) -> (PathBuf, String) {
+    let text = format!(
+        "Diagram(\n    name: \"parent\",\n    period: 0.01,\n    blocks: {{\n        \"c\": Constant(value: [1.0]),\n        \"p\": Subsystem(file: \"{file}\"),\n    }},\n)\n"
+    );
+    let path = dir.join("parent.ron");
+    std::fs::write(&path, &text).unwrap();
+    let (i, l) = text
+        .lines()
+        .enumerate()
+        .find(|(_, l)| l.contains("Subsystem("))
+        .unwrap();
+    // The opening quote of the path (columns count from 1).
+    let col = l.find("file: \"").unwrap() + "file: ".len() + 1;
+    (path.clone(), format!("{}:{}:{col}", path.display(), i + 1))
+}
+
+fn load_errors(path: &Path) -> Vec<Diagnostic> {
+    match flatten::load(path, &Overrides::default()) {
+        Ok(_) => panic!("{} must not load", path.display()),
+        Err(e) => e,
+    }
+}
+
+/// A part's `file` that names a binary, a file of other bytes than UTF-8, a text that is no RON (a system file such
+/// as /etc/passwd) is an error at the parent's line naming the file, and nothing of the file is shown.
+#[test]
+fn a_part_that_is_not_a_diagram_is_named_and_not_shown() {
+    let dir = scratch("not-ron");
+    let secret = "SECRET-FIRST-LINE";
+    let mut cases: Vec<(String, Vec<u8>, &str)> = vec![
+        (
+            "binary.ron".into(),
+            [secret.as_bytes(), b"\0\0\x01\x02ELF\n"].concat(),
+            "NUL bytes",
+        ),
+        (
+            "latin1.ron".into(),
+            [secret.as_bytes(), b" caf\xe9\n"].concat(),
+            "not UTF-8 text",
+        ),
+        (
+            "passwd.ron".into(),
+            format!("{secret}:x:0:0:root:/root:/bin/bash\n").into_bytes(),
+            "not a RON diagram",
+        ),
+    ];
+    for (name, bytes, _) in &cases {
+        std::fs::write(dir.join(name), bytes).unwrap();
+    }
+    // The system's own file, where there is one: its first line is not shown either.
+    let passwd = std::fs::read_to_string("/etc/passwd").ok();
+    if passwd.is_some() {
+        cases.push(("/etc/passwd".into(), vec![], "not a RON diagram"));
+    }
+    for (name, _, why) in &cases {
+        let (parent, at) = parent_of(&dir, name);
+        let errs = load_errors(&parent);
+        assert_eq!(errs.len(), 1, "[{name}] {errs:?}");
+        let e = &errs[0];
+        let shown = e.render(false);
+        assert_eq!(e.code.as_str(), "subsystem-file", "[{name}] {shown}");
+        assert!(shown.contains(&at), "[{name}] points at {at}: {shown}");
+        assert!(
+            shown.contains(name.as_str()),
+            "[{name}] names the file: {shown}"
+        );
+        assert!(shown.contains(why), "[{name}] says why ({why}): {shown}");
+        assert!(!shown.contains(secret), "[{name}] shows the file: {shown}");
+        if let (Some(p), "/etc/passwd") = (&passwd, name.as_str()) {
+            let first = p.lines().next().unwrap_or_default();
+            assert!(first.is_empty() || !shown.contains(first), "{shown}");
+        }
+    }
+    // The same file given as the diagram itself: named, not shown.
+    let errs = load_errors(&dir.join("passwd.ron"));
+    let shown = errs[0].render(false);
+    assert_eq!(errs[0].code.as_str(), "syntax", "{shown}");
+    assert!(
+        shown.contains("passwd.ron` is not a RON diagram"),
+        "{shown}"
+    );
+    assert!(!shown.contains(secret), "{shown}");
+    // A part that is a diagram with a mistake still shows its own line, control characters as `?`.
+    std::fs::write(
+        dir.join("typo.ron"),
+        "Diagram(\n    name: \"p\" // \u{1b}[2J\n    period: 0.01,\n    blocks: {},\n)\n",
+    )
+    .unwrap();
+    let (parent, _) = parent_of(&dir, "typo.ron");
+    let shown = load_errors(&parent)[0].render(false);
+    assert!(shown.contains("typo.ron:3:5"), "{shown}");
+    assert!(shown.contains("name: \"p\" // ?[2J"), "{shown}");
+    assert!(shown.contains("period: 0.01,"), "{shown}");
+    std::fs::remove_dir_all(&dir).ok();
+}
