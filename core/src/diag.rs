@@ -229,6 +229,21 @@ pub fn not_ron_text(text: &str) -> Option<&'static str> {
     Some("it does not begin like one (a RON file begins with a value such as `Diagram(`)")
 }
 
+/// Deepest nesting of values (brackets) read from a RON file (diagrams, scenarios, sweeps, experiments): the parser
+/// recurses per level, and deeper nesting would overflow its stack; no hand-written file comes close.
+pub const MAX_RON_DEPTH: usize = 64;
+
+/// The text of a RON error. The nesting limit's own text tells to change the parser's options, which a user cannot:
+/// it is replaced by one that states the limit.
+pub fn ron_message(code: &ron::Error) -> String {
+    match code {
+        ron::Error::ExceededRecursionLimit => format!(
+            "values nested more than {MAX_RON_DEPTH} levels deep (the limit: deeper nesting would overflow the parser's stack)"
+        ),
+        other => other.to_string(),
+    }
+}
+
 /// Turning RON errors of other files (scenarios, experiments) into located diagnostics.
 pub trait SourceFileExt {
     /// A `syntax` diagnostic at the error's position; for a file that is not RON text at all (see
@@ -246,7 +261,7 @@ impl SourceFileExt for SourceFile {
             .hint(hint.to_string());
         }
         let offset = self.offset_of(e.span.start.line, e.span.start.col);
-        Diagnostic::new(Code::Syntax, format!("{}", e.code))
+        Diagnostic::new(Code::Syntax, ron_message(&e.code))
             .hint(hint.to_string())
             .at(self, Some(Span { offset, len: 1 }))
     }

@@ -165,7 +165,7 @@ impl Diagram {
     /// at all (a binary, `/etc/passwd`: see [`not_ron_text`](crate::diag::not_ron_text)) gives a diagnostic that
     /// names the file and has no location, so none of the file's text is shown.
     pub fn parse(source: SourceFile) -> Result<Diagram, Diagnostic> {
-        let opts = ron::Options::default().with_recursion_limit(64);
+        let opts = ron::Options::default().with_recursion_limit(crate::diag::MAX_RON_DEPTH);
         let raw: RawDiagram = match opts.from_str(&source.text) {
             Ok(r) => r,
             Err(e) => return Err(syntax_diagnostic(&source, &e)),
@@ -206,7 +206,7 @@ fn syntax_diagnostic(source: &SourceFile, e: &ron::error::SpannedError) -> Diagn
     }
     let pos = e.span.start;
     let offset = source.offset_of(pos.line, pos.col);
-    let msg = e.code.to_string();
+    let msg = crate::diag::ron_message(&e.code);
     let at_end = offset >= source.text.trim_end().len();
     let hint = if at_end {
         "the file ends early: check for a missing `)`, `]` or `}` (or a truncated file)".to_string()

@@ -325,7 +325,11 @@ pub fn load_str(path: &Path, text: &str, overrides: &Overrides) -> Result<Flat, 
                     Some(e) => b.every = e,
                     None => cx.diags.push(Diagnostic::new(
                         Code::BadEvery,
-                        format!("`--set {k}`: `every` must be a positive integer"),
+                        format!(
+                            "`--set {k}`: `every` must be a positive integer, got `{}` ({})",
+                            show(v),
+                            every_limit()
+                        ),
                     )),
                 },
                 Some(b) => b.params.set(param, v.clone()),
@@ -383,11 +387,22 @@ fn const_hint(name: &str, consts: &[(String, Value)]) -> String {
     }
 }
 
+/// Largest accepted `every`, in base ticks (a part's `every` times its blocks' own included): a run has at most 10⁹
+/// ticks (the runtime's `MAX_TICKS`), so a block slowed down further would never run after its first tick.
+pub const MAX_EVERY: u64 = 999_999_999;
+
+/// The largest `every` and why, as the messages state it.
+fn every_limit() -> String {
+    format!(
+        "the largest is {MAX_EVERY}: a run has at most 10⁹ ticks, so a block slowed down further would run only on the first tick"
+    )
+}
+
 fn every_of(v: &Value) -> Option<u64> {
     match v {
         Value::Number(n) => {
             let f = n.into_f64();
-            (f.fract() == 0.0 && (1.0..1e9).contains(&f)).then_some(f as u64)
+            (f.fract() == 0.0 && (1.0..=MAX_EVERY as f64).contains(&f)).then_some(f as u64)
         }
         _ => None,
     }
@@ -544,7 +559,7 @@ fn inline(
                 .at(&d.source, d.locations.param(b_id, k)),
             );
         }
-        let every = match params.remove("every") {
+        let own = match params.remove("every") {
             None => 1,
             Some(v) => match every_of(&v) {
                 Some(e) => e,
@@ -552,7 +567,7 @@ fn inline(
                     cx.diags.push(
                         Diagnostic::new(
                             Code::BadEvery,
-                            format!("block `{}`: `every` must be a positive integer, got `{}`", b_id, show(&v)),
+                            format!("block `{}`: `every` must be a positive integer, got `{}` ({})", b_id, show(&v), every_limit()),
                         )
                         .hint("`every: N` runs the block on every N-th base tick and holds its outputs in between")
                         .at(&d.source, d.locations.param(b_id, "every")),
@@ -560,7 +575,26 @@ fn inline(
                     1
                 }
             },
-        } * every_mult;
+        };
+        // Inside parts each `every` multiplies the part's: the product has the same limit (and cannot overflow).
+        let every = match own.checked_mul(every_mult).filter(|&e| e <= MAX_EVERY) {
+            Some(e) => e,
+            None => {
+                cx.diags.push(
+                    Diagnostic::new(
+                        Code::BadEvery,
+                        format!(
+                            "block `{b_id}`: `every: {own}` in a part that runs every {every_mult} base ticks is every {} base ticks ({})",
+                            u128::from(own) * u128::from(every_mult),
+                            every_limit()
+                        ),
+                    )
+                    .hint("lower this block's `every` or the `every` of the part that contains it")
+                    .at(&d.source, d.locations.param(b_id, "every")),
+                );
+                every_mult
+            }
+        };
         let id = join(prefix, b_id);
         match decl.kind.as_str() {
             "Subsystem" => {

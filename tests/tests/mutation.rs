@@ -1014,3 +1014,96 @@ fn a_part_that_is_not_a_diagram_is_named_and_not_shown() {
     assert!(shown.contains("period: 0.01,"), "{shown}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `every` beyond its limit, alone or multiplied by the parts around it, is refused with a message that states the
+/// limit and why; three nested parts of the largest `every` do not overflow.
+#[test]
+fn every_beyond_its_limit_states_the_limit() {
+    let dir = scratch("every");
+    let limit = 999_999_999u64;
+    let diagram = |name: &str, block: &str| {
+        format!("Diagram(\n    name: \"{name}\",\n    period: 0.01,\n    blocks: {{\n        {block},\n    }},\n)\n")
+    };
+    let one = dir.join("one.ron");
+    std::fs::write(
+        &one,
+        diagram("one", "\"c\": Constant(value: [1.0], every: 1000000000)"),
+    )
+    .unwrap();
+    let errs = load_errors(&one);
+    let m = &errs[0].message;
+    assert_eq!(errs[0].code.as_str(), "bad-every", "{m}");
+    assert!(m.contains("got `1000000000` ("), "{m}");
+    assert!(m.contains(&format!("the largest is {limit}")), "{m}");
+    assert!(m.contains("a run has at most 10⁹ ticks"), "{m}");
+    // The same from the command line.
+    let sets = Overrides::parse(&["c.every=1000000000".to_string()]).unwrap();
+    let errs = flatten::load(&one, &sets).err().unwrap();
+    let set = errs
+        .iter()
+        .find(|e| e.message.starts_with("`--set c.every"))
+        .unwrap();
+    assert_eq!(set.code.as_str(), "bad-every", "{set}");
+    assert!(
+        set.message.contains(&format!("the largest is {limit}")),
+        "{set}"
+    );
+    // The largest `every` is accepted on its own.
+    let ok = dir.join("ok.ron");
+    std::fs::write(
+        &ok,
+        diagram(
+            "ok",
+            &format!("\"c\": Constant(value: [1.0], every: {limit})"),
+        ),
+    )
+    .unwrap();
+    assert!(flatten::load(&ok, &Overrides::default()).is_ok());
+    // inner: a block of the largest `every`; middle: a part of it, slowed down as much; outer: that part, again.
+    let sub = |file: &str| format!("\"p\": Subsystem(file: \"{file}\", every: {limit})");
+    std::fs::write(
+        dir.join("inner.ron"),
+        diagram(
+            "inner",
+            &format!("\"c\": Constant(value: [1.0], every: {limit})"),
+        ),
+    )
+    .unwrap();
+    std::fs::write(dir.join("middle.ron"), diagram("middle", &sub("inner.ron"))).unwrap();
+    let outer = dir.join("outer.ron");
+    std::fs::write(&outer, diagram("outer", &sub("middle.ron"))).unwrap();
+    let errs = no_panic(|| load_errors(&outer)).unwrap_or_else(|p| panic!("{p}"));
+    let product = u128::from(limit) * u128::from(limit);
+    assert!(!errs.is_empty());
+    for e in &errs {
+        assert_eq!(e.code.as_str(), "bad-every", "{e}");
+        assert!(
+            e.message
+                .contains(&format!("is every {product} base ticks")),
+            "{e}"
+        );
+        assert!(
+            e.message.contains(&format!("the largest is {limit}")),
+            "{e}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Values nested deeper than the parser allows: the message states the limit (64), not the parser's advice to
+/// change its options.
+#[test]
+fn nesting_beyond_the_limit_states_the_limit() {
+    let deep = format!(
+        "Diagram(name: \"x\", period: 0.01, blocks: {{ \"c\": Constant(value: {}1.0{}) }})",
+        "[".repeat(100),
+        "]".repeat(100)
+    );
+    let errs = flatten::load_str(&root().join("deep.ron"), &deep, &Overrides::default())
+        .err()
+        .unwrap();
+    let m = &errs[0].message;
+    assert_eq!(errs[0].code.as_str(), "syntax", "{m}");
+    assert!(m.contains("nested more than 64 levels deep"), "{m}");
+    assert!(!m.contains("recursion_limit"), "{m}");
+}

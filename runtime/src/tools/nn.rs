@@ -128,9 +128,19 @@ pub fn info(path: &Path) -> Result<String, String> {
             let _ = writeln!(s, "  {k} = {v}");
         }
     }
+    // The Onnx block needs `inputs` and `outputs` of at least 1: a model of width 0 is no use in a diagram, whatever
+    // tract makes of it, so no `inputs: 0` is suggested.
+    if let Some(which) = zero_width(m.inputs(), m.outputs()) {
+        let _ = writeln!(s, "check:   {}", unusable(which));
+        return Ok(s);
+    }
     match m.inputs() {
         Some(n) => {
             let r = m.runner(n)?;
+            if r.outputs() == 0 {
+                let _ = writeln!(s, "check:   {}", unusable("output width is"));
+                return Ok(s);
+            }
             let _ = writeln!(
                 s,
                 "check:   tract plans it for input [1, {n}] → output [1, {}]; in a diagram: \
@@ -155,6 +165,24 @@ pub fn info(path: &Path) -> Result<String, String> {
         }
     }
     Ok(s)
+}
+
+/// Which of the declared widths is 0, as the report words it.
+fn zero_width(inputs: Option<usize>, outputs: Option<usize>) -> Option<&'static str> {
+    match (inputs == Some(0), outputs == Some(0)) {
+        (true, true) => Some("input and output widths are"),
+        (true, false) => Some("input width is"),
+        (false, true) => Some("output width is"),
+        (false, false) => None,
+    }
+}
+
+fn unusable(which: &str) -> String {
+    format!(
+        "this model cannot be used in a diagram: its {which} 0, and the Onnx block needs at least one input and one \
+         output (`inputs` and `outputs` of 1 or more: a block of width 0 reads or writes nothing); export the network \
+         with the widths of the signals it maps"
+    )
 }
 
 /// Parses the CSV samples (one per row, no header, `width` columns; blank lines skipped).
@@ -182,10 +210,11 @@ pub fn read_samples(path: &Path, width: Option<usize>) -> Result<Vec<Vec<f64>>, 
         for (j, c) in cells.iter().enumerate() {
             let v: f64 = c.parse().map_err(|_| {
                 format!(
-                    "{}:{}: column {}: `{c}` is not a number",
+                    "{}:{}: column {}: `{}` is not a number",
                     path.display(),
                     i + 1,
-                    j + 1
+                    j + 1,
+                    shown(c)
                 )
             })?;
             row.push(v);
@@ -193,6 +222,23 @@ pub fn read_samples(path: &Path, width: Option<usize>) -> Result<Vec<Vec<f64>>, 
         rows.push(row);
     }
     Ok(rows)
+}
+
+/// A cell as an error quotes it: control characters escaped (none reaches the terminal), at most 40 characters
+/// (the file may be no CSV at all).
+fn shown(cell: &str) -> String {
+    let mut s = String::new();
+    for c in cell.chars().take(40) {
+        if c.is_control() {
+            s.extend(c.escape_default());
+        } else {
+            s.push(c);
+        }
+    }
+    if cell.chars().nth(40).is_some() {
+        s.push('…');
+    }
+    s
 }
 
 /// The `nn eval` output: one CSV row per input row (`{}` formatting, shortest round trip).
@@ -334,6 +380,82 @@ mod tests {
         for p in [model, csv] {
             let _ = std::fs::remove_file(p);
         }
+    }
+
+    /// Protobuf field `field` holding `body` (length-delimited).
+    fn msg(field: u8, body: &[u8]) -> Vec<u8> {
+        assert!(body.len() < 128, "one-byte lengths only");
+        let mut v = vec![field << 3 | 2, body.len() as u8];
+        v.extend_from_slice(body);
+        v
+    }
+
+    /// Protobuf field `field` holding the small integer `n` (varint).
+    fn int(field: u8, n: u8) -> Vec<u8> {
+        assert!(n < 128);
+        vec![field << 3, n]
+    }
+
+    /// A `[N, width]` FLOAT value named `name`.
+    fn value_info(name: &str, width: u8) -> Vec<u8> {
+        let dims = [msg(1, &msg(2, b"N")), msg(1, &int(1, width))].concat();
+        let tensor = [int(1, 1), msg(2, &dims)].concat();
+        [msg(1, name.as_bytes()), msg(2, &msg(1, &tensor))].concat()
+    }
+
+    /// An ONNX model (written field by field from onnx.proto) of input `[N, 0]`: `output = input · w`, `w` a `[0, 3]`
+    /// initializer, so the output is `[N, 3]` (zeros).
+    fn width_zero_model() -> Vec<u8> {
+        let w = [msg(1, &[0, 3]), int(2, 1), msg(8, b"w")].concat();
+        let node = [
+            msg(1, b"input"),
+            msg(1, b"w"),
+            msg(2, b"output"),
+            msg(4, b"MatMul"),
+        ]
+        .concat();
+        let graph = [
+            msg(1, &node),
+            msg(2, b"g"),
+            msg(5, &w),
+            msg(11, &value_info("input", 0)),
+            msg(12, &value_info("output", 3)),
+        ]
+        .concat();
+        [int(1, 7), msg(8, &int(2, 13)), msg(7, &graph)].concat()
+    }
+
+    #[test]
+    fn a_model_of_width_zero_is_said_to_be_unusable() {
+        let p = std::env::temp_dir().join(format!("cg-nn-{}-w0.onnx", std::process::id()));
+        std::fs::write(&p, width_zero_model()).unwrap();
+        let s = info(&p).unwrap();
+        std::fs::remove_file(&p).ok();
+        assert!(s.contains("input:   `input` FLOAT [N, 0]"), "{s}");
+        assert!(
+            s.contains("this model cannot be used in a diagram: its input width is 0"),
+            "{s}"
+        );
+        assert!(!s.contains("inputs: 0"), "no `inputs: 0` suggested: {s}");
+    }
+
+    #[test]
+    fn a_cell_that_is_not_a_number_is_quoted_escaped_and_short() {
+        let m = root().join("tests/fixtures/models/mlp_2_5_3.onnx");
+        let f = tmp(
+            "esc.csv",
+            &format!("0.1,\u{1b}]0;x\u{7}{}\n", "y".repeat(100)),
+        );
+        let e = eval(&m, &f, false).unwrap_err();
+        let _ = std::fs::remove_file(f);
+        assert!(!e.chars().any(char::is_control), "{e:?}");
+        assert!(
+            e.ends_with(&format!(
+                ":1: column 2: `\\u{{1b}}]0;x\\u{{7}}{}…` is not a number",
+                "y".repeat(34)
+            )),
+            "{e}"
+        );
     }
 
     #[test]
