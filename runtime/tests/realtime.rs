@@ -8,7 +8,10 @@
 //! that steps the Bebop by the wall clock and publishes through the same lock-free [`Latest`] slot the ROS adapter
 //! uses, and the (ignored) 10-minute soak. (The same scenarios through real ROS topics are in `tests/ros1.rs`.)
 
-use ctrlgraph::flight::realtime::{fly, fly_with_clock, Clock, FlightReport, Latest, Link};
+use ctrlgraph::flight::realtime::{
+    fly, fly_with_clock, fly_with_options, Clock, FlightOptions, FlightReport, Latest, Link,
+    LogFull,
+};
 use ctrlgraph::scenario::Safety;
 use ctrlgraph_blocks::quad::world::BebopWorld;
 use std::cell::RefCell;
@@ -656,6 +659,119 @@ fn failed_sends_reach_the_summary_the_log_and_stderr() {
     );
 }
 
+/// The log's rows as numbers, with the header.
+fn log_table(out: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(out.join("log.csv")).unwrap();
+    let mut lines = text.lines();
+    let head = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    (head, rows)
+}
+
+/// The nominal 3 s flight on the virtual clock with `options`.
+fn fly_logged(name: &str, options: &FlightOptions) -> (FlightReport, PathBuf, u64) {
+    let clock = Clock::new_virtual();
+    let mut v = VirtualVehicle::new("gusts", Fault::None, &clock);
+    let out = tmp(name);
+    let safety = quick_safety();
+    let l = load("graphs/standalone/rlqr.ron");
+    let r = fly_with_options(
+        l.plan,
+        &l.flat.metrics,
+        &mut v,
+        &safety,
+        3.0,
+        &out,
+        &AtomicBool::new(false),
+        &clock,
+        options,
+    )
+    .unwrap();
+    assert!(r.failsafe.is_none(), "{:?}", r.failsafe);
+    // Takeoff at tick 0, takeoff_s waiting, 3 s flying, land_s landing, and the tick that ends it.
+    let ticks = 1 + ticks(safety.takeoff_s) + ticks(3.0) + ticks(safety.land_s);
+    assert_eq!(r.summary["ticks"].as_u64(), Some(ticks));
+    assert_eq!(r.summary["control_ticks"].as_u64(), Some(300));
+    (r, out, ticks)
+}
+
+/// Item 11 of issue 13: the rows go through the writer thread's ring. On the virtual clock none is lost, with the
+/// default ring or one of 2 rows that fills every few ticks (a virtual-clock tick waits for the writer): row k is
+/// tick k (its `wall_s` is k × 10 ms, where the virtual clock stands), and the probe columns are where the header
+/// says (the command sent is the diagram's `map.nu` clamped to ±1).
+#[test]
+fn a_virtual_clock_flight_logs_every_tick_in_order() {
+    for (name, rows) in [("log-default", None), ("log-tiny-wait", Some(2))] {
+        let mut o = FlightOptions::default();
+        if let Some(n) = rows {
+            o.log_queue_rows = n;
+        }
+        let (r, out, ticks) = fly_logged(name, &o);
+        assert_eq!(r.summary["log_rows_dropped"].as_u64(), Some(0), "{name}");
+        assert_eq!(
+            r.summary["log_rows_written"].as_u64(),
+            Some(ticks),
+            "{name}"
+        );
+        let (head, table) = log_table(&out);
+        assert_eq!(table.len() as u64, ticks, "{name}");
+        let col = |c: &str| head.iter().position(|h| h == c).unwrap();
+        let mut flying = 0;
+        for (k, row) in table.iter().enumerate() {
+            assert_eq!(row.len(), head.len());
+            assert!(
+                (row[col("wall_s")] - k as f64 * 0.01).abs() < 1e-9,
+                "{name}: row {k} has wall_s {}",
+                row[col("wall_s")]
+            );
+            if row[col("state")] == 2.0 {
+                flying += 1;
+                for i in 0..4 {
+                    let nu = row[col(&format!("map.nu[{i}]"))];
+                    assert_eq!(row[col(&format!("sent.cmd[{i}]"))], nu.clamp(-1.0, 1.0));
+                }
+            }
+        }
+        // The flying rows: the tick that enters `Flying` (after takeoff_s), then the 300 control ticks less the
+        // last, which starts the landing and is logged as `landing`.
+        assert_eq!(flying, 1 + 300 - 1, "{name}");
+    }
+}
+
+/// A ring of one row that the control loop may not wait on (as on the wall clock): rows are dropped and counted,
+/// the rows that are written are still whole and in order, and the flight has all its ticks.
+#[test]
+fn a_full_log_ring_drops_and_counts_rows_without_losing_ticks() {
+    let o = FlightOptions {
+        log_queue_rows: 1,
+        log_full: Some(LogFull::Drop),
+        ..FlightOptions::default()
+    };
+    let (r, out, ticks) = fly_logged("log-tiny-drop", &o);
+    let dropped = r.summary["log_rows_dropped"].as_u64().unwrap();
+    let written = r.summary["log_rows_written"].as_u64().unwrap();
+    assert!(dropped > 0, "{}", r.summary);
+    assert_eq!(written + dropped, ticks);
+    let (head, table) = log_table(&out);
+    assert_eq!(table.len() as u64, written);
+    let w = head.iter().position(|h| h == "wall_s").unwrap();
+    let ks: Vec<f64> = table.iter().map(|row| row[w] / 0.01).collect();
+    assert!(ks.iter().all(|k| (k - k.round()).abs() < 1e-6), "{ks:?}");
+    assert!(
+        ks.windows(2).all(|p| p[1] > p[0]),
+        "rows out of order: {ks:?}"
+    );
+    assert!(table.iter().all(|row| row.len() == head.len()));
+    let o = ctrlgraph::flight::FlightOutcome::new(&r, String::new(), 0.5);
+    let m = o.message().expect("a warning");
+    assert!(
+        m.contains(&format!("warning: {dropped} tick(s) have no row in")),
+        "{m}"
+    );
+}
+
 #[test]
 fn oracle_diagrams_are_refused_for_a_real_vehicle() {
     let clock = Clock::new_virtual();
@@ -764,6 +880,15 @@ fn rss_kib() -> u64 {
 #[ignore = "10 minutes of real time"]
 fn soak_ten_minutes() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    // CTRLGRAPH_SOAK_RT_PRIORITY=N and CTRLGRAPH_SOAK_MLOCKALL=1: the same soak as `--rt-priority N --mlockall`.
+    ctrlgraph::flight::realtime::set_default_options(FlightOptions {
+        rt_priority: std::env::var("CTRLGRAPH_SOAK_RT_PRIORITY").ok().map(|v| {
+            v.parse()
+                .expect("CTRLGRAPH_SOAK_RT_PRIORITY: a priority 1–99")
+        }),
+        mlockall: std::env::var("CTRLGRAPH_SOAK_MLOCKALL").is_ok_and(|v| v == "1"),
+        ..FlightOptions::default()
+    });
     let l = load("graphs/standalone/rlqr.ron");
     let mut v = FakeVehicle::start("gusts_turbulence", Fault::None);
     v.keep_cmds = false;
@@ -795,8 +920,11 @@ fn soak_ten_minutes() {
     v.finish();
     let t = &r.summary["timing"];
     eprintln!(
-        "soak: {} ticks, timing {t}, MAE {}",
-        r.summary["ticks"], r.summary["metrics"]["mae_m"]
+        "soak: {} ticks, timing {t}, MAE {}, log rows dropped {}, control thread {}",
+        r.summary["ticks"],
+        r.summary["metrics"]["mae_m"],
+        r.summary["log_rows_dropped"],
+        r.summary["control_thread"]
     );
     eprintln!("RSS (s, KiB): {samples:?}");
     assert!(r.failsafe.is_none(), "{:?}", r.failsafe);

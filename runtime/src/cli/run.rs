@@ -93,6 +93,15 @@ pub struct Args {
     /// fast as the CPU allows, same results).
     #[arg(long)]
     realtime: bool,
+    /// With `--io ros1` or `--io simflight --realtime`: run the control thread on SCHED_FIFO at priority N
+    /// (1–99) for the flight. Needs CAP_SYS_NICE (root) or `ulimit -r N`; without it the flight goes on with the
+    /// normal scheduler and a warning (summary.json `realtime`).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(i32).range(1..=99))]
+    rt_priority: Option<i32>,
+    /// With `--io ros1` or `--io simflight`: lock the process's memory (mlockall) so no tick waits on a page
+    /// fault. Needs CAP_IPC_LOCK (root) or `ulimit -l unlimited`; without it, a warning and the flight goes on.
+    #[arg(long)]
+    mlockall: bool,
     /// With `--io ros1`: the ROS master URI (default: the adapter file's, then ROS_MASTER_URI).
     #[arg(long)]
     master: Option<String>,
@@ -124,6 +133,21 @@ impl Args {
                 "add `--io simflight`",
             ));
         }
+        if self.rt_priority.is_some() && self.io == Io::SimFlight && !self.realtime {
+            return Err(Failure::usage(
+                "`--rt-priority` is for a flight paced by the wall clock (a virtual-clock flight never sleeps, so \
+                 SCHED_FIFO would only starve the machine)",
+                "add `--realtime`, or drop `--rt-priority`",
+            ));
+        }
+        let rt_asked = self.rt_priority.is_some() || self.mlockall;
+        ctrlgraph::flight::realtime::set_default_options(
+            ctrlgraph::flight::realtime::FlightOptions {
+                rt_priority: self.rt_priority,
+                mlockall: self.mlockall,
+                ..Default::default()
+            },
+        );
         match &self.io {
             Io::Ros1 => return self.ros1(),
             Io::Sim | Io::SimFlight => {
@@ -132,6 +156,12 @@ impl Args {
                 }
             }
             Io::Replay(_) => {}
+        }
+        if rt_asked {
+            return Err(Failure::usage(
+                "`--rt-priority` and `--mlockall` apply to a real-time flight",
+                "add `--io simflight --realtime` or `--io ros1`, or drop them",
+            ));
         }
         let opts = RunOptions {
             file: self.file,

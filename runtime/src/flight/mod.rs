@@ -43,6 +43,8 @@ pub struct FlightOutcome {
     pub log: PathBuf,
     /// Messages to the vehicle the link failed to send (summary.json `send_errors`).
     pub send_errors: u64,
+    /// Ticks whose log row was dropped because the log writer fell behind (summary.json `log_rows_dropped`).
+    pub log_rows_dropped: u64,
 }
 
 impl FlightOutcome {
@@ -68,6 +70,7 @@ impl FlightOutcome {
             hold_s,
             log: rep.out_dir.join("log.csv"),
             send_errors: rep.summary["send_errors"].as_u64().unwrap_or(0),
+            log_rows_dropped: rep.summary["log_rows_dropped"].as_u64().unwrap_or(0),
         }
     }
 
@@ -79,6 +82,7 @@ impl FlightOutcome {
             hold_s: 0.0,
             log: PathBuf::new(),
             send_errors: 0,
+            log_rows_dropped: 0,
         }
     }
 
@@ -91,7 +95,8 @@ impl FlightOutcome {
         }
     }
 
-    /// What goes to stderr, if anything: how the flight ended, then a warning if messages to the vehicle failed.
+    /// What goes to stderr, if anything: how the flight ended, then a warning if messages to the vehicle failed,
+    /// then one if log rows were dropped.
     pub fn message(&self) -> Option<String> {
         let ending = match &self.ending {
             Ending::Completed => None,
@@ -119,10 +124,16 @@ impl FlightOutcome {
                 self.log.display()
             )
         });
-        match (ending, warning) {
-            (Some(e), Some(w)) => Some(format!("{e}\n{w}")),
-            (e, w) => e.or(w),
-        }
+        let dropped = (self.log_rows_dropped > 0).then(|| {
+            format!(
+                "warning: {} tick(s) have no row in {}: the log writer fell behind and the control loop dropped \
+                 them rather than wait (`log_rows_dropped` in summary.json; a slow or full disk?)",
+                self.log_rows_dropped,
+                self.log.display()
+            )
+        });
+        let lines: Vec<String> = [ending, warning, dropped].into_iter().flatten().collect();
+        (!lines.is_empty()).then(|| lines.join("\n"))
     }
 }
 

@@ -13,8 +13,12 @@
 //!
 //! The link's receive side (pose) is written by another thread into a [`Latest`] seqlock, so a tick reads it
 //! without a lock and without allocating. Velocity comes from the link when it has one, from a
-//! [`VelocityFilter`] on the pose otherwise. The log is written as the run goes and flushed every second, so a
-//! crash loses at most the last second; `summary.json` holds latency, jitter and missed deadlines.
+//! [`VelocityFilter`] on the pose otherwise. The control thread never writes the log itself: it pushes each tick's
+//! row (`t`, the flight columns, the probes) into a bounded wait-free ring ([`rtrb`]), and a writer thread drains
+//! it into `log.csv`, flushed every second so a crash loses at most the last second. A full ring drops the row
+//! rather than delay the tick; the count is `log_rows_dropped` in `summary.json`, which also holds latency,
+//! jitter and missed deadlines. [`FlightOptions`] can put the control thread on SCHED_FIFO and lock the process's
+//! memory (`--rt-priority`, `--mlockall`).
 //!
 //! The loop reads time from a [`Clock`]: the wall clock for a real flight, or a virtual clock that jumps to each
 //! deadline, so that the simulated flight of [`crate::flight::simflight`] (faults injected into a simulated Bebop) runs
@@ -32,7 +36,7 @@ use std::cell::Cell;
 use std::path::{Path, PathBuf};
 use std::rc::Rc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// Where the flight loop's time comes from.
@@ -382,6 +386,285 @@ fn io_slots(plan: &Plan) -> Result<IoSlots, String> {
     Ok(IoSlots { pose, vel, cmd })
 }
 
+/// How the control thread runs, beyond the diagram and the safety settings.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct FlightOptions {
+    /// Put the control thread on SCHED_FIFO at this priority (1–99) for the flight (`--rt-priority`).
+    pub rt_priority: Option<i32>,
+    /// Lock all of the process's memory, now and future (`--mlockall`), so that no tick waits on a page fault.
+    pub mlockall: bool,
+    /// Rows the log ring holds before a tick's row is dropped (tests make it tiny to force drops).
+    pub log_queue_rows: usize,
+    /// What a tick does when the log ring is full; `None`: drop on the wall clock, wait on a virtual clock.
+    pub log_full: Option<LogFull>,
+}
+
+/// What a tick does with its log row when the ring is full (the writer thread has fallen behind).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LogFull {
+    /// Drop the row and count it (`log_rows_dropped`): a real-time tick never waits for the disk.
+    Drop,
+    /// Wait for the writer: a virtual-clock flight has no deadline to miss, and its log is to be complete.
+    Wait,
+}
+
+impl FlightOptions {
+    /// No real-time scheduling, no memory locking, a ring of [`LOG_QUEUE_ROWS`].
+    pub const DEFAULT: FlightOptions = FlightOptions {
+        rt_priority: None,
+        mlockall: false,
+        log_queue_rows: LOG_QUEUE_ROWS,
+        log_full: None,
+    };
+}
+
+impl Default for FlightOptions {
+    fn default() -> Self {
+        FlightOptions::DEFAULT
+    }
+}
+
+/// The log ring's default size: 40 s of rows at 100 Hz, far more than a disk stall lasts, a few MB at most.
+pub const LOG_QUEUE_ROWS: usize = 4096;
+
+/// What [`fly`] and [`fly_with_clock`] use: the command line sets it once from `--rt-priority` / `--mlockall`
+/// (the flight runners between it and the loop need not carry them).
+static DEFAULT_OPTIONS: Mutex<FlightOptions> = Mutex::new(FlightOptions::DEFAULT);
+
+/// Sets the options of the next flights flown through [`fly`] or [`fly_with_clock`].
+pub fn set_default_options(o: FlightOptions) {
+    *DEFAULT_OPTIONS.lock().unwrap_or_else(|e| e.into_inner()) = o;
+}
+
+fn default_options() -> FlightOptions {
+    DEFAULT_OPTIONS
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .clone()
+}
+
+/// What the real-time settings came to, for the summary; undone by [`RealTime::restore`].
+#[derive(Default)]
+struct RealTime {
+    /// The control thread's scheduling before SCHED_FIFO (policy, priority), to restore after the flight.
+    previous: Option<(i32, i32)>,
+    locked: bool,
+    warnings: Vec<String>,
+}
+
+impl RealTime {
+    /// Applies `o` to the calling (control) thread. Not permitted is a warning, not an error: the flight goes on
+    /// with the normal scheduler (a real-time priority narrows the tail of the tick timing, it is not what keeps the
+    /// vehicle safe; the watchdogs are), and the summary says what was applied.
+    fn apply(o: &FlightOptions) -> RealTime {
+        let mut rt = RealTime::default();
+        if o.mlockall {
+            match lock_memory() {
+                Ok(()) => rt.locked = true,
+                Err(e) => rt.warnings.push(format!(
+                    "warning: --mlockall: {e}; it needs CAP_IPC_LOCK (root) or a locked-memory limit as large as \
+                     the process (`ulimit -l unlimited`, or `memlock` in /etc/security/limits.conf); flying \
+                     with unlocked memory"
+                )),
+            }
+        }
+        if let Some(p) = o.rt_priority {
+            match set_fifo(p) {
+                Ok(prev) => rt.previous = Some(prev),
+                Err(e) => rt.warnings.push(format!(
+                    "warning: --rt-priority {p}: {e}; SCHED_FIFO needs CAP_SYS_NICE (root) or a real-time \
+                     priority limit of at least {p} (`ulimit -r {p}`, or `rtprio` in /etc/security/limits.conf); \
+                     flying with the normal scheduler"
+                )),
+            }
+        }
+        for w in &rt.warnings {
+            eprintln!("{w}");
+        }
+        rt
+    }
+
+    fn summary(&self, o: &FlightOptions) -> Value {
+        json!({
+            "rt_priority": o.rt_priority,
+            "rt_priority_applied": self.previous.is_some(),
+            "mlockall": o.mlockall,
+            "mlockall_applied": self.locked,
+            "warnings": self.warnings,
+        })
+    }
+
+    /// Puts the control thread back on its scheduler and unlocks memory: in-process callers (tests, campaigns)
+    /// go on as before the flight.
+    fn restore(&self) {
+        #[cfg(target_os = "linux")]
+        {
+            if let Some((policy, prio)) = self.previous {
+                let p = libc::sched_param {
+                    sched_priority: prio,
+                };
+                // SAFETY: `p` is a valid sched_param; 0 names the calling thread. Lowering never needs a privilege.
+                unsafe { libc::sched_setscheduler(0, policy, &p) };
+            }
+            if self.locked {
+                // SAFETY: no arguments; undoes mlockall.
+                unsafe { libc::munlockall() };
+            }
+        }
+    }
+}
+
+/// mlockall(MCL_CURRENT | MCL_FUTURE), or why not.
+fn lock_memory() -> Result<(), String> {
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: flags only; no memory is passed.
+        if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } == 0 {
+            Ok(())
+        } else {
+            Err(std::io::Error::last_os_error().to_string())
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    Err("only supported on Linux".into())
+}
+
+/// Puts the calling thread on SCHED_FIFO at `prio`; returns its previous policy and priority, or why not.
+fn set_fifo(prio: i32) -> Result<(i32, i32), String> {
+    #[cfg(target_os = "linux")]
+    {
+        let mut old = libc::sched_param { sched_priority: 0 };
+        // SAFETY: 0 names the calling thread; `old` and `p` are valid sched_params.
+        let policy = unsafe { libc::sched_getscheduler(0) };
+        if policy < 0 || unsafe { libc::sched_getparam(0, &mut old) } != 0 {
+            return Err(format!(
+                "cannot read the thread's scheduler ({})",
+                std::io::Error::last_os_error()
+            ));
+        }
+        let p = libc::sched_param {
+            sched_priority: prio,
+        };
+        if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &p) } == 0 {
+            Ok((policy, old.sched_priority))
+        } else {
+            Err(std::io::Error::last_os_error().to_string())
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        let _ = prio;
+        Err("only supported on Linux".into())
+    }
+}
+
+/// The control thread's end of the log: pushes a tick's row into the ring, or drops and counts it when full.
+struct LogQueue {
+    tx: rtrb::Producer<f64>,
+    /// One row, reused every tick: `t`, the flight columns, the probed elements.
+    row: Vec<f64>,
+    /// Buffer offsets of the probed elements, in column order.
+    offsets: Vec<usize>,
+    dropped: u64,
+    full: LogFull,
+    writer: std::thread::JoinHandle<Result<u64, String>>,
+}
+
+impl LogQueue {
+    /// Creates `path` with its header (errors now, before takeoff) and starts the writer thread.
+    fn start(path: &Path, plan: &Plan, rows: usize, full: LogFull) -> Result<LogQueue, String> {
+        let mut recorder =
+            Recorder::with_columns(path, plan, &FLIGHT_COLUMNS, Some(Duration::from_secs(1)))?;
+        let offsets: Vec<usize> = plan
+            .probes()
+            .iter()
+            .flat_map(|p| p.columns.iter().map(|c| c.offset))
+            .collect();
+        let width = 1 + FLIGHT_COLUMNS.len() + offsets.len();
+        let (tx, mut rx) = rtrb::RingBuffer::<f64>::new(rows.max(1) * width);
+        // The Recorder reads the probes out of a plan's buffer: the writer keeps a copy of the plan whose buffer
+        // it fills from each row (its blocks never run).
+        let mut shadow = plan.clone();
+        let cols = offsets.clone();
+        let writer = std::thread::Builder::new()
+            .name("ctrlgraph-log".into())
+            .spawn(move || -> Result<u64, String> {
+                let mut row = vec![0.0; width];
+                let mut written = 0u64;
+                let mut error = None;
+                loop {
+                    // Read before draining: once the control thread is gone, the drain below sees every row.
+                    let abandoned = rx.is_abandoned();
+                    while rx.pop_entire_slice(&mut row).is_ok() {
+                        if error.is_some() {
+                            continue; // keep draining, so the ring never fills behind a failed disk
+                        }
+                        for (&o, &v) in cols.iter().zip(&row[1 + FLIGHT_COLUMNS.len()..]) {
+                            shadow.write(ctrlgraph_core::Slot { offset: o, len: 1 }, &[v]);
+                        }
+                        match recorder.row_with(row[0], &row[1..1 + FLIGHT_COLUMNS.len()], &shadow)
+                        {
+                            Ok(()) => written += 1,
+                            Err(e) => error = Some(e),
+                        }
+                    }
+                    if abandoned {
+                        break;
+                    }
+                    // A few ms of rows at a time: cheap for the writer, and far inside the ring's size.
+                    std::thread::sleep(Duration::from_millis(2));
+                }
+                match error {
+                    Some(e) => Err(e),
+                    None => recorder.finish().map(|()| written),
+                }
+            })
+            .map_err(|e| format!("cannot start the log writer thread: {e}"))?;
+        Ok(LogQueue {
+            tx,
+            row: vec![0.0; width],
+            offsets,
+            dropped: 0,
+            full,
+            writer,
+        })
+    }
+
+    /// Queues one row without allocating; a full ring drops it ([`LogFull::Drop`], never blocking) or waits.
+    #[inline]
+    fn push(&mut self, t: f64, own: &[f64; FLIGHT_COLUMNS.len()], plan: &Plan) {
+        let buf = plan.buffer();
+        self.row[0] = t;
+        self.row[1..1 + own.len()].copy_from_slice(own);
+        for (d, &o) in self.row[1 + own.len()..].iter_mut().zip(&self.offsets) {
+            *d = buf[o];
+        }
+        while self.tx.push_entire_slice(&self.row).is_err() {
+            // (A writer that is gone cannot drain: drop then too, rather than wait forever.)
+            if self.full == LogFull::Drop || self.tx.is_abandoned() {
+                self.dropped += 1;
+                return;
+            }
+            std::thread::yield_now();
+        }
+    }
+
+    /// Ends the ring, waits for the writer to write and flush every queued row; returns (written, dropped).
+    fn finish(self) -> Result<(u64, u64), String> {
+        let LogQueue {
+            tx,
+            dropped,
+            writer,
+            ..
+        } = self;
+        drop(tx);
+        let written = writer
+            .join()
+            .map_err(|_| "the log writer thread panicked".to_string())??;
+        Ok((written, dropped))
+    }
+}
+
 /// Flies `plan` through `link` for `duration` seconds of control, paced by the monotonic clock. `stop` is set by
 /// a signal handler (or a test) to interrupt. Writes `out/log.csv` as it goes and `out/summary.json` at the end.
 pub fn fly(
@@ -405,10 +688,11 @@ pub fn fly(
     )
 }
 
-/// [`fly`] with the time taken from `clock` (a virtual clock for simulated flights).
+/// [`fly`] with the time taken from `clock` (a virtual clock for simulated flights), with the options of
+/// [`set_default_options`].
 #[allow(clippy::too_many_arguments)]
 pub fn fly_with_clock(
-    mut plan: Plan,
+    plan: Plan,
     metrics_decl: &[ctrlgraph_core::diagram::KindDecl],
     link: &mut dyn Link,
     safety: &Safety,
@@ -417,20 +701,82 @@ pub fn fly_with_clock(
     stop: &AtomicBool,
     clock: &Clock,
 ) -> Result<FlightReport, String> {
+    fly_with_options(
+        plan,
+        metrics_decl,
+        link,
+        safety,
+        duration,
+        out,
+        stop,
+        clock,
+        &default_options(),
+    )
+}
+
+/// [`fly_with_clock`] with explicit [`FlightOptions`].
+#[allow(clippy::too_many_arguments)]
+pub fn fly_with_options(
+    plan: Plan,
+    metrics_decl: &[ctrlgraph_core::diagram::KindDecl],
+    link: &mut dyn Link,
+    safety: &Safety,
+    duration: f64,
+    out: &Path,
+    stop: &AtomicBool,
+    clock: &Clock,
+    options: &FlightOptions,
+) -> Result<FlightReport, String> {
     let io = io_slots(&plan)?;
     let _lock = crate::record::lock::lock_out_dir(out)?;
+    // Streaming: a flight's memory does not grow with its duration (one run, so no per-tick series is needed).
+    let metrics = Metrics::streaming(metrics_decl, &plan)
+        .map_err(|d| ctrlgraph_core::Diagnostics(d).render(false))?;
+    let full = options.log_full.unwrap_or(match clock {
+        Clock::Wall => LogFull::Drop,
+        Clock::Virtual(_) => LogFull::Wait,
+    });
+    let mut log = LogQueue::start(&out.join("log.csv"), &plan, options.log_queue_rows, full)?;
+    // After the writer thread started, so that it stays on the normal scheduler (threads inherit the policy).
+    let rt = RealTime::apply(options);
+    let result = control_loop(
+        plan, metrics, link, safety, duration, stop, clock, &io, &mut log,
+    );
+    rt.restore();
+    // The writer is joined (every queued row written and flushed) on every path, an early error's too.
+    let logged = log.finish();
+    let (mut summary, failsafe, interrupted) = result?;
+    let (written, dropped) = logged?;
+    summary["log_rows_dropped"] = json!(dropped);
+    summary["log_rows_written"] = json!(written);
+    summary["control_thread"] = rt.summary(options);
+    crate::record::write_fresh(
+        &out.join("summary.json"),
+        (serde_json::to_string_pretty(&summary).expect("json") + "\n").as_bytes(),
+    )?;
+    Ok(FlightReport {
+        summary,
+        failsafe,
+        interrupted,
+        out_dir: out.to_path_buf(),
+    })
+}
+
+/// The flight itself, from the first tick to the end of landing; the summary without the log's counts.
+#[allow(clippy::too_many_arguments)]
+fn control_loop(
+    mut plan: Plan,
+    mut metrics: Metrics,
+    link: &mut dyn Link,
+    safety: &Safety,
+    duration: f64,
+    stop: &AtomicBool,
+    clock: &Clock,
+    io: &IoSlots,
+    log: &mut LogQueue,
+) -> Result<(Value, Option<String>, bool), String> {
     let period = plan.period();
     let ticks = (duration / period).round() as usize;
-    // Streaming: a flight's memory does not grow with its duration (one run, so no per-tick series is needed).
-    let mut metrics = Metrics::streaming(metrics_decl, &plan)
-        .map_err(|d| ctrlgraph_core::Diagnostics(d).render(false))?;
-    // Flushed every second: a crash loses at most the last second.
-    let mut log = Recorder::with_columns(
-        &out.join("log.csv"),
-        &plan,
-        &FLIGHT_COLUMNS,
-        Some(Duration::from_secs(1)),
-    )?;
     let mut monitor = PoseMonitor::new(safety);
     let t_period = Duration::from_secs_f64(period);
     let start = clock.now();
@@ -530,7 +876,7 @@ pub fn fly_with_clock(
                                 Err(why) => Some(why),
                                 Ok(v) => {
                                     let mut vehicle = Vehicle {
-                                        io: &io,
+                                        io,
                                         pose: q,
                                         vel: v,
                                         link: &mut *link,
@@ -619,7 +965,7 @@ pub fn fly_with_clock(
             sent[3],
             link.send_errors() as f64,
         ];
-        log.row_with(plan.time(), &own, &plan)?;
+        log.push(plan.time(), &own, &plan);
         let done = clock.now();
         work_ns.add((done - t0).as_secs_f64() * 1e9);
         if done > deadline + t_period {
@@ -630,7 +976,6 @@ pub fn fly_with_clock(
             break;
         }
     }
-    log.finish()?;
     let on_time = 100.0 * (ticks_run - missed) as f64 / ticks_run.max(1) as f64;
     let m = metrics.finish_run();
     let summary = json!({
@@ -658,16 +1003,7 @@ pub fn fly_with_clock(
             "max_distance_m": safety.max_distance_m,
         },
     });
-    crate::record::write_fresh(
-        &out.join("summary.json"),
-        (serde_json::to_string_pretty(&summary).expect("json") + "\n").as_bytes(),
-    )?;
-    Ok(FlightReport {
-        summary,
-        failsafe,
-        interrupted,
-        out_dir: out.to_path_buf(),
-    })
+    Ok((summary, failsafe, interrupted))
 }
 
 /// A stop flag shared with a signal handler.
