@@ -96,7 +96,7 @@ pub fn load(name_or_path: &str, diagram: &Path) -> Result<Scenario, Diagnostic> 
     })?;
     let src = ctrlgraph_core::source::SourceFile::new(&path, text);
     let s: Scenario = ron::Options::default()
-        .with_recursion_limit(64)
+        .with_recursion_limit(ctrlgraph_core::diag::MAX_RON_DEPTH)
         .from_str(&src.text)
         .map_err(|e| src.ron_error(&e, "see docs/scenarios.md for the scenario fields"))?;
     if !(s.duration.is_finite() && s.duration > 0.0) {

@@ -628,7 +628,12 @@ impl Onnx {
                         "inputs",
                         format!("{shown}: inputs: declared {}, model has {m}", p.inputs),
                     )
-                    .hint(format!("set `inputs: {m}`")),
+                    // A width-0 model takes no input and cannot be used at all (the block needs inputs ≥ 1).
+                    .hint(if m == 0 {
+                        "the model takes no input: this block needs a network with at least one input".to_string()
+                    } else {
+                        format!("set `inputs: {m}`")
+                    }),
                 );
             }
         }

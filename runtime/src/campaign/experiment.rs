@@ -165,7 +165,7 @@ pub fn load(path: &Path) -> Result<Loaded, Diagnostics> {
     })?;
     let src = SourceFile::new(path, text);
     let exp: Experiment = ron::Options::default()
-        .with_recursion_limit(64)
+        .with_recursion_limit(ctrlgraph_core::diag::MAX_RON_DEPTH)
         .from_str(&src.text)
         .map_err(|e| {
             Diagnostics(vec![

@@ -145,7 +145,7 @@ pub fn load(path: &Path) -> Result<Plan, Diagnostics> {
     })?;
     let src = SourceFile::new(path, text);
     let sweep: Sweep = ron::Options::default()
-        .with_recursion_limit(64)
+        .with_recursion_limit(ctrlgraph_core::diag::MAX_RON_DEPTH)
         .from_str(&src.text)
         .map_err(|e| one(src.ron_error(&e, "see docs/scaling.md for the sweep fields")))?;
     let bad = |m: String| one(Diagnostic::new(Code::BadSweep, m).at(&src, None));
