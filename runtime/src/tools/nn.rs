@@ -185,10 +185,21 @@ fn unusable(which: &str) -> String {
     )
 }
 
+/// Largest samples file `nn eval` reads (256 MiB, some 3 million rows of 8 numbers).
+const MAX_SAMPLES_BYTES: u64 = 256 << 20;
+
 /// Parses the CSV samples (one per row, no header, `width` columns; blank lines skipped).
 pub fn read_samples(path: &Path, width: Option<usize>) -> Result<Vec<Vec<f64>>, String> {
-    let text = std::fs::read_to_string(path)
+    // Bounded: a device such as /dev/zero or a FIFO is an error, not an endless read.
+    let bytes = ctrlgraph_core::files::read_bounded(path, MAX_SAMPLES_BYTES)
         .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        format!(
+            "{} is not UTF-8 text (byte {})",
+            path.display(),
+            e.utf8_error().valid_up_to()
+        )
+    })?;
     let mut rows = Vec::new();
     let mut want = width;
     for (i, line) in text.lines().enumerate() {
@@ -272,6 +283,20 @@ mod tests {
         let p = std::env::temp_dir().join(format!("cg-nn-{}-{name}", std::process::id()));
         std::fs::write(&p, text).unwrap();
         p
+    }
+
+    /// A device or a non-UTF-8 file as samples is an error naming it, not an endless read or a panic.
+    #[test]
+    fn samples_from_a_device_or_binary_are_refused() {
+        let e = read_samples(Path::new("/dev/zero"), Some(2)).unwrap_err();
+        assert!(
+            e.contains("/dev/zero") && e.contains("not a regular file"),
+            "{e}"
+        );
+        let p = std::env::temp_dir().join(format!("cg-nn-{}-latin1.csv", std::process::id()));
+        std::fs::write(&p, b"1.0,2.0\n\xe9,3.0\n").unwrap();
+        let e = read_samples(&p, Some(2)).unwrap_err();
+        assert!(e.contains("is not UTF-8 text (byte 8)"), "{e}");
     }
 
     #[test]
