@@ -347,6 +347,46 @@ fn sharded_sweep_merged_equals_unsharded() {
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("of 16 jobs missing"), "{err}");
+    // ... and the shard they belong to (2 of 3, the one not given), so that its array task can be re-run.
+    assert!(err.contains("shard 2/3 did not finish"), "{err}");
+    let merge_err = |dirs: &[&str]| {
+        let o = Command::new(bin())
+            .args(["merge", "--out", d.join("bad").to_str().unwrap()])
+            .args(dirs)
+            .output()
+            .unwrap();
+        assert!(!o.status.success(), "merge of {dirs:?} succeeded");
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    // A shard given twice (a re-run copied beside the first) is refused, naming both folders: no duplicate rows.
+    let copy = d.join("s2-again");
+    std::fs::create_dir_all(&copy).unwrap();
+    for name in ["results.csv", "sweep.json"] {
+        std::fs::copy(d.join("s2").join(name), copy.join(name)).unwrap();
+    }
+    let err = merge_err(&[&shards[0], &shards[1], &shards[2], copy.to_str().unwrap()]);
+    assert!(
+        err.contains("appears in two shard folders") && err.contains("s2-again"),
+        "{err}"
+    );
+    // A shard cut off while writing its results.csv (here in its last row) is refused, naming the file.
+    let text = std::fs::read_to_string(copy.join("results.csv")).unwrap();
+    std::fs::write(copy.join("results.csv"), &text[..text.len() - 4]).unwrap();
+    let err = merge_err(&[&shards[0], &shards[1], copy.to_str().unwrap()]);
+    assert!(
+        err.contains("s2-again/results.csv: the last row is cut short"),
+        "{err}"
+    );
+    // A re-run of a shard into its folder replaces it: the merge has each job once.
+    ctrlgraph(&["sweep", f, "--shard", "2/3", "--out", &shards[2]]);
+    let again = d.join("merged-again");
+    let mut args = vec!["merge", "--out", again.to_str().unwrap()];
+    args.extend(shards.iter().map(String::as_str));
+    ctrlgraph(&args);
+    assert_eq!(
+        std::fs::read(all.join("results.csv")).unwrap(),
+        std::fs::read(again.join("results.csv")).unwrap()
+    );
     // A shard of an edited sweep (same name, same job count, other random seed) is refused, naming it.
     let edited = d.join("edited.ron");
     let text = std::fs::read_to_string(&file)

@@ -318,6 +318,17 @@ pub fn run(plan: &Plan, shard: Option<Shard>, threads: usize, out: &Path) -> Res
         text.push('\n');
     }
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    // sweep.json goes first and comes back last: a shard killed while writing results.csv (over an earlier run's
+    // folder too) has no sweep.json, which `merge` refuses, naming the folder.
+    match std::fs::remove_file(out.join("sweep.json")) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            return Err(format!(
+                "cannot replace {}: {e}",
+                out.join("sweep.json").display()
+            ))
+        }
+        _ => {}
+    }
     crate::record::write_fresh(&out.join("results.csv"), text.as_bytes())?;
     let sweep_text = std::fs::read(&plan.path)
         .map_err(|e| format!("cannot read {}: {e}", plan.path.display()))?;
@@ -420,13 +431,24 @@ fn header(plan: &Plan, metrics: &[String]) -> String {
 pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<usize, String> {
     let mut header: Option<String> = None;
     let mut meta: Option<SweepMeta> = None;
-    let mut rows: BTreeMap<usize, String> = BTreeMap::new();
-    for dir in shards {
+    // Job index → (row, index in `shards` of the folder it came from).
+    let mut rows: BTreeMap<usize, (String, usize)> = BTreeMap::new();
+    // Each folder's shard count N (`None`: a whole or merged sweep).
+    let mut shard_counts: Vec<Option<usize>> = Vec::new();
+    for (d, dir) in shards.iter().enumerate() {
         let f = dir.join("results.csv");
         let text =
             std::fs::read_to_string(&f).map_err(|e| format!("cannot read {}: {e}", f.display()))?;
         let m = SweepMeta::read(dir)?;
         let jobs = m.jobs;
+        let shard = m.shard.as_deref().and_then(|s| Shard::parse(s).ok());
+        shard_counts.push(shard.map(|s| s.n));
+        if !text.is_empty() && !text.ends_with('\n') {
+            return Err(format!(
+                "{}: the last row is cut short (killed while writing?): re-run that shard",
+                f.display()
+            ));
+        }
         let mut lines = text.lines();
         let h = lines
             .next()
@@ -485,9 +507,19 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<usize, String> {
                     f.display()
                 ));
             }
-            if rows.insert(j, l.to_string()).is_some() {
+            if let Some(s) = shard.filter(|s| j % s.n != s.k) {
                 return Err(format!(
-                    "job {j} appears in two shards (the last one was {})",
+                    "{}: job {j} is not one of shard {}/{}'s jobs",
+                    f.display(),
+                    s.k,
+                    s.n
+                ));
+            }
+            if let Some((_, first)) = rows.insert(j, (l.to_string(), d)) {
+                return Err(format!(
+                    "job {j} appears in two shard folders, {} and {}: the same shard given twice \
+                     (a re-run copied beside the first?); give one of them",
+                    shards[first].display(),
                     dir.display()
                 ));
             }
@@ -501,14 +533,34 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<usize, String> {
     let missing: Vec<usize> = (0..total).filter(|j| !rows.contains_key(j)).collect();
     if !missing.is_empty() {
         let shown: Vec<String> = missing.iter().take(10).map(usize::to_string).collect();
+        // When every folder given is a shard of one N, the missing jobs name the shards to re-run.
+        let n_shards = match shard_counts.split_first() {
+            Some((first, rest)) if rest.iter().all(|n| n == first) => *first,
+            _ => None,
+        };
+        let which = match n_shards {
+            Some(n) if n > 0 => {
+                let mut ks: Vec<usize> = missing.iter().map(|j| j % n).collect();
+                ks.sort_unstable();
+                ks.dedup();
+                let named: Vec<String> = ks.iter().map(|k| format!("{k}/{n}")).collect();
+                format!(
+                    ": shard{} {} did not finish or was not given (re-run it with --shard K/N; \
+                     a Slurm array task: sbatch --array=K)",
+                    if named.len() > 1 { "s" } else { "" },
+                    named.join(", ")
+                )
+            }
+            _ => ": a shard did not finish or was not given".to_string(),
+        };
         return Err(format!(
-            "{} of {total} jobs missing (e.g. {}): a shard did not finish or was not given",
+            "{} of {total} jobs missing (e.g. {}){which}",
             missing.len(),
             shown.join(", ")
         ));
     }
     let mut text = header + "\n";
-    for l in rows.values() {
+    for (l, _) in rows.values() {
         text.push_str(l);
         text.push('\n');
     }
