@@ -4,8 +4,9 @@
 use ctrlgraph_core::registry::parse_param_text;
 use ctrlgraph_core::{BuildCtx, Inputs, Outputs, PortShape, Slot, Tick};
 
-const KINDS: [(&str, &str); 10] = [
+const KINDS: [(&str, &str); 11] = [
     ("CircleTrajectory", "quad"),
+    ("Lissajous", "quad"),
     ("BebopPlant", "quad"),
     ("WindGusts", "quad"),
     ("ErrorState", "control"),

@@ -18,6 +18,7 @@ const WITHOUT_UPDATE: &[&str] = &[
     "FeedbackLinearization",
     "Gain",
     "InputMap",
+    "Lissajous",
     "Onnx",
     "Probe",
     "Product",

@@ -192,11 +192,14 @@ impl Flat {
     }
 }
 
-/// Overrides from the command line (`--set id.param=value`, `--set const=value`).
+/// Overrides from the command line (`--set id.param=value`, `--set const=value`, `--set 'id=Kind(…)'`).
 #[derive(Clone, Debug, Default)]
 pub struct Overrides {
     /// `(target, value)` pairs in order.
     pub entries: Vec<(String, Value)>,
+    /// `--set 'id=Kind(param: value, …)'`: the block `id` replaced by another declaration, its wires kept (applied
+    /// before the `id.param` entries, so those can refine it).
+    pub blocks: Vec<(String, KindDecl)>,
 }
 
 impl Overrides {
@@ -209,6 +212,18 @@ impl Overrides {
                     .hint("write `--set block.param=value` or `--set const=value`")
             })?;
             let word = v.trim();
+            // `Kind(…)`: a whole block declaration (a kind name starts with a capital letter, as in a diagram).
+            if word.starts_with(|c: char| c.is_ascii_uppercase()) && word.contains('(') {
+                let decl = ron::from_str::<KindDecl>(word).map_err(|e| {
+                    Diagnostic::new(
+                        Code::BadSet,
+                        format!("`--set {it}`: the block declaration is not valid RON: {e}"),
+                    )
+                    .hint("write it as in a diagram, e.g. `--set 'traj=Lissajous(omega: [0.4, 0.8, 0.0])'`")
+                })?;
+                o.blocks.push((k.trim().to_string(), decl));
+                continue;
+            }
             let bare = word.starts_with(|c: char| c.is_alphabetic())
                 && word.chars().all(|c| c.is_alphanumeric() || c == '_')
                 && !["true", "false", "inf", "NaN"].contains(&word);
@@ -308,12 +323,19 @@ pub fn load_str(path: &Path, text: &str, overrides: &Overrides) -> Result<Flat, 
                         Code::BadSet,
                         format!("`--set {k}=…`: the diagram has no constant `{k}`"),
                     )
-                    .hint(const_hint(k, &consts)),
+                    .hint(if d.blocks.iter().any(|b| b.id == *k) {
+                        format!("`{k}` is a block: set a parameter (`--set {k}.PARAM=…`) or replace it (`--set '{k}=Kind(…)'`)")
+                    } else {
+                        const_hint(k, &consts)
+                    }),
                 ),
             }
         }
     }
     inline(&mut cx, d, consts, "", 1);
+    for (id, decl) in &overrides.blocks {
+        replace_block(&mut cx, id, decl);
+    }
     // Block parameter overrides `id.param=value`, on full flat ids (those that set a part's constant are done).
     for (k, v) in &overrides.entries {
         if cx.used_part_sets.contains(k) {
@@ -366,6 +388,64 @@ pub fn load_str(path: &Path, text: &str, overrides: &Overrides) -> Result<Flat, 
     } else {
         Err(cx.diags)
     }
+}
+
+/// `--set 'id=Kind(…)'`: gives the flat block `id` another kind and parameters; its wires, probes and `every` stay
+/// (an `every` among the new parameters replaces it). The planner then checks the new block against its wires like
+/// any other, so a replacement without the ports the wires use is a located error there.
+fn replace_block(cx: &mut Ctx, id: &str, decl: &KindDecl) {
+    let set = format!("--set {id}={}(…)", decl.kind);
+    let refuse =
+        |msg: String, hint: &str| Diagnostic::new(Code::BadSet, msg).hint(hint.to_string());
+    if matches!(decl.kind.as_str(), "Subsystem" | "Io") {
+        cx.diags.push(refuse(
+            format!("`{set}`: a `{}` cannot be put in from the command line", decl.kind),
+            "replace a block by another block kind; to swap a part, give the diagram a constant for its `file` and `--set` that",
+        ));
+        return;
+    }
+    let Some(b) = cx.out.blocks.iter_mut().find(|b| b.id == id) else {
+        let hint = if cx.out.subsystems.iter().any(|sub| sub.prefix == id) {
+            "this is a part: replace one of its blocks (`--set 'part/block=Kind(…)'`)".to_string()
+        } else {
+            let ids: Vec<&str> = cx.out.blocks.iter().map(|b| b.id.as_str()).collect();
+            match suggest::closest(id, ids.iter().copied()) {
+                Some(s) => format!("did you mean `{s}`?"),
+                None => "use a block id of the diagram (inner blocks as `sub/id`)".into(),
+            }
+        };
+        cx.diags.push(refuse(
+            format!("`{set}`: the diagram has no block `{id}`"),
+            &hint,
+        ));
+        return;
+    };
+    if b.io.is_some() {
+        cx.diags.push(refuse(
+            format!("`{set}`: `{id}` is an `Io` block, the diagram's boundary"),
+            "the boundary is chosen with `--io`; replace a computing block",
+        ));
+        return;
+    }
+    let mut params = decl.params.clone();
+    if let Some(v) = params.remove("every") {
+        match every_of(&v) {
+            Some(e) => b.every = e,
+            None => {
+                cx.diags.push(Diagnostic::new(
+                    Code::BadEvery,
+                    format!(
+                        "`{set}`: `every` must be a positive integer, got `{}` ({})",
+                        show(&v),
+                        every_limit()
+                    ),
+                ));
+                return;
+            }
+        }
+    }
+    b.kind = decl.kind.clone();
+    b.params = params;
 }
 
 /// Deepest nesting of parts accepted (the flattener recurses once per level; thousands would overflow the stack).
