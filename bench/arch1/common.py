@@ -26,10 +26,11 @@ def cli():
     return shlex.split(env) if env else ["cargo", "run", "-q", "--"]
 
 
-def run(diagram, out, scenario, seed=EVAL_SEED, runs=EVAL_RUNS, probes=(), sets=()):
-    """Runs `ctrlgraph run` and returns its summary.json as a dict; stops the script on a failed run."""
+def run(diagram, out, scenario, seed=EVAL_SEED, runs=EVAL_RUNS, probes=(), sets=(), extra=()):
+    """Runs `ctrlgraph run` (with `extra` arguments, e.g. ["--duration", "40"]) and returns its summary.json as a
+    dict; stops the script on a failed run."""
     cmd = cli() + ["run", diagram, "--scenario", scenario, "--seed", str(seed), "--runs", str(runs),
-                   "--out", out]
+                   "--out", out] + list(extra)
     for p in probes:
         cmd += ["--probe", p]
     for s in sets:

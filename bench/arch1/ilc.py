@@ -1,8 +1,9 @@
 """Item 2 of the Architecture 1 measurement: an oracle bound on what a reference offset can give, by iterative
 learning control (ILC).
 
-For controller c and a scenario, flies graphs/oracle/c.ron (the standalone controller with a reference offset δ(t)
-added to qᵈ and δ'(t) to q̇ᵈ in x and y, exactly where Architecture 1's network acts) on the training seeds, and
+For controller c and a scenario, flies graphs/arch1/c.ron with its network replaced by zero and the offset played by
+the part's `offset` table (--set 'ref/dnn=Gain(k: 0.0)' --set ref.offset=FILE: the standalone controller with a
+reference offset δ(t) added to qᵈ and δ'(t) to q̇ᵈ in x and y, exactly where Architecture 1's network acts) on the training seeds, and
 updates the offset from the tracking error averaged over those seeds,
 
     δ_{k+1}(t) = MA_w( δ_k(t) − L · ē_k(t + shift) ),   ē_k = mean over training seeds of q_xy − qᵈ_xy (qd_exact),
@@ -62,7 +63,7 @@ def phase_only(d, settled):
 
 
 def write_offset(path, dx, dy, h):
-    """Writes δ and its difference quotient δ' as the CSV graphs/oracle/*.ron reads (row k at tick k)."""
+    """Writes δ and its difference quotient δ' as the CSV graphs/parts/arch1_correction.ron plays (row k at tick k)."""
     n = len(dx)
 
     def rate(d, i):
@@ -77,7 +78,8 @@ def write_offset(path, dx, dy, h):
 
 def fly(c, scenario, offset, out, seed, runs):
     """Summary and logs of the oracle diagram flown with the offset file `offset` (an absolute path)."""
-    s = run(f"graphs/oracle/{c}.ron", out, scenario, seed=seed, runs=runs, sets=[f'offset="{offset}"'])
+    s = run(f"graphs/arch1/{c}.ron", out, scenario, seed=seed, runs=runs, probes=["traj.qd_exact"],
+            sets=["ref/dnn=Gain(k: 0.0)", f'ref.offset="{offset}"'])
     return s, logs(out, s)
 
 

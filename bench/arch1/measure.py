@@ -4,7 +4,7 @@ docs/architectures.md, from the CLI.
 1. The reference network's error on its deployment inputs (bench/arch1/network.py).
 2. The ILC oracle: the best reference offset for each controller × scenario (bench/arch1/ilc.py), indexed by
    time, and restricted to a function of the phase on the circle (what the network's inputs can represent).
-3. Per controller × scenario: standalone MAE, Architecture 1 (shipped networks) MAE and the ILC oracle's, with I%
+3. Per controller × scenario: standalone MAE, Architecture 1 (literal networks) MAE and the ILC oracle's, with I%
    of each over the standalone (docs/model.md S9), on the 5 evaluation seeds 0..4; and how the network's
    correction compares with the oracle's.
 
@@ -46,7 +46,7 @@ def correction_vs_oracle(c):
     """Over t ≥ SETTLED, per axis x, y: RMS of the network's seed-averaged correction c̄(t) = mean(qʳ − qᵈ) (Arch 1,
     gusts_turbulence, seeds 0..4), RMS of the oracle's δ(t), and their correlation."""
     out = f"{network.OUT}/arch1_{c}"
-    s = run(f"graphs/arch1/{c}.ron", out, "gusts_turbulence", probes=["ref/dnn.y"])
+    s = run(f"graphs/arch1_literal/{c}.ron", out, "gusts_turbulence", probes=["ref/dnn.y"])
     runs = logs(out, s)
     with open(os.path.join(ROOT, ilc.OUT, f"{c}_gusts_turbulence", "offset.csv")) as f:
         rows = [line.split(",") for line in f.read().split("\n")[1:] if line]
@@ -102,7 +102,7 @@ def main():
     for sc in SCENARIOS:
         for c in CONTROLLERS:
             cells = []
-            for d in (f"graphs/standalone/{c}.ron", f"graphs/arch1/{c}.ron"):
+            for d in (f"graphs/standalone/{c}.ron", f"graphs/arch1_literal/{c}.ron"):
                 out = f"{OUT}/{sc}/{os.path.basename(os.path.dirname(d))}_{c}"
                 s = run(d, out, sc, probes=["traj.qd_exact"])
                 cells.append((s["metrics"]["mae_m"], mae_after(out, s)))
@@ -118,10 +118,10 @@ def main():
             settled.append([sc, c.upper(), f"{b3:.4f}"]
                            + [f"{m:.4f} ({improvement(m, b3):+.1f} %)" for _, m in cells[1:]])
             print(f"  done {sc} {c}", file=sys.stderr)
-    print(table(["scenario", "controller", "standalone", "Arch 1 (shipped)", "ILC oracle", "ILC oracle, phase only",
+    print(table(["scenario", "controller", "standalone", "Arch 1 (literal)", "ILC oracle", "ILC oracle, phase only",
                  "oracle: shift / updates / train MAE", "phase only: shift / updates / train MAE"], rows))
     print(f"\nThe same flights, MAE over t ≥ {SETTLED:g} s only (after the initial transient)\n")
-    print(table(["scenario", "controller", "standalone", "Arch 1 (shipped)", "ILC oracle", "ILC oracle, phase only"],
+    print(table(["scenario", "controller", "standalone", "Arch 1 (literal)", "ILC oracle", "ILC oracle, phase only"],
                 settled))
 
     print(f"\nThe network's correction vs the oracle's, gusts_turbulence, t ≥ {SETTLED:g} s: RMS of the "

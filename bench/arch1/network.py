@@ -1,6 +1,6 @@
 """Item 1 of the Architecture 1 measurement: the reference network's error on its deployment inputs.
 
-For each controller c, flies graphs/arch1/c.ron (scenario gusts_turbulence, the 5 evaluation seeds) with probes on
+For each controller c, flies graphs/arch1_literal/c.ron (scenario gusts_turbulence, the 5 evaluation seeds) with probes on
 the network's output `ref/dnn.y` = [qʳ_x, qʳ_y, q̇ʳ_x, q̇ʳ_y] and on the desired reference `traj.qd`, `traj.dqd`, and
 reports per axis the bias (mean of output − desired) and noise (std of output − desired) over all ticks of all
 seeds, with the tick-to-tick part of the noise (std of what a 0.25 s moving average removes).
@@ -29,7 +29,7 @@ OUT = "runs/arch1_measure"
 def network_error(c):
     """Per axis (bias, std, tick-to-tick std) of the network's output − desired, and the mean deployment gaps."""
     out = f"{OUT}/arch1_{c}"
-    s = run(f"graphs/arch1/{c}.ron", out, SCENARIO, probes=["ref/dnn.y", "traj.dqd", "drone.vel"])
+    s = run(f"graphs/arch1_literal/{c}.ron", out, SCENARIO, probes=["ref/dnn.y", "traj.dqd", "drone.vel"])
     runs = logs(out, s)
     res = {}
     for name, y, d in AXES:

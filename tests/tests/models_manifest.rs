@@ -9,7 +9,11 @@ fn every_shipped_model_matches_its_manifest_entry() {
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("manifest.json")).unwrap()).unwrap();
     let models = manifest["models"].as_object().expect("a `models` map");
-    assert_eq!(models.len(), 5, "arch1 × 4 controllers + arch2");
+    assert_eq!(
+        models.len(),
+        13,
+        "arch1 (literal) × 4 controllers + arch2 + arch1c and arch12c (correction) × 4 controllers"
+    );
     for (name, m) in models {
         let file = dir.join(format!("{name}.onnx"));
         let bytes = std::fs::read(&file).unwrap_or_else(|e| panic!("{}: {e}", file.display()));

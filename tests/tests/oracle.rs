@@ -1,13 +1,17 @@
-//! The ILC oracle diagrams of Architecture 1 (`graphs/oracle/<c>.ron`) add the offset file to the reference as
-//! documented: with the shipped zero offset each one flies exactly its standalone controller; a constant position
-//! offset δ flies exactly the standalone controller on a circle whose centre is moved by δ; and a time-varying
-//! offset reaches the controller's reference as qᵈ + row k at tick k in x, y and q̇ᵈ + row k in ẋ, ẏ.
+//! Architecture 1's correction part (`graphs/parts/arch1_correction.ron`, in `graphs/arch1/<c>.ron` and
+//! `graphs/arch12/<c>.ron`) adds its offset to the reference as documented. With the network replaced by zero
+//! (`--set 'ref/dnn=Gain(k: 0.0)'`, how the iterative-learning oracle flies) and the shipped zero offset, each
+//! diagram flies exactly its controller without Architecture 1; a constant position offset δ flies exactly that
+//! controller on a circle whose centre is moved by δ; and a time-varying offset reaches the controller's reference as
+//! qᵈ + row k at tick k in x, y and q̇ᵈ + row k in ẋ, ẏ.
 
 use ctrlgraph::testing::Sim;
 use std::path::PathBuf;
 
 const CONTROLLERS: [&str; 4] = ["rlqr", "lqr", "pid", "fl"];
 const TICKS: u64 = 600;
+/// The network replaced by zero: the oracle's way of flying the diagram.
+const NO_NETWORK: &str = "ref/dnn=Gain(k: 0.0)";
 
 fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -27,17 +31,34 @@ fn offset_file(name: &str, text: &str) -> (PathBuf, String) {
         std::process::id()
     ));
     std::fs::write(&p, text).unwrap();
-    let set = format!("offset=\"{}\"", p.display());
+    let set = format!("ref.offset=\"{}\"", p.display());
     (p, set)
 }
 
 #[test]
-fn zero_offset_flies_the_standalone_controller() {
+fn zero_offset_flies_the_controller_without_architecture_1() {
     for c in CONTROLLERS {
-        let oracle = trace(&format!("graphs/oracle/{c}.ron"), &[], "drone.pose");
+        // Architecture 1+2 without its network is Architecture 2 with the trained DNN.
+        let pairs = [
+            (format!("arch1/{c}"), format!("standalone/{c}")),
+            (format!("arch12/{c}"), format!("arch2/{c}_dnn")),
+        ];
+        for (with, without) in pairs {
+            let oracle = trace(&format!("graphs/{with}.ron"), &[NO_NETWORK], "drone.pose");
+            let alone = trace(&format!("graphs/{without}.ron"), &[], "drone.pose");
+            // qᵈ + 0 is qᵈ: the same flight, number for number.
+            assert!(
+                oracle == alone,
+                "{with}: the zero offset changes the flight"
+            );
+        }
+        // With its network the correction does change the flight.
+        let net = trace(&format!("graphs/arch1/{c}.ron"), &[], "drone.pose");
         let alone = trace(&format!("graphs/standalone/{c}.ron"), &[], "drone.pose");
-        // qᵈ + 0 is qᵈ: the same flight, number for number.
-        assert!(oracle == alone, "{c}: the zero offset changes the flight");
+        assert!(
+            net != alone,
+            "{c}: the network's offset does not reach the controller"
+        );
     }
 }
 
@@ -46,7 +67,11 @@ fn constant_offset_moves_the_circle() {
     let (dx, dy) = (0.05, -0.03);
     let (file, set) = offset_file("const", &format!("t,dx,dy,dvx,dvy\n0,{dx},{dy},0,0\n"));
     for c in CONTROLLERS {
-        let oracle = trace(&format!("graphs/oracle/{c}.ron"), &[&set], "drone.pose");
+        let oracle = trace(
+            &format!("graphs/arch1/{c}.ron"),
+            &[NO_NETWORK, &set],
+            "drone.pose",
+        );
         let centre = format!("traj.center=[{dx}, {dy}, 0.0]");
         let moved = trace(
             &format!("graphs/standalone/{c}.ron"),
@@ -88,12 +113,10 @@ fn time_varying_offset_reaches_the_reference_row_by_row() {
     }
     let (file, set) = offset_file("ramp", &text);
     for c in CONTROLLERS {
-        let d = format!("graphs/oracle/{c}.ron");
-        let (qr, dqr) = (trace(&d, &[&set], "qr.y"), trace(&d, &[&set], "dqr.y"));
-        let (qd, dqd) = (
-            trace(&d, &[&set], "traj.qd"),
-            trace(&d, &[&set], "traj.dqd"),
-        );
+        let d = format!("graphs/arch1/{c}.ron");
+        let sets = [NO_NETWORK, &set];
+        let (qr, dqr) = (trace(&d, &sets, "ref.qr"), trace(&d, &sets, "ref.dqr"));
+        let (qd, dqd) = (trace(&d, &sets, "traj.qd"), trace(&d, &sets, "traj.dqd"));
         for k in 0..TICKS as usize {
             let r = row(k);
             let want_q = [qd[k][0] + r[0], qd[k][1] + r[1], qd[k][2], qd[k][3]];

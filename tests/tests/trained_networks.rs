@@ -1,26 +1,33 @@
-//! The diagrams with trained networks (Architecture 1, Architecture 2 with the trained DNN, Architecture 1+2) give
-//! the numbers docs/architectures.md publishes for them: `gusts_turbulence`, seeds 0–4 (`--runs 5`), MAE and peak in
-//! m, printed there to 4 decimals (the table "gusts_turbulence (5 runs)", made by `ctrlgraph reproduce`). The
-//! shipped networks are pinned by graphs/models/manifest.json (tests/tests/models_manifest.rs), so a change here is
-//! a change of the runtime, the blocks or the networks, and the doc must be regenerated with it.
+//! The diagrams with trained networks (Architecture 1, literal and as a correction, Architecture 2 with the trained
+//! DNN, Architecture 1+2) give the numbers docs/architectures.md publishes for them: `gusts_turbulence`, seeds 0–4
+//! (`--runs 5`), MAE and peak in m, printed there to 4 decimals (the table "gusts_turbulence (5 runs)"; the
+//! literal networks' MAE in "Architecture 1 as a learnt correction", from bench/arch1/correction.py). The shipped
+//! networks are pinned by graphs/models/manifest.json (tests/tests/models_manifest.rs), so a change here is a change
+//! of the runtime, the blocks or the networks, and the doc must be regenerated with it.
 
 use ctrlgraph::run::{run, RunOptions};
 use std::path::PathBuf;
 
-/// (diagram, MAE, peak, control share in %) from docs/architectures.md (no share for Architecture 1 alone).
-const PUBLISHED: &[(&str, f64, f64, Option<f64>)] = &[
-    ("arch1/rlqr", 0.1131, 0.2015, None),
-    ("arch1/lqr", 0.0920, 0.1985, None),
-    ("arch1/pid", 0.0950, 0.1360, None),
-    ("arch1/fl", 0.1775, 0.3823, None),
-    ("arch2/rlqr_dnn", 0.0515, 0.1135, Some(19.0)),
-    ("arch2/lqr_dnn", 0.0463, 0.0682, Some(24.0)),
-    ("arch2/pid_dnn", 0.0896, 0.1548, Some(10.0)),
-    ("arch2/fl_dnn", 0.0825, 0.1960, Some(3.0)),
-    ("arch12/rlqr", 0.1103, 0.1920, Some(26.0)),
-    ("arch12/lqr", 0.0884, 0.1597, Some(27.0)),
-    ("arch12/pid", 0.0960, 0.1385, Some(11.0)),
-    ("arch12/fl", 0.1805, 0.3723, Some(4.0)),
+/// (diagram, MAE, peak, control share in %) from docs/architectures.md (no share for Architecture 1 alone; the
+/// literal Architecture 1 networks are published with their MAE only, in the tables of "Architecture 1 as a learnt
+/// correction").
+const PUBLISHED: &[(&str, f64, Option<f64>, Option<f64>)] = &[
+    ("arch1/rlqr", 0.0571, Some(0.1129), None),
+    ("arch1/lqr", 0.0542, Some(0.0946), None),
+    ("arch1/pid", 0.0642, Some(0.0998), None),
+    ("arch1/fl", 0.0816, Some(0.1895), None),
+    ("arch1_literal/rlqr", 0.1131, None, None),
+    ("arch1_literal/lqr", 0.0920, None, None),
+    ("arch1_literal/pid", 0.0950, None, None),
+    ("arch1_literal/fl", 0.1775, None, None),
+    ("arch2/rlqr_dnn", 0.0515, Some(0.1135), Some(19.0)),
+    ("arch2/lqr_dnn", 0.0463, Some(0.0682), Some(24.0)),
+    ("arch2/pid_dnn", 0.0896, Some(0.1548), Some(10.0)),
+    ("arch2/fl_dnn", 0.0825, Some(0.1960), Some(3.0)),
+    ("arch12/rlqr", 0.0492, Some(0.1072), Some(19.0)),
+    ("arch12/lqr", 0.0446, Some(0.0632), Some(24.0)),
+    ("arch12/pid", 0.0562, Some(0.0936), Some(10.0)),
+    ("arch12/fl", 0.0796, Some(0.1852), Some(3.0)),
 ];
 
 #[test]
@@ -49,9 +56,10 @@ fn trained_network_diagrams_give_the_published_numbers() {
             r.summary.metric("peak_m").unwrap(),
         );
         // Printed to 4 decimals: the value must round to the published digits.
-        if (m - mae).abs() > 0.5e-4 + 1e-12 || (p - peak).abs() > 0.5e-4 + 1e-12 {
+        let off = |got: f64, want: f64| (got - want).abs() > 0.5e-4 + 1e-12;
+        if off(m, *mae) || peak.is_some_and(|peak| off(p, peak)) {
             wrong.push(format!(
-                "{name}: MAE {m:.6} / peak {p:.6}, published {mae} / {peak}"
+                "{name}: MAE {m:.6} / peak {p:.6}, published {mae} / {peak:?}"
             ));
         }
         // The share is printed as a whole percentage.

@@ -4,10 +4,11 @@
 //! cargo run --release -p ctrlgraph-train -- all --out graphs/models
 //! cargo run --release -p ctrlgraph-train -- arch1 --controller rlqr
 //! cargo run --release -p ctrlgraph-train -- arch2
+//! cargo run --release -p ctrlgraph-train -- correction --controller all [--with-arch2]
 //! ```
 
 use clap::{Args, Parser, Subcommand};
-use ctrlgraph_train::pipeline::{build_all, Options, Spec};
+use ctrlgraph_train::pipeline::{build_all, CorrectionOptions, Options, Spec};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -53,7 +54,7 @@ struct Common {
 
 #[derive(Subcommand)]
 enum Cmd {
-    /// Every shipped model: arch1_{rlqr,lqr,pid,fl}.onnx and arch2.onnx, datasets included.
+    /// Every shipped model: arch1_*, arch2, arch1c_* and arch12c_*.onnx, datasets included.
     All(Common),
     /// One Architecture-1 model (Table 1), for one standalone controller.
     Arch1 {
@@ -65,14 +66,62 @@ enum Cmd {
     },
     /// The Architecture-2 model (Table 2).
     Arch2(Common),
+    /// Architecture 1's correction network for one controller (arch1c_<c>.onnx), or with --with-arch2 the one of
+    /// Architecture 1+2 (arch12c_<c>.onnx); --controller all: every controller.
+    Correction {
+        /// Controller: rlqr, lqr, pid, fl or all.
+        #[arg(long)]
+        controller: String,
+        /// The network of Architecture 1+2 (learnt on the controller with the Architecture 2 compensation).
+        #[arg(long)]
+        with_arch2: bool,
+        /// Training worlds, comma-separated scenario names (default: nominal,gusts_turbulence,latency).
+        #[arg(long, value_delimiter = ',')]
+        worlds: Option<Vec<String>>,
+        /// Training flights per path and world (default 12).
+        #[arg(long)]
+        runs: Option<u64>,
+        /// Keep every gust at its scenario's time instead of shifting the table per flight.
+        #[arg(long)]
+        fixed_gusts: bool,
+        #[command(flatten)]
+        common: Common,
+    },
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    let mut correction = CorrectionOptions::default();
     let (specs, c) = match cli.cmd {
         Cmd::All(c) => (Spec::all(), c),
         Cmd::Arch1 { controller, common } => (vec![Spec::Arch1(controller)], common),
         Cmd::Arch2(c) => (vec![Spec::Arch2], c),
+        Cmd::Correction {
+            controller,
+            with_arch2,
+            worlds,
+            runs,
+            fixed_gusts,
+            common,
+        } => {
+            correction = CorrectionOptions {
+                worlds,
+                runs,
+                fixed_gusts,
+            };
+            let specs = if controller == "all" {
+                Spec::corrections(with_arch2)
+            } else if ctrlgraph::campaign::dataset::CONTROLLERS.contains(&controller.as_str()) {
+                vec![Spec::Correction {
+                    controller,
+                    with_arch2,
+                }]
+            } else {
+                eprintln!("error: --controller {controller}: expected rlqr, lqr, pid, fl or all");
+                return ExitCode::from(2);
+            };
+            (specs, common)
+        }
     };
     let opts = Options {
         out: c.out,
@@ -82,18 +131,19 @@ fn main() -> ExitCode {
         samples: c.samples,
         epochs: c.epochs,
         verbose: !c.quiet,
+        correction,
     };
     let t0 = Instant::now();
     match build_all(&specs, &opts) {
         Ok(m) => {
             println!(
-                "{:<12} {:>12} {:>12} {:>12} {:>12} {:>10}",
+                "{:<13} {:>12} {:>12} {:>12} {:>12} {:>10}",
                 "model", "train MSE", "train MAE", "test MSE", "test MAE", "round trip"
             );
             for (name, e) in m["models"].as_object().into_iter().flatten() {
                 let f = |k: &str, s: &str| e["final"][k][s].as_f64().unwrap_or(f64::NAN);
                 println!(
-                    "{name:<12} {:>12.4e} {:>12.4e} {:>12.4e} {:>12.4e} {:>10.1e}",
+                    "{name:<13} {:>12.4e} {:>12.4e} {:>12.4e} {:>12.4e} {:>10.1e}",
                     f("train", "mse"),
                     f("train", "mae"),
                     f("test", "mse"),

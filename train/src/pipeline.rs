@@ -1,6 +1,7 @@
 //! Data set → training → ONNX → round-trip check → manifest entry.
 
 use crate::trainer::{self, Errors, TrainConfig, Trained};
+use ctrlgraph::campaign::correction::{self, CorrectionConfig};
 use ctrlgraph::campaign::dataset::{self, Arch1Config, Arch2Config, Dataset};
 use ctrlgraph_blocks::neural::export::mlp_to_onnx;
 use ctrlgraph_blocks::neural::onnx::OnnxModel;
@@ -18,15 +19,37 @@ pub enum Spec {
     Arch1(String),
     /// Architecture 2, shared by every controller (`arch2.onnx`).
     Arch2,
+    /// Architecture 1's correction network for one controller (`arch1c_<c>.onnx`), or with `with_arch2` the one of
+    /// Architecture 1+2 (`arch12c_<c>.onnx`), learnt from the iterative-learning oracle's offsets.
+    Correction {
+        /// Controller.
+        controller: String,
+        /// Learnt on the Architecture 2 controller (the diagram `graphs/arch12/<c>.ron`).
+        with_arch2: bool,
+    },
 }
 
 impl Spec {
-    /// Every shipped model: one Arch-1 network per controller, then the Arch-2 network.
+    /// Every shipped model: one literal Arch-1 network per controller, the Arch-2 network, then the correction
+    /// networks of Architecture 1 and of Architecture 1+2 (which flies the Arch-2 network, so it comes after it).
     pub fn all() -> Vec<Spec> {
+        let cs = dataset::CONTROLLERS.iter().map(|c| c.to_string());
+        cs.clone()
+            .map(Spec::Arch1)
+            .chain([Spec::Arch2])
+            .chain(Spec::corrections(false))
+            .chain(Spec::corrections(true))
+            .collect()
+    }
+
+    /// The correction network of every controller, for Architecture 1 or (`with_arch2`) Architecture 1+2.
+    pub fn corrections(with_arch2: bool) -> Vec<Spec> {
         dataset::CONTROLLERS
             .iter()
-            .map(|c| Spec::Arch1(c.to_string()))
-            .chain([Spec::Arch2])
+            .map(|c| Spec::Correction {
+                controller: c.to_string(),
+                with_arch2,
+            })
             .collect()
     }
 
@@ -35,6 +58,10 @@ impl Spec {
         match self {
             Spec::Arch1(c) => format!("arch1_{c}"),
             Spec::Arch2 => "arch2".into(),
+            Spec::Correction {
+                controller,
+                with_arch2,
+            } => CorrectionConfig::shipped(controller, *with_arch2).name(),
         }
     }
 }
@@ -56,6 +83,35 @@ pub struct Options {
     pub epochs: Option<usize>,
     /// Progress bars and per-epoch lines.
     pub verbose: bool,
+    /// Correction networks only: the training worlds, flights per path and world, and whether the gusts keep
+    /// their scenario's times (defaults: the shipped set, [`CorrectionConfig::shipped`]).
+    pub correction: CorrectionOptions,
+}
+
+/// Overrides of the correction networks' training set (for the ablations of docs/architectures.md).
+#[derive(Clone, Debug, Default)]
+pub struct CorrectionOptions {
+    /// Worlds (scenario names) instead of the shipped ones.
+    pub worlds: Option<Vec<String>>,
+    /// Flights per path and world.
+    pub runs: Option<u64>,
+    /// Keep every gust at its scenario's time (no shift per flight).
+    pub fixed_gusts: bool,
+}
+
+impl CorrectionOptions {
+    /// Applies the overrides to `cfg`.
+    pub fn apply(&self, cfg: &mut CorrectionConfig) {
+        if let Some(w) = &self.worlds {
+            cfg.scenarios = w.clone();
+        }
+        if let Some(r) = self.runs {
+            cfg.runs = r;
+        }
+        if self.fixed_gusts {
+            cfg.shift_gusts = false;
+        }
+    }
 }
 
 /// The data set of `spec` with `opts`' overrides.
@@ -77,6 +133,20 @@ pub fn make_dataset(spec: &Spec, opts: &Options) -> Result<Dataset, String> {
             }
             dataset::arch2(&cfg)
         }
+        Spec::Correction {
+            controller,
+            with_arch2,
+        } => {
+            let mut cfg = CorrectionConfig::shipped(controller, *with_arch2);
+            // The training seeds stay apart from the evaluation seeds 0..4 whatever `--seed` is.
+            cfg.seed = correction::FIRST_TRAINING_SEED + opts.seed;
+            cfg.work = opts.data.join("ilc");
+            if let Some(n) = opts.samples {
+                cfg.samples = n;
+            }
+            opts.correction.apply(&mut cfg);
+            correction::correction(&cfg)
+        }
     }
 }
 
@@ -85,6 +155,11 @@ pub fn train_config(spec: &Spec, opts: &Options) -> TrainConfig {
     let mut cfg = match spec {
         Spec::Arch1(_) => TrainConfig::table1(opts.seed),
         Spec::Arch2 => TrainConfig::table2(opts.seed),
+        // Table 1 but for the input width: 4 features (q̇ᵈ, q̈ᵈ in x and y) instead of the literal 8.
+        Spec::Correction { .. } => TrainConfig {
+            layers: vec![4, 80, 50, 30, 4],
+            ..TrainConfig::table1(opts.seed)
+        },
     };
     if let Some(e) = opts.epochs {
         cfg.epochs = e;

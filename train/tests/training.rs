@@ -129,3 +129,66 @@ fn arch2_force_has_the_right_sign() {
         );
     }
 }
+
+/// Mean planar tracking error (m) of `diagram` with `sets`, calm air, one lap of the S8 circle, after 3 s.
+fn planar_error(diagram: &str, sets: &[&str]) -> f64 {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../graphs")
+        .join(diagram);
+    let mut sim = ctrlgraph::testing::Sim::with_sets(&path, Some("nominal"), 0, sets)
+        .unwrap_or_else(|d| panic!("{}", d.render(false)));
+    let mut e = Vec::new();
+    for _ in 0..1257 {
+        sim.step().unwrap();
+        let (q, qd) = (
+            sim.signal("drone.pose").unwrap(),
+            sim.signal("traj.qd_exact").unwrap(),
+        );
+        e.push((q[0] - qd[0]).hypot(q[1] - qd[1]));
+    }
+    e[300..].iter().sum::<f64>() / (e.len() - 300) as f64
+}
+
+/// The correction network's pipeline end to end, small (CI): the iterative-learning oracle on one path and world,
+/// a reproducible data set, training, ONNX export with its round trip, and a flight of the exported network in
+/// graphs/arch1/pid.ron. The PID has a systematic lag on the circle (no feed-forward), so the oracle and the
+/// network trained on it both remove most of its calm-air error.
+#[test]
+fn small_correction_network_end_to_end() {
+    use ctrlgraph::campaign::correction::{correction, CorrectionConfig, TrainingPath};
+    let mut c = CorrectionConfig::shipped("pid", false);
+    c.paths = vec![TrainingPath::circle(0.3, 0.5)];
+    c.scenarios = vec!["nominal".into()];
+    (c.runs, c.laps, c.samples, c.ilc.iterations) = (1, 1.0, 400, 4);
+    c.work = tmp("ilc");
+    let d = correction(&c).unwrap();
+    assert_eq!(d.len(), 400);
+    assert_eq!(
+        d.sha256(),
+        correction(&c).unwrap().sha256(),
+        "not reproducible"
+    );
+    let cell = &d.meta()["cells"][0];
+    let (alone, oracle) = (
+        cell["standalone_m"].as_f64().unwrap(),
+        cell["oracle_m"].as_f64().unwrap(),
+    );
+    assert!(
+        oracle < 0.5 * alone,
+        "the oracle does not learn the PID's lag: {cell}"
+    );
+    let mut cfg = TrainConfig::table1(0);
+    cfg.layers[0] = 4;
+    cfg.epochs = 40;
+    let t = train(&cfg, &d, false).unwrap();
+    let path = tmp("correction").join("arch1c_pid.onnx");
+    export(&t, &path);
+    round_trip(&path, &t, &d).unwrap();
+    let model = format!("ref.model={:?}", path.display().to_string());
+    let with = planar_error("arch1/pid.ron", &[&model]);
+    let without = planar_error("standalone/pid.ron", &[]);
+    assert!(
+        with < 0.6 * without,
+        "the small network flies {with} m against {without} m without it"
+    );
+}

@@ -1,7 +1,7 @@
 //! `TimeSeries`: plays back a table of numbers, one row per tick, from a CSV file or from the diagram itself.
 //!
 //! It is how a signal computed outside the diagram enters it tick by tick: a reference offset learnt offline (the
-//! iterative-learning oracle of docs/architectures.md, `graphs/oracle/`), a recorded input, a test signal. The
+//! iterative-learning oracle of docs/architectures.md, played by `graphs/parts/arch1_correction.ron`), a recorded input, a test signal. The
 //! table is read and checked once, when the block is built; a tick only copies one row (no allocation, no parsing).
 //! Row k is the output of the block's k-th tick (t = k × its period), held between rows by the tick rate itself
 //! (zero-order hold) and held at the last row after the end of the table.

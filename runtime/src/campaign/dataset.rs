@@ -172,7 +172,7 @@ pub fn shuffle<T>(v: &mut [T], seed: u64) {
 }
 
 /// `n` indices spread evenly over `0..len` (all of them when `n >= len`).
-fn even_pick(len: usize, n: usize) -> Vec<usize> {
+pub(crate) fn even_pick(len: usize, n: usize) -> Vec<usize> {
     if n >= len {
         return (0..len).collect();
     }
@@ -180,7 +180,7 @@ fn even_pick(len: usize, n: usize) -> Vec<usize> {
 }
 
 /// Splits `total` into `parts` counts that differ by at most one (the first ones get the remainder).
-fn share(total: usize, parts: usize) -> Vec<usize> {
+pub(crate) fn share(total: usize, parts: usize) -> Vec<usize> {
     (0..parts)
         .map(|k| total / parts + usize::from(k < total % parts))
         .collect()

@@ -1,6 +1,7 @@
-//! `ctrlgraph dataset arch1|arch2`: training data sets from the simulator.
+//! `ctrlgraph dataset arch1|arch2|correction`: training data sets from the simulator.
 
 use super::{Failure, Outcome};
+use ctrlgraph::campaign::correction::{correction, CorrectionConfig};
 use ctrlgraph::campaign::dataset::{arch1, arch2, Arch1Config, Arch2Config, CONTROLLERS};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -37,6 +38,34 @@ pub enum Args {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Architecture 1's correction network: reference offsets learnt by the iterative-learning oracle on eight
+    /// paths in three worlds (gusts shifted in time per flight), (q̇ᵈ, q̈ᵈ) → (δ, δ') in x and y.
+    Correction {
+        /// Controller (graphs/arch1/NAME.ron, or graphs/arch12/NAME.ron with --with-arch2).
+        #[arg(long, value_parser = CONTROLLERS)]
+        controller: String,
+        /// Learn the offset for Architecture 1+2 (the controller with the disturbance compensation).
+        #[arg(long)]
+        with_arch2: bool,
+        /// Number of samples.
+        #[arg(long, default_value_t = 10_000)]
+        samples: usize,
+        /// Seed: the oracle flies seeds 100+SEED..100+SEED+4 (evaluation uses 0..4); the split uses 100+SEED.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Training worlds, comma-separated scenario names (default: nominal,gusts_turbulence,latency).
+        #[arg(long, value_delimiter = ',')]
+        worlds: Option<Vec<String>>,
+        /// Training flights per path and world (default 12).
+        #[arg(long)]
+        runs: Option<u64>,
+        /// Keep every gust at its scenario's time instead of shifting the table per flight.
+        #[arg(long)]
+        fixed_gusts: bool,
+        /// Output folder (arch1c_<controller>.csv and .meta.json; the learnt offsets under ilc/).
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 impl Args {
@@ -52,6 +81,24 @@ impl Args {
                 let mut c = Arch1Config::paper(&controller);
                 (c.samples, c.seed, c.scenario) = (samples, seed, scenario);
                 (arch1(&c), out)
+            }
+            Args::Correction {
+                controller,
+                with_arch2,
+                samples,
+                seed,
+                worlds,
+                runs,
+                fixed_gusts,
+                out,
+            } => {
+                let mut c = CorrectionConfig::shipped(&controller, with_arch2);
+                c.scenarios = worlds.unwrap_or(c.scenarios);
+                c.runs = runs.unwrap_or(c.runs);
+                c.shift_gusts = !fixed_gusts;
+                (c.samples, c.work) = (samples, out.join("ilc"));
+                c.seed = ctrlgraph::campaign::correction::FIRST_TRAINING_SEED + seed;
+                (correction(&c), out)
             }
             Args::Arch2 { samples, seed, out } => {
                 let mut c = Arch2Config::paper();
