@@ -345,14 +345,7 @@ pub fn load_str(path: &Path, text: &str, overrides: &Overrides) -> Result<Flat, 
             match cx.out.blocks.iter_mut().find(|b| b.id == id) {
                 Some(b) if param == "every" => match every_of(v) {
                     Some(e) => b.every = e,
-                    None => cx.diags.push(Diagnostic::new(
-                        Code::BadEvery,
-                        format!(
-                            "`--set {k}`: `every` must be a positive integer, got `{}` ({})",
-                            show(v),
-                            every_limit()
-                        ),
-                    )),
+                    None => cx.diags.push(bad_every(&format!("`--set {k}`"), v)),
                 },
                 Some(b) => b.params.set(param, v.clone()),
                 None if cx.out.subsystems.iter().any(|sub| sub.prefix == id) => {
@@ -432,14 +425,7 @@ fn replace_block(cx: &mut Ctx, id: &str, decl: &KindDecl) {
         match every_of(&v) {
             Some(e) => b.every = e,
             None => {
-                cx.diags.push(Diagnostic::new(
-                    Code::BadEvery,
-                    format!(
-                        "`{set}`: `every` must be a positive integer, got `{}` ({})",
-                        show(&v),
-                        every_limit()
-                    ),
-                ));
+                cx.diags.push(bad_every(&format!("`{set}`"), &v));
                 return;
             }
         }
@@ -475,6 +461,19 @@ pub const MAX_EVERY: u64 = 999_999_999;
 fn every_limit() -> String {
     format!(
         "the largest is {MAX_EVERY}: a run has at most 10⁹ ticks, so a block slowed down further would run only on the first tick"
+    )
+}
+
+/// "`what`: `every` must be a positive integer, got `v` (the limit)": the one wording of a bad `every`, in a
+/// diagram or from the command line.
+fn bad_every(what: &str, v: &Value) -> Diagnostic {
+    Diagnostic::new(
+        Code::BadEvery,
+        format!(
+            "{what}: `every` must be a positive integer, got `{}` ({})",
+            show(v),
+            every_limit()
+        ),
     )
 }
 
@@ -645,10 +644,7 @@ fn inline(
                 Some(e) => e,
                 None => {
                     cx.diags.push(
-                        Diagnostic::new(
-                            Code::BadEvery,
-                            format!("block `{}`: `every` must be a positive integer, got `{}` ({})", b_id, show(&v), every_limit()),
-                        )
+                        bad_every(&format!("block `{b_id}`"), &v)
                         .hint("`every: N` runs the block on every N-th base tick and holds its outputs in between")
                         .at(&d.source, d.locations.param(b_id, "every")),
                     );

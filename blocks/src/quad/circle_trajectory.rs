@@ -2,11 +2,9 @@
 //! trajectory topic (S2.4 `traj_hold_steps`).
 
 use super::model::Circle;
-use crate::ports::ports;
+use super::trajectory;
 use crate::validate::{at_least_one, finish, fixed, non_negative};
-use ctrlgraph_core::{
-    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
-};
+use ctrlgraph_core::{Block, BlockSpec, Inputs, Outputs, ParamError, Registry, Tick};
 
 ctrlgraph_core::params! {
     /// Parameters of `CircleTrajectory`.
@@ -55,51 +53,17 @@ impl CircleTrajectory {
     }
 }
 
-/// Port indices (see [`crate::ports`]).
-impl CircleTrajectory {
-    /// Output `qd`.
-    const OUT_QD: usize = 0;
-    /// Output `dqd`.
-    const OUT_DQD: usize = 1;
-    /// Output `ddqd`.
-    const OUT_DDQD: usize = 2;
-    /// Output `qd_exact`.
-    const OUT_QD_EXACT: usize = 3;
-}
-
 impl Block for CircleTrajectory {
     fn spec(&self) -> BlockSpec {
-        BlockSpec {
-            inputs: vec![],
-            outputs: ports![
-                Self::OUT_QD => PortSpec::output("qd", Shape::vector(4))
-                    .unit("pose")
-                    .doc("desired pose qᵈ (held)"),
-                Self::OUT_DQD => PortSpec::output("dqd", Shape::vector(4))
-                    .unit("twist")
-                    .doc("desired velocity q̇ᵈ (held)"),
-                Self::OUT_DDQD => PortSpec::output("ddqd", Shape::vector(4))
-                    .unit("accel")
-                    .doc("desired acceleration q̈ᵈ (held)"),
-                Self::OUT_QD_EXACT => PortSpec::output("qd_exact", Shape::vector(4))
-                    .unit("pose")
-                    .doc("qᵈ at tick.t, never held (metrics)"),
-            ],
-        }
+        trajectory::spec()
     }
 
     fn output(&mut self, tick: &Tick, _u: &Inputs, y: &mut Outputs) {
-        let th = if self.hold > 1 {
-            (tick.index - tick.index % self.hold) as f64 * self.base_period
-        } else {
-            tick.t
-        };
-        let (qd, dqd, ddqd) = self.circle.eval(th);
-        y.set(Self::OUT_QD, qd.as_slice());
-        y.set(Self::OUT_DQD, dqd.as_slice());
-        y.set(Self::OUT_DDQD, ddqd.as_slice());
-        let (qe, _, _) = self.circle.eval(tick.t);
-        y.set(Self::OUT_QD_EXACT, qe.as_slice());
+        let c = &self.circle;
+        trajectory::write(tick, self.hold, self.base_period, y, |t| {
+            let (q, dq, ddq) = c.eval(t);
+            [q.into(), dq.into(), ddq.into()]
+        });
     }
     /// `update` is the default no-op: the executor skips it.
     fn has_update(&self) -> bool {

@@ -3,11 +3,9 @@
 //! Same ports as `CircleTrajectory`, so it replaces it in any diagram (`--set 'traj=Lissajous(…)'`): generalisation
 //! tests fly a controller, or a trained reference network, on a path it was not tuned on.
 
-use crate::ports::ports;
+use super::trajectory;
 use crate::validate::{at_least_one, finish, finite, fixed};
-use ctrlgraph_core::{
-    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
-};
+use ctrlgraph_core::{Block, BlockSpec, Inputs, Outputs, ParamError, Registry, Tick};
 
 ctrlgraph_core::params! {
     /// Parameters of `Lissajous`.
@@ -87,51 +85,16 @@ impl Lissajous {
     }
 }
 
-/// Port indices (see [`crate::ports`]).
-impl Lissajous {
-    /// Output `qd`.
-    const OUT_QD: usize = 0;
-    /// Output `dqd`.
-    const OUT_DQD: usize = 1;
-    /// Output `ddqd`.
-    const OUT_DDQD: usize = 2;
-    /// Output `qd_exact`.
-    const OUT_QD_EXACT: usize = 3;
-}
-
 impl Block for Lissajous {
     fn spec(&self) -> BlockSpec {
-        BlockSpec {
-            inputs: vec![],
-            outputs: ports![
-                Self::OUT_QD => PortSpec::output("qd", Shape::vector(4))
-                    .unit("pose")
-                    .doc("desired pose qᵈ (held)"),
-                Self::OUT_DQD => PortSpec::output("dqd", Shape::vector(4))
-                    .unit("twist")
-                    .doc("desired velocity q̇ᵈ (held)"),
-                Self::OUT_DDQD => PortSpec::output("ddqd", Shape::vector(4))
-                    .unit("accel")
-                    .doc("desired acceleration q̈ᵈ (held)"),
-                Self::OUT_QD_EXACT => PortSpec::output("qd_exact", Shape::vector(4))
-                    .unit("pose")
-                    .doc("qᵈ at tick.t, never held (metrics)"),
-            ],
-        }
+        trajectory::spec()
     }
 
     fn output(&mut self, tick: &Tick, _u: &Inputs, y: &mut Outputs) {
-        let th = if self.hold > 1 {
-            (tick.index - tick.index % self.hold) as f64 * self.base_period
-        } else {
-            tick.t
-        };
-        let (qd, dqd, ddqd) = self.eval(th);
-        y.set(Self::OUT_QD, &qd);
-        y.set(Self::OUT_DQD, &dqd);
-        y.set(Self::OUT_DDQD, &ddqd);
-        let (qe, _, _) = self.eval(tick.t);
-        y.set(Self::OUT_QD_EXACT, &qe);
+        trajectory::write(tick, self.hold, self.base_period, y, |t| {
+            let (q, dq, ddq) = self.eval(t);
+            [q, dq, ddq]
+        });
     }
     /// `update` is the default no-op: the executor skips it.
     fn has_update(&self) -> bool {

@@ -5,6 +5,7 @@ pub mod bebop_plant;
 pub mod circle_trajectory;
 pub mod lissajous;
 pub mod model;
+mod trajectory;
 pub mod velocity;
 pub mod wind_gusts;
 pub mod world;
