@@ -8,7 +8,8 @@
 //! ```
 
 use clap::{Args, Parser, Subcommand};
-use ctrlgraph_train::pipeline::{build_all, CorrectionOptions, Options, Spec};
+use ctrlgraph::campaign::correction::CorrectionOverrides;
+use ctrlgraph_train::pipeline::{build_all, Options, Spec};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -75,15 +76,8 @@ enum Cmd {
         /// The network of Architecture 1+2 (learnt on the controller with the Architecture 2 compensation).
         #[arg(long)]
         with_arch2: bool,
-        /// Training worlds, comma-separated scenario names (default: nominal,gusts_turbulence,latency).
-        #[arg(long, value_delimiter = ',')]
-        worlds: Option<Vec<String>>,
-        /// Training flights per path and world (default 12).
-        #[arg(long)]
-        runs: Option<u64>,
-        /// Keep every gust at its scenario's time instead of shifting the table per flight.
-        #[arg(long)]
-        fixed_gusts: bool,
+        #[command(flatten)]
+        overrides: CorrectionOverrides,
         #[command(flatten)]
         common: Common,
     },
@@ -91,7 +85,7 @@ enum Cmd {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let mut correction = CorrectionOptions::default();
+    let mut correction = CorrectionOverrides::default();
     let (specs, c) = match cli.cmd {
         Cmd::All(c) => (Spec::all(), c),
         Cmd::Arch1 { controller, common } => (vec![Spec::Arch1(controller)], common),
@@ -99,16 +93,10 @@ fn main() -> ExitCode {
         Cmd::Correction {
             controller,
             with_arch2,
-            worlds,
-            runs,
-            fixed_gusts,
+            overrides,
             common,
         } => {
-            correction = CorrectionOptions {
-                worlds,
-                runs,
-                fixed_gusts,
-            };
+            correction = overrides;
             let specs = if controller == "all" {
                 Spec::corrections(with_arch2)
             } else if ctrlgraph::campaign::dataset::CONTROLLERS.contains(&controller.as_str()) {

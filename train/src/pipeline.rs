@@ -1,7 +1,7 @@
 //! Data set → training → ONNX → round-trip check → manifest entry.
 
 use crate::trainer::{self, Errors, TrainConfig, Trained};
-use ctrlgraph::campaign::correction::{self, CorrectionConfig};
+use ctrlgraph::campaign::correction::{self, CorrectionConfig, CorrectionOverrides};
 use ctrlgraph::campaign::dataset::{self, Arch1Config, Arch2Config, Dataset};
 use ctrlgraph_blocks::neural::export::mlp_to_onnx;
 use ctrlgraph_blocks::neural::onnx::OnnxModel;
@@ -33,9 +33,9 @@ impl Spec {
     /// Every shipped model: one literal Arch-1 network per controller, the Arch-2 network, then the correction
     /// networks of Architecture 1 and of Architecture 1+2 (which flies the Arch-2 network, so it comes after it).
     pub fn all() -> Vec<Spec> {
-        let cs = dataset::CONTROLLERS.iter().map(|c| c.to_string());
-        cs.clone()
-            .map(Spec::Arch1)
+        dataset::CONTROLLERS
+            .iter()
+            .map(|c| Spec::Arch1(c.to_string()))
             .chain([Spec::Arch2])
             .chain(Spec::corrections(false))
             .chain(Spec::corrections(true))
@@ -85,33 +85,7 @@ pub struct Options {
     pub verbose: bool,
     /// Correction networks only: the training worlds, flights per path and world, and whether the gusts keep
     /// their scenario's times (defaults: the shipped set, [`CorrectionConfig::shipped`]).
-    pub correction: CorrectionOptions,
-}
-
-/// Overrides of the correction networks' training set (for the ablations of docs/architectures.md).
-#[derive(Clone, Debug, Default)]
-pub struct CorrectionOptions {
-    /// Worlds (scenario names) instead of the shipped ones.
-    pub worlds: Option<Vec<String>>,
-    /// Flights per path and world.
-    pub runs: Option<u64>,
-    /// Keep every gust at its scenario's time (no shift per flight).
-    pub fixed_gusts: bool,
-}
-
-impl CorrectionOptions {
-    /// Applies the overrides to `cfg`.
-    pub fn apply(&self, cfg: &mut CorrectionConfig) {
-        if let Some(w) = &self.worlds {
-            cfg.scenarios = w.clone();
-        }
-        if let Some(r) = self.runs {
-            cfg.runs = r;
-        }
-        if self.fixed_gusts {
-            cfg.shift_gusts = false;
-        }
-    }
+    pub correction: CorrectionOverrides,
 }
 
 /// The data set of `spec` with `opts`' overrides.

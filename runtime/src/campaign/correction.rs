@@ -39,6 +39,10 @@ pub const SHIPPED_WORLDS: [&str; 3] = ["nominal", "gusts_turbulence", "latency"]
 /// average their timing out better).
 pub const SHIPPED_RUNS: u64 = 12;
 
+/// The `--set` that replaces the correction part's network by zero: how the oracle flies the diagram (and why no
+/// model file is needed to make the data that trains one).
+const NO_NETWORK: &str = "ref/dnn=Gain(k: 0.0)";
+
 /// First seed of the oracle's training flights: far from the evaluation seeds 0..4 of every table.
 pub const FIRST_TRAINING_SEED: u64 = 100;
 
@@ -76,11 +80,7 @@ impl TrainingPath {
     pub fn figure_eight_along_y(a: f64, omega: f64) -> TrainingPath {
         TrainingPath {
             name: format!("eight_y_a{a}_w{omega}"),
-            sets: vec![format!(
-                "traj=Lissajous(amplitude: [{:?}, {a:?}, 0.0], omega: [{:?}, {omega:?}, 0.0])",
-                a / 2.0,
-                2.0 * omega
-            )],
+            sets: vec![lissajous_set([a / 2.0, a], [2.0 * omega, omega])],
             lap_s: 2.0 * std::f64::consts::PI / omega.abs(),
         }
     }
@@ -88,11 +88,12 @@ impl TrainingPath {
 
 /// The `--set` line that replaces the diagram's trajectory by a figure-eight of half-width `a` (m), rate `omega`.
 pub fn figure_eight_set(a: f64, omega: f64) -> String {
-    format!(
-        "traj=Lissajous(amplitude: [{a:?}, {:?}, 0.0], omega: [{omega:?}, {:?}, 0.0])",
-        a / 2.0,
-        2.0 * omega
-    )
+    lissajous_set([a, a / 2.0], [omega, 2.0 * omega])
+}
+
+/// `traj=Lissajous(…)` with amplitudes and rates in x, y (z held).
+fn lissajous_set([ax, ay]: [f64; 2], [wx, wy]: [f64; 2]) -> String {
+    format!("traj=Lissajous(amplitude: [{ax:?}, {ay:?}, 0.0], omega: [{wx:?}, {wy:?}, 0.0])")
 }
 
 /// Parameters of the iterative-learning oracle.
@@ -207,6 +208,36 @@ impl CorrectionConfig {
     }
 }
 
+/// Command-line overrides of the shipped training set (`ctrlgraph dataset correction`, `ctrlgraph-train
+/// correction`): the ablations of docs/architectures.md.
+#[derive(Clone, Debug, Default, clap::Args)]
+pub struct CorrectionOverrides {
+    /// Training worlds, comma-separated scenario names (default: nominal,gusts_turbulence,latency).
+    #[arg(long, value_delimiter = ',')]
+    pub worlds: Option<Vec<String>>,
+    /// Training flights per path and world (default 12).
+    #[arg(long)]
+    pub runs: Option<u64>,
+    /// Keep every gust at its scenario's time instead of shifting the table per flight.
+    #[arg(long)]
+    pub fixed_gusts: bool,
+}
+
+impl CorrectionOverrides {
+    /// Applies the overrides to `cfg`.
+    pub fn apply(&self, cfg: &mut CorrectionConfig) {
+        if let Some(w) = &self.worlds {
+            cfg.scenarios = w.clone();
+        }
+        if let Some(r) = self.runs {
+            cfg.runs = r;
+        }
+        if self.fixed_gusts {
+            cfg.shift_gusts = false;
+        }
+    }
+}
+
 /// What the oracle did on one (path, world) cell.
 #[derive(Clone, Debug, Serialize)]
 pub struct CellReport {
@@ -251,9 +282,14 @@ pub fn correction(cfg: &CorrectionConfig) -> Result<Dataset, String> {
     let mut inputs = Vec::with_capacity(cfg.samples);
     let mut targets = Vec::with_capacity(cfg.samples);
     let mut reports = Vec::with_capacity(cells.len());
+    // The diagram's own base period (a path or a world does not change it).
+    let period = crate::load::load(&cfg.diagram(), &[NO_NETWORK.into()], cfg.seed)
+        .map_err(|d| d.render(false))?
+        .plan
+        .period();
+    let first = ticks_of(cfg.ilc.settle_s, period);
     for (&(path, sc), n) in cells.iter().zip(share(cfg.samples, cells.len())) {
-        let cell = learn(cfg, path, sc, &work)?;
-        let first = ticks_of(cfg.ilc.settle_s, 0.01);
+        let cell = learn(cfg, path, sc, &work, period)?;
         let usable = cell.features.len().saturating_sub(first);
         for i in even_pick(usable, n) {
             inputs.push(cell.features[first + i].to_vec());
@@ -301,10 +337,10 @@ fn learn(
     path: &TrainingPath,
     sc: &str,
     work: &Path,
+    period: f64,
 ) -> Result<Cell, String> {
     let diagram = cfg.diagram();
     let scenario = scenario::load(sc, &diagram).map_err(|d| d.render(false))?;
-    let period = 0.01;
     let ticks = ticks_of(cfg.laps * path.lap_s, period);
     let settle = ticks_of(cfg.ilc.settle_s, period);
     let lap = ticks_of(path.lap_s, period).max(1);
@@ -389,7 +425,7 @@ fn fly(
     ticks: usize,
 ) -> Result<Flight, String> {
     let mut sets = path.sets.clone();
-    sets.push("ref/dnn=Gain(k: 0.0)".into());
+    sets.push(NO_NETWORK.into());
     // TimeSeries resolves a relative file against the part's folder: pass the offset's absolute path.
     let offset = std::path::absolute(offset).map_err(|e| format!("{}: {e}", offset.display()))?;
     sets.push(format!("ref.offset={:?}", offset.display().to_string()));

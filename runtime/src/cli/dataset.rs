@@ -1,7 +1,7 @@
 //! `ctrlgraph dataset arch1|arch2|correction`: training data sets from the simulator.
 
 use super::{Failure, Outcome};
-use ctrlgraph::campaign::correction::{correction, CorrectionConfig};
+use ctrlgraph::campaign::correction::{correction, CorrectionConfig, CorrectionOverrides};
 use ctrlgraph::campaign::dataset::{arch1, arch2, Arch1Config, Arch2Config, CONTROLLERS};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -53,15 +53,8 @@ pub enum Args {
         /// Seed: the oracle flies seeds 100+SEED..100+SEED+4 (evaluation uses 0..4); the split uses 100+SEED.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Training worlds, comma-separated scenario names (default: nominal,gusts_turbulence,latency).
-        #[arg(long, value_delimiter = ',')]
-        worlds: Option<Vec<String>>,
-        /// Training flights per path and world (default 12).
-        #[arg(long)]
-        runs: Option<u64>,
-        /// Keep every gust at its scenario's time instead of shifting the table per flight.
-        #[arg(long)]
-        fixed_gusts: bool,
+        #[command(flatten)]
+        overrides: CorrectionOverrides,
         /// Output folder (arch1c_<controller>.csv and .meta.json; the learnt offsets under ilc/).
         #[arg(long)]
         out: PathBuf,
@@ -87,15 +80,11 @@ impl Args {
                 with_arch2,
                 samples,
                 seed,
-                worlds,
-                runs,
-                fixed_gusts,
+                overrides,
                 out,
             } => {
                 let mut c = CorrectionConfig::shipped(&controller, with_arch2);
-                c.scenarios = worlds.unwrap_or(c.scenarios);
-                c.runs = runs.unwrap_or(c.runs);
-                c.shift_gusts = !fixed_gusts;
+                overrides.apply(&mut c);
                 (c.samples, c.work) = (samples, out.join("ilc"));
                 c.seed = ctrlgraph::campaign::correction::FIRST_TRAINING_SEED + seed;
                 (correction(&c), out)
