@@ -5,12 +5,42 @@
 //! What a caller does with the signals lives in its [`Observer`], so a new kind of output never touches the loop.
 //! `tools::bench` keeps one timed copy of the loop with a clock reading between the phases; the real-time flight
 //! loop (`flight::realtime`) calls [`tick`] from its safety state machine.
+//!
+//! [`interrupt`] asks every [`run`] in the process to stop (the Python package's Ctrl-C): each checks the flag
+//! every [`INTERRUPT_EVERY`] ticks (one relaxed atomic load, no allocation) and ends with [`Stop::Observer`] and the
+//! message [`INTERRUPTED`], so callers that already stop on an observer's error stop on it too.
 
 use crate::stats::LogHistogram;
 use crate::world::Adapter;
 use ctrlgraph_core::exec::NonFinite;
 use ctrlgraph_core::Plan;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
+
+/// Set by [`interrupt`], cleared by [`clear_interrupt`].
+static INTERRUPT: AtomicBool = AtomicBool::new(false);
+
+/// [`run`] looks at the interrupt flag on tick 0 and every this many ticks after (a few ms of simulation at most).
+pub const INTERRUPT_EVERY: usize = 64;
+
+/// The message of the [`Stop::Observer`] that ends an interrupted episode.
+pub const INTERRUPTED: &str = "interrupted";
+
+/// Asks every episode running in this process to stop at its next check (and every one started until
+/// [`clear_interrupt`]).
+pub fn interrupt() {
+    INTERRUPT.store(true, Ordering::Relaxed);
+}
+
+/// Lets episodes run again after [`interrupt`].
+pub fn clear_interrupt() {
+    INTERRUPT.store(false, Ordering::Relaxed);
+}
+
+/// Whether [`interrupt`] was called and not cleared since.
+pub fn interrupted() -> bool {
+    INTERRUPT.load(Ordering::Relaxed)
+}
 
 /// What sees the signals of every tick, after the output phase and the world's act, before the update phase.
 pub trait Observer {
@@ -143,7 +173,7 @@ pub fn tick<W: Adapter + ?Sized, O: Observer + ?Sized>(
     seen.map_err(|message| Stop::Observer { tick: k, message })
 }
 
-/// Runs `ticks` ticks, or until a signal is not finite or the observer fails.
+/// Runs `ticks` ticks, or until a signal is not finite, the observer fails or [`interrupt`] is called.
 pub fn run<W: Adapter + ?Sized, O: Observer + ?Sized>(
     plan: &mut Plan,
     world: &mut W,
@@ -152,6 +182,15 @@ pub fn run<W: Adapter + ?Sized, O: Observer + ?Sized>(
     mut timing: Timing,
 ) -> Ran {
     for k in 0..ticks {
+        if k % INTERRUPT_EVERY == 0 && interrupted() {
+            return Ran {
+                ticks: k,
+                stop: Some(Stop::Observer {
+                    tick: k,
+                    message: INTERRUPTED.into(),
+                }),
+            };
+        }
         if let Err(stop) = tick(k, plan, world, observer, &mut timing) {
             return Ran {
                 ticks: k + 1,

@@ -1,10 +1,39 @@
 //! Loading a diagram file with the full block library: parse, flatten subsystems, check and plan, and hash every
 //! file it is made of (the `diagram_sha256` of a summary).
+//!
+//! The library is `ctrlgraph_blocks::registry()` plus the kinds a host process adds with [`extend_registry`] (the
+//! Python package's `register_block`): every load in the process (runs, sweeps, experiments) sees them.
 
 use ctrlgraph_core::flatten::{self, Flat};
+use ctrlgraph_core::Registry;
 use ctrlgraph_core::{plan, Diagnostic, Diagnostics, Overrides, Plan};
 use sha2::{Digest, Sha256};
 use std::path::Path;
+use std::sync::{Arc, Mutex};
+
+type Extension = Arc<dyn Fn(&mut Registry) + Send + Sync>;
+
+/// Registry extensions of this process, applied in order after the block library.
+static EXTENSIONS: Mutex<Vec<Extension>> = Mutex::new(Vec::new());
+
+/// Adds block kinds to every later [`load`] in this process: `add` is called on each new registry, after the
+/// block library (a kind it registers under an existing name replaces that kind).
+pub fn extend_registry(add: impl Fn(&mut Registry) + Send + Sync + 'static) {
+    EXTENSIONS
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .push(Arc::new(add));
+}
+
+/// The block library with this process's extensions ([`extend_registry`]).
+pub fn registry() -> Registry {
+    let mut reg = ctrlgraph_blocks::registry();
+    let extensions = EXTENSIONS.lock().unwrap_or_else(|e| e.into_inner()).clone();
+    for add in &extensions {
+        add(&mut reg);
+    }
+    reg
+}
 
 /// A loaded diagram: the flattened model (for metrics and drawing) and its plan.
 pub struct Loaded {
@@ -20,7 +49,7 @@ pub struct Loaded {
 pub fn load(file: &Path, sets: &[String], seed: u64) -> Result<Loaded, Diagnostics> {
     let overrides = Overrides::parse(sets).map_err(|d| Diagnostics(vec![d]))?;
     let flat = flatten::load(file, &overrides).map_err(Diagnostics)?;
-    let reg = ctrlgraph_blocks::registry();
+    let reg = registry();
     let plan = plan::build(&flat, &reg, seed).map_err(Diagnostics)?;
     let mut h = Sha256::new();
     for f in &flat.files {

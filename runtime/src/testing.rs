@@ -83,6 +83,12 @@ impl Sim {
         Ok(out)
     }
 
+    /// `n` ticks with `observer` seeing the signals of each (after the output phase and the world's act), for
+    /// callers that record their own traces (the Python package's `Sim.trace`).
+    pub fn observe(&mut self, n: u64, observer: &mut dyn Observer) -> Result<(), String> {
+        self.episode(n, observer)
+    }
+
     fn episode(&mut self, n: u64, observer: &mut dyn Observer) -> Result<(), String> {
         let n = usize::try_from(n)
             .map_err(|_| format!("{n} ticks is more than this machine can count"))?;

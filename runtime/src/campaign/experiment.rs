@@ -344,8 +344,13 @@ pub fn run_job(
         &mut observe,
         Timing::Phases(&mut spent),
     );
-    if let Some(Stop::NonFinite { error, .. }) = ran.stop {
-        return Err(format!("{shown} (seed {}): {error}", job.seed));
+    match ran.stop {
+        Some(Stop::NonFinite { error, .. }) => {
+            return Err(format!("{shown} (seed {}): {error}", job.seed))
+        }
+        // Only `episode::interrupt` (the observer above never fails): the job did not finish.
+        Some(Stop::Observer { message, .. }) => return Err(message),
+        None => {}
     }
     if job.trace {
         data.error = metrics.error_series(0).to_vec();
