@@ -9,7 +9,7 @@
 use crate::episode::{self, NoWorld, Observer, Stop, Timing};
 use crate::load::{load, locate_io, Loaded};
 use crate::record::summary::TickTiming;
-use crate::record::{Metrics, Recorder, Summary};
+use crate::record::{DiagramSource, McapRecorder, Metrics, Recorder, Summary};
 use crate::scenario::{self, Scenario};
 use crate::stats::LogHistogram;
 use crate::world::SimBebop;
@@ -94,6 +94,13 @@ fn load_err(d: Diagnostic) -> RunError {
 
 /// Runs a diagram as described by `opts`.
 pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
+    run_with(opts, false)
+}
+
+/// [`run`], also writing `log.mcap` (`log-seedK.mcap` with `--runs`) when `mcap` ([`crate::record::mcap`]; the
+/// summary and the run's metrics go in as metadata at the end). `opts.record` still says whether `log.csv` is
+/// written.
+pub fn run_with(opts: &RunOptions, mcap: bool) -> Result<RunResult, RunError> {
     let loaded = load(&opts.file, &opts.sets, opts.seed).map_err(RunError::Load)?;
     let Loaded {
         flat,
@@ -164,6 +171,9 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
         .unwrap_or_else(|| crate::record::default_out_dir(&flat.name));
     let _lock = crate::record::lock::lock_out_dir(&out_dir).map_err(RunError::Io)?;
     let fresh = plan.clone();
+    let source = DiagramSource::of(&flat, &sha256);
+    // Each run's MCAP file stays open until the summary exists (it goes in as metadata), with its run's metrics.
+    let mut mcaps: Vec<(McapRecorder, Map<String, Value>)> = vec![];
     let mut per_run = vec![];
     let mut tick_ns = LogHistogram::new();
     let wall = Instant::now();
@@ -198,9 +208,19 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
         } else {
             None
         };
+        let mut mc = if mcap {
+            let name = log_name.replace(".csv", ".mcap");
+            Some(
+                McapRecorder::create(&out_dir.join(name), &plan, &source, false)
+                    .map_err(RunError::Io)?,
+            )
+        } else {
+            None
+        };
         let mut observer = Record {
             metrics: &mut metrics,
             rec: rec.as_mut(),
+            mcap: mc.as_mut(),
         };
         let ran = match world.as_mut() {
             Some(w) => episode::run(
@@ -230,6 +250,9 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
             r.finish().map_err(RunError::Io)?;
         }
         let mut m = metrics.finish_run();
+        if let Some(mc) = mc {
+            mcaps.push((mc, m.clone()));
+        }
         m.insert("seed".into(), json!(seed));
         per_run.push(m);
         if failure.is_some() {
@@ -265,6 +288,10 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
     summary
         .write(&out_dir.join("summary.json"))
         .map_err(RunError::Io)?;
+    let summary_json = serde_json::to_value(&summary).expect("a summary is plain data");
+    for (mc, m) in mcaps {
+        mc.finish(&summary_json, &m).map_err(RunError::Io)?;
+    }
     if let Some(message) = failure {
         return Err(RunError::NonFinite { message, out_dir });
     }
@@ -375,18 +402,22 @@ fn one_line(
     s
 }
 
-/// The run's observer: metrics of every finite tick, and the CSV row of every tick (the non-finite one too, so the
-/// log shows the bad values).
+/// The run's observer: metrics of every finite tick, and the CSV row and MCAP messages of every tick (the
+/// non-finite one too, so the log shows the bad values).
 struct Record<'a> {
     metrics: &'a mut Metrics,
     rec: Option<&'a mut Recorder>,
+    mcap: Option<&'a mut McapRecorder>,
 }
 
 impl Record<'_> {
-    /// This tick's CSV row, when a log is written.
+    /// This tick's CSV row and MCAP messages, when they are written.
     fn row(&mut self, plan: &Plan) -> Result<(), String> {
-        match self.rec.as_mut() {
-            Some(r) => r.row(plan),
+        if let Some(r) = self.rec.as_mut() {
+            r.row(plan)?;
+        }
+        match self.mcap.as_mut() {
+            Some(m) => m.probes(plan.time(), plan.time(), plan.buffer()),
             None => Ok(()),
         }
     }

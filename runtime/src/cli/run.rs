@@ -50,6 +50,26 @@ impl std::fmt::Display for Io {
     }
 }
 
+/// `--record`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Record {
+    /// log.csv.
+    Csv,
+    /// log.mcap.
+    Mcap,
+    /// Both.
+    Both,
+}
+
+impl Record {
+    fn formats(self) -> ctrlgraph::record::Formats {
+        ctrlgraph::record::Formats {
+            csv: self != Record::Mcap,
+            mcap: self != Record::Csv,
+        }
+    }
+}
+
 #[derive(clap::Args)]
 pub struct Args {
     /// Diagram file.
@@ -79,6 +99,11 @@ pub struct Args {
     /// Do not write log.csv.
     #[arg(long)]
     no_log: bool,
+    /// Which log to write: `csv` (log.csv, the default), `mcap` (log.mcap, for Foxglove, Lichtblick or
+    /// PlotJuggler: one channel per probe, a flight's state and tick timing, the diagram and the summary inside;
+    /// docs/monitoring.md) or `both`.
+    #[arg(long, value_enum, default_value_t = Record::Csv, value_name = "csv|mcap|both")]
+    record: Record,
     /// The world: `sim` (the simulated Bebop of the scenario, default), `simflight` (the same Bebop flown
     /// through the real-flight loop: takeoff, failsafe, landing, the scenario's faults; chosen by itself when
     /// the scenario has faults), `replay:DIR` (open loop, fed from the pose stream of a recorded run's
@@ -140,11 +165,24 @@ impl Args {
                 "add `--realtime`, or drop `--rt-priority`",
             ));
         }
+        if self.no_log && self.record != Record::Csv {
+            return Err(Failure::usage(
+                "`--no-log` writes no log, `--record` names the log to write",
+                "drop one of them",
+            ));
+        }
+        if matches!(self.io, Io::Replay(_)) && self.record != Record::Csv {
+            return Err(Failure::usage(
+                "a replay writes log.csv only",
+                "drop `--record`, or record the run itself with `--record mcap`",
+            ));
+        }
         let rt_asked = self.rt_priority.is_some() || self.mlockall;
         ctrlgraph::flight::realtime::set_default_options(
             ctrlgraph::flight::realtime::FlightOptions {
                 rt_priority: self.rt_priority,
                 mlockall: self.mlockall,
+                formats: self.record.formats(),
                 ..Default::default()
             },
         );
@@ -171,7 +209,7 @@ impl Args {
             duration: self.duration,
             sets: self.sets,
             out: self.out,
-            record: !self.no_log,
+            record: !self.no_log && self.record.formats().csv,
             probes: self.probes,
         };
         let line = match &self.io {
@@ -180,7 +218,7 @@ impl Args {
                     .map_err(Failure::Error)?
                     .line
             }
-            _ => match ctrlgraph::run::run(&opts) {
+            _ => match ctrlgraph::run::run_with(&opts, self.record.formats().mcap) {
                 Ok(r) => r.line,
                 Err(RunError::Load(d)) => return Err(Failure::Diagnostics(d)),
                 Err(e) => return Err(Failure::Error(e.to_string())),

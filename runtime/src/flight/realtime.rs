@@ -25,7 +25,7 @@
 //! the very same state machine deterministically and as fast as the CPU allows.
 
 use crate::episode::{self, Stop, Timing};
-use crate::record::{Metrics, Recorder};
+use crate::record::{DiagramSource, Formats, McapRecorder, Metrics, Recorder};
 use crate::scenario::Safety;
 use crate::stats::LogHistogram;
 use crate::world::Adapter;
@@ -188,6 +188,19 @@ pub enum State {
 impl State {
     fn code(self) -> u8 {
         self as u8
+    }
+    /// The name of the state whose [`State::code`] is `code` (as the log's `state` column holds it).
+    pub fn name_of(code: f64) -> &'static str {
+        [
+            State::WaitPose,
+            State::Takeoff,
+            State::Flying,
+            State::Failsafe,
+            State::Landing,
+        ]
+        .into_iter()
+        .find(|s| f64::from(s.code()) == code)
+        .map_or("?", State::name)
     }
     fn name(self) -> &'static str {
         match self {
@@ -397,6 +410,12 @@ pub struct FlightOptions {
     pub log_queue_rows: usize,
     /// What a tick does when the log ring is full; `None`: drop on the wall clock, wait on a virtual clock.
     pub log_full: Option<LogFull>,
+    /// Which logs the writer thread writes: `log.csv`, `log.mcap` (`--record`).
+    pub formats: Formats,
+    /// The diagram's files and hash, attached to `log.mcap` (the flight runners set it after loading).
+    pub source: Option<DiagramSource>,
+    /// Keys the caller adds to `summary.json` (and to `log.mcap`'s `summary` metadata): scenario, seed, ….
+    pub summary_extra: Vec<(String, Value)>,
 }
 
 /// What a tick does with its log row when the ring is full (the writer thread has fallen behind).
@@ -415,6 +434,9 @@ impl FlightOptions {
         mlockall: false,
         log_queue_rows: LOG_QUEUE_ROWS,
         log_full: None,
+        formats: Formats::CSV,
+        source: None,
+        summary_extra: Vec::new(),
     };
 }
 
@@ -436,7 +458,8 @@ pub fn set_default_options(o: FlightOptions) {
     *DEFAULT_OPTIONS.lock().unwrap_or_else(|e| e.into_inner()) = o;
 }
 
-fn default_options() -> FlightOptions {
+/// The options [`set_default_options`] set (the flight runners add the diagram's source and summary keys).
+pub fn default_options() -> FlightOptions {
     DEFAULT_OPTIONS
         .lock()
         .unwrap_or_else(|e| e.into_inner())
@@ -558,23 +581,56 @@ fn set_fifo(prio: i32) -> Result<(i32, i32), String> {
     }
 }
 
-/// The control thread's end of the log: pushes a tick's row into the ring, or drops and counts it when full.
+/// The control thread's end of the logs: pushes a tick's row (and, for `log.mcap`, its timing) into a ring, or
+/// drops and counts it when full.
 struct LogQueue {
     tx: rtrb::Producer<f64>,
+    /// Tick timing for `log.mcap`'s `/timing`: wall_s, start late (µs), work (µs), missed (0/1), missed so far.
+    timing: Option<rtrb::Producer<f64>>,
     /// One row, reused every tick: `t`, the flight columns, the probed elements.
     row: Vec<f64>,
     /// Buffer offsets of the probed elements, in column order.
     offsets: Vec<usize>,
     dropped: u64,
     full: LogFull,
-    writer: std::thread::JoinHandle<Result<u64, String>>,
+    writer: std::thread::JoinHandle<Written>,
 }
 
+/// What the writer thread leaves: rows written, the MCAP log to finish with the summary, the first write error.
+type Written = (u64, Option<McapRecorder>, Option<String>);
+
+/// Values per tick on the timing ring.
+const TIMING_WIDTH: usize = 5;
+
 impl LogQueue {
-    /// Creates `path` with its header (errors now, before takeoff) and starts the writer thread.
-    fn start(path: &Path, plan: &Plan, rows: usize, full: LogFull) -> Result<LogQueue, String> {
-        let mut recorder =
-            Recorder::with_columns(path, plan, &FLIGHT_COLUMNS, Some(Duration::from_secs(1)))?;
+    /// Creates the logs in `dir` (errors now, before takeoff) and starts the writer thread.
+    fn start(
+        dir: &Path,
+        plan: &Plan,
+        rows: usize,
+        full: LogFull,
+        formats: Formats,
+        source: Option<&DiagramSource>,
+    ) -> Result<LogQueue, String> {
+        let mut csv = if formats.csv {
+            Some(Recorder::with_columns(
+                &dir.join("log.csv"),
+                plan,
+                &FLIGHT_COLUMNS,
+                Some(Duration::from_secs(1)),
+            )?)
+        } else {
+            None
+        };
+        let mut mcap = if formats.mcap {
+            let empty = DiagramSource::default();
+            Some(
+                McapRecorder::create(&dir.join("log.mcap"), plan, source.unwrap_or(&empty), true)?
+                    .with_flush(Duration::from_secs(1)),
+            )
+        } else {
+            None
+        };
         let offsets: Vec<usize> = plan
             .probes()
             .iter()
@@ -582,16 +638,32 @@ impl LogQueue {
             .collect();
         let width = 1 + FLIGHT_COLUMNS.len() + offsets.len();
         let (tx, mut rx) = rtrb::RingBuffer::<f64>::new(rows.max(1) * width);
-        // The Recorder reads the probes out of a plan's buffer: the writer keeps a copy of the plan whose buffer
+        let (timing, mut timing_rx) = if formats.mcap {
+            let (t, r) = rtrb::RingBuffer::<f64>::new(rows.max(1) * TIMING_WIDTH);
+            (Some(t), Some(r))
+        } else {
+            (None, None)
+        };
+        // The recorders read the probes out of a plan's buffer: the writer keeps a copy of the plan whose buffer
         // it fills from each row (its blocks never run).
         let mut shadow = plan.clone();
         let cols = offsets.clone();
         let writer = std::thread::Builder::new()
             .name("ctrlgraph-log".into())
-            .spawn(move || -> Result<u64, String> {
+            .spawn(move || -> Written {
                 let mut row = vec![0.0; width];
+                let mut trow = [0.0; TIMING_WIDTH];
                 let mut written = 0u64;
-                let mut error = None;
+                let mut error: Option<String> = None;
+                let own_n = FLIGHT_COLUMNS.len();
+                let fail = |e: String, error: &mut Option<String>| {
+                    if error.is_none() {
+                        eprintln!(
+                            "warning: {e}; the flight goes on without its log (summary.json says so at the end)"
+                        );
+                        *error = Some(e);
+                    }
+                };
                 loop {
                     // Read before draining: once the control thread is gone, the drain below sees every row.
                     let abandoned = rx.is_abandoned();
@@ -599,13 +671,39 @@ impl LogQueue {
                         if error.is_some() {
                             continue; // keep draining, so the ring never fills behind a failed disk
                         }
-                        for (&o, &v) in cols.iter().zip(&row[1 + FLIGHT_COLUMNS.len()..]) {
+                        for (&o, &v) in cols.iter().zip(&row[1 + own_n..]) {
                             shadow.write(ctrlgraph_core::Slot { offset: o, len: 1 }, &[v]);
                         }
-                        match recorder.row_with(row[0], &row[1..1 + FLIGHT_COLUMNS.len()], &shadow)
-                        {
+                        let own: &[f64; FLIGHT_COLUMNS.len()] =
+                            row[1..1 + own_n].try_into().expect("the flight columns");
+                        let mut r = Ok(());
+                        if let Some(c) = csv.as_mut() {
+                            r = c.row_with(row[0], own, &shadow);
+                        }
+                        if let (Ok(()), Some(m)) = (&r, mcap.as_mut()) {
+                            r = m
+                                .probes(row[1], row[0], shadow.buffer())
+                                .and_then(|()| m.flight(row[0], own, State::name_of(own[1])));
+                        }
+                        match r {
                             Ok(()) => written += 1,
-                            Err(e) => error = Some(e),
+                            Err(e) => fail(e, &mut error),
+                        }
+                    }
+                    if let (Some(trx), Some(m)) = (timing_rx.as_mut(), mcap.as_mut()) {
+                        while trx.pop_entire_slice(&mut trow).is_ok() {
+                            if error.is_none() {
+                                if let Err(e) =
+                                    m.timing(trow[0], trow[1], trow[2], trow[3] != 0.0, trow[4] as u64)
+                                {
+                                    fail(e, &mut error);
+                                }
+                            }
+                        }
+                        if error.is_none() {
+                            if let Err(e) = m.tick_flush() {
+                                fail(e, &mut error);
+                            }
                         }
                     }
                     if abandoned {
@@ -614,14 +712,19 @@ impl LogQueue {
                     // A few ms of rows at a time: cheap for the writer, and far inside the ring's size.
                     std::thread::sleep(Duration::from_millis(2));
                 }
-                match error {
-                    Some(e) => Err(e),
-                    None => recorder.finish().map(|()| written),
+                if error.is_none() {
+                    if let Some(c) = csv {
+                        if let Err(e) = c.finish() {
+                            error = Some(e);
+                        }
+                    }
                 }
+                (written, mcap, error)
             })
             .map_err(|e| format!("cannot start the log writer thread: {e}"))?;
         Ok(LogQueue {
             tx,
+            timing,
             row: vec![0.0; width],
             offsets,
             dropped: 0,
@@ -649,19 +752,40 @@ impl LogQueue {
         }
     }
 
-    /// Ends the ring, waits for the writer to write and flush every queued row; returns (written, dropped).
-    fn finish(self) -> Result<(u64, u64), String> {
+    /// Queues a tick's timing for `log.mcap` (a full ring: as [`LogQueue::push`]).
+    #[inline]
+    fn timing(&mut self, t: [f64; TIMING_WIDTH]) {
+        if let Some(tx) = self.timing.as_mut() {
+            // As the rows: a virtual-clock flight waits for the writer, a real-time one never does.
+            while tx.push_entire_slice(&t).is_err() {
+                if self.full == LogFull::Drop || tx.is_abandoned() {
+                    return;
+                }
+                std::thread::yield_now();
+            }
+        }
+    }
+
+    /// Ends the rings, waits for the writer to write and flush every queued row; returns (written, dropped, the
+    /// MCAP log to finish).
+    fn finish(self) -> Result<(u64, u64, Option<McapRecorder>), String> {
         let LogQueue {
             tx,
+            timing,
             dropped,
             writer,
             ..
         } = self;
+        // The timing ring first: the writer drains it after the rows, once it sees the rows' ring abandoned.
+        drop(timing);
         drop(tx);
-        let written = writer
+        let (written, mcap, error) = writer
             .join()
-            .map_err(|_| "the log writer thread panicked".to_string())??;
-        Ok((written, dropped))
+            .map_err(|_| "the log writer thread panicked".to_string())?;
+        match error {
+            Some(e) => Err(e),
+            None => Ok((written, dropped, mcap)),
+        }
     }
 }
 
@@ -736,7 +860,14 @@ pub fn fly_with_options(
         Clock::Wall => LogFull::Drop,
         Clock::Virtual(_) => LogFull::Wait,
     });
-    let mut log = LogQueue::start(&out.join("log.csv"), &plan, options.log_queue_rows, full)?;
+    let mut log = LogQueue::start(
+        out,
+        &plan,
+        options.log_queue_rows,
+        full,
+        options.formats,
+        options.source.as_ref(),
+    )?;
     // After the writer thread started, so that it stays on the normal scheduler (threads inherit the policy).
     let rt = RealTime::apply(options);
     let result = control_loop(
@@ -746,10 +877,17 @@ pub fn fly_with_options(
     // The writer is joined (every queued row written and flushed) on every path, an early error's too.
     let logged = log.finish();
     let (mut summary, failsafe, interrupted) = result?;
-    let (written, dropped) = logged?;
+    let (written, dropped, mcap) = logged?;
     summary["log_rows_dropped"] = json!(dropped);
     summary["log_rows_written"] = json!(written);
     summary["control_thread"] = rt.summary(options);
+    for (k, v) in &options.summary_extra {
+        summary[k.as_str()] = v.clone();
+    }
+    if let Some(m) = mcap {
+        let metrics = summary["metrics"].as_object().cloned().unwrap_or_default();
+        m.finish(&summary, &metrics)?;
+    }
     crate::record::write_fresh(
         &out.join("summary.json"),
         (serde_json::to_string_pretty(&summary).expect("json") + "\n").as_bytes(),
@@ -967,10 +1105,19 @@ fn control_loop(
         ];
         log.push(plan.time(), &own, &plan);
         let done = clock.now();
-        work_ns.add((done - t0).as_secs_f64() * 1e9);
-        if done > deadline + t_period {
+        let work = (done - t0).as_secs_f64() * 1e9;
+        work_ns.add(work);
+        let late_miss = done > deadline + t_period;
+        if late_miss {
             missed += 1;
         }
+        log.timing([
+            wall,
+            (t0 - deadline).as_secs_f64() * 1e9 / 1e3,
+            work / 1e3,
+            f64::from(u8::from(late_miss)),
+            missed as f64,
+        ]);
         k += 1;
         if finished {
             break;

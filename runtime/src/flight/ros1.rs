@@ -549,7 +549,12 @@ pub fn run(r: &Ros1Run) -> Result<FlightOutcome, String> {
             )))
         }
     };
-    let rep = realtime::fly(
+    let mut options = realtime::default_options();
+    options.source = Some(crate::record::DiagramSource::of(
+        &loaded.flat,
+        &loaded.sha256,
+    ));
+    let rep = realtime::fly_with_options(
         loaded.plan,
         &loaded.flat.metrics,
         &mut link,
@@ -557,6 +562,8 @@ pub fn run(r: &Ros1Run) -> Result<FlightOutcome, String> {
         r.duration,
         &r.out,
         &stop,
+        &realtime::Clock::Wall,
+        &options,
     );
     link.close();
     let rep = rep?;

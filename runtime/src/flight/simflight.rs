@@ -236,7 +236,28 @@ pub fn run(r: &SimFlightRun) -> Result<FlightOutcome, String> {
     };
     #[cfg(not(feature = "ros1"))]
     let stop = realtime::stop_flag();
-    let rep = realtime::fly_with_clock(
+    let mut options = realtime::default_options();
+    options.source = Some(crate::record::DiagramSource::of(
+        &loaded.flat,
+        &loaded.sha256,
+    ));
+    // Into summary.json (and log.mcap's summary) as the flight loop writes it.
+    options.summary_extra = vec![
+        ("scenario".into(), serde_json::json!(r.scenario.name)),
+        ("seed".into(), serde_json::json!(r.seed)),
+        ("realtime".into(), serde_json::json!(r.realtime)),
+        (
+            "faults".into(),
+            serde_json::json!(r
+                .scenario
+                .faults
+                .iter()
+                .map(Fault::describe)
+                .collect::<Vec<_>>()),
+        ),
+        ("diagram_sha256".into(), serde_json::json!(loaded.sha256)),
+    ];
+    let rep = realtime::fly_with_options(
         loaded.plan,
         &loaded.flat.metrics,
         &mut link,
@@ -245,22 +266,9 @@ pub fn run(r: &SimFlightRun) -> Result<FlightOutcome, String> {
         &r.out,
         &stop,
         &clock,
+        &options,
     )?;
-    let mut summary = rep.summary.clone();
-    summary["scenario"] = serde_json::json!(r.scenario.name);
-    summary["seed"] = serde_json::json!(r.seed);
-    summary["realtime"] = serde_json::json!(r.realtime);
-    summary["faults"] = serde_json::json!(r
-        .scenario
-        .faults
-        .iter()
-        .map(Fault::describe)
-        .collect::<Vec<_>>());
-    summary["diagram_sha256"] = serde_json::json!(loaded.sha256);
-    crate::record::write_fresh(
-        &r.out.join("summary.json"),
-        (serde_json::to_string_pretty(&summary).expect("json") + "\n").as_bytes(),
-    )?;
+    let summary = &rep.summary;
     let mut line = format!(
         "{} [{}, seed {}, simulated flight{}]: {} control ticks",
         loaded.flat.name,

@@ -1,5 +1,5 @@
-//! What a run leaves behind: the CSV log of the probes ([`csv`]), the metrics ([`metrics`]) and
-//! `summary.json` ([`summary`]).
+//! What a run leaves behind: the CSV log of the probes ([`csv`]), the MCAP log ([`mcap`](self::mcap)), the
+//! metrics ([`metrics`]) and `summary.json` ([`summary`]).
 //!
 //! Also the one way output files are written, by runs and by the campaign layer alike ([`create_fresh`],
 //! [`write_fresh`], [`write_fresh_via`], [`create_dir_real`]): an output folder may hold a symlink planted where a
@@ -8,14 +8,33 @@
 
 pub mod csv;
 pub mod lock;
+pub mod mcap;
 pub mod metrics;
 pub mod summary;
 
+pub use self::mcap::{DiagramSource, McapRecorder};
 pub use csv::Recorder;
 pub use metrics::Metrics;
 pub use summary::Summary;
 
 use std::fs::File;
+
+/// Which logs a run or a flight writes (`--record csv|mcap|both`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Formats {
+    /// `log.csv`.
+    pub csv: bool,
+    /// `log.mcap`.
+    pub mcap: bool,
+}
+
+impl Formats {
+    /// `log.csv` only, the default.
+    pub const CSV: Formats = Formats {
+        csv: true,
+        mcap: false,
+    };
+}
 use std::path::{Path, PathBuf};
 
 /// The default output folder of a run, `runs/<name>`, with `name` made one plain path component: a diagram named

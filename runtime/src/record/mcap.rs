@@ -1,0 +1,407 @@
+//! The MCAP log (`log.mcap`, docs/monitoring.md), for Foxglove, Lichtblick, PlotJuggler and the `mcap` tools: the
+//! same rows as `log.csv`, as JSON messages with a JSON schema each.
+//!
+//! * one channel per probe, topic `/probe/<block>/<port>` (a selection `drone.pose[0..3]` becomes
+//!   `/probe/drone/pose_0_3`), messages `{"t": …, "value": [v0, v1, …]}`; the schema names each element as
+//!   `log.csv`'s column does (`prefixItems[i].title`, and the channel's `columns` metadata);
+//! * a flight also has `/flight` (the log's flight columns: wall time, safety state, pose age, the command sent,
+//!   send errors) and `/timing` (per tick: how late it started, its work time, a missed deadline);
+//! * every file the diagram is made of is an attachment (its RON text), with `diagram.sha256` (the summary's
+//!   `diagram_sha256`) beside them, written first, so a cut file has them too;
+//! * at the end, the metadata records `summary` (`summary.json`'s text) and `metrics` (one entry per metric).
+//!
+//! Numbers are written exactly as in `log.csv` ([`super::csv::write_number`]: the shortest text that reads back to
+//! the same `f64`); a non-finite value, which JSON cannot hold, is `null` (its CSV cell says which). Message times
+//! are the row's time in ns from the start: the diagram's `t` for a run, the flight's wall time for a flight.
+//! Chunks are uncompressed; [`McapRecorder::with_flush`] closes one at least every `every` (a flight: 1 s), so a
+//! killed process leaves a file readable up to its last complete chunk.
+
+use super::csv::write_number;
+use ctrlgraph_core::Plan;
+use mcap::records::MessageHeader;
+use serde_json::{json, Map, Value};
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// The files a diagram is made of (top level first, then its parts) and their combined SHA-256, for the
+/// attachments.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct DiagramSource {
+    /// (path as given, RON text), in load order.
+    pub files: Vec<(String, String)>,
+    /// `diagram_sha256`: SHA-256 of the texts, in that order.
+    pub sha256: String,
+}
+
+impl DiagramSource {
+    /// The source of a flattened diagram.
+    pub fn of(flat: &ctrlgraph_core::flatten::Flat, sha256: &str) -> DiagramSource {
+        DiagramSource {
+            files: flat
+                .files
+                .iter()
+                .map(|f| (f.path.display().to_string(), f.text.to_string()))
+                .collect(),
+            sha256: sha256.to_string(),
+        }
+    }
+}
+
+/// The columns of a flight's log between `t` and the probes, as the `/flight` channel carries them.
+pub const FLIGHT_FIELDS: [&str; 5] = ["wall_s", "state", "pose_age_s", "sent_cmd", "send_errors"];
+
+struct Channel {
+    id: u16,
+    seq: u32,
+    offsets: Vec<usize>,
+}
+
+/// Writes one `log.mcap`.
+pub struct McapRecorder {
+    w: mcap::Writer<mcap::write::NoSeek<BufWriter<std::fs::File>>>,
+    path: PathBuf,
+    probes: Vec<Channel>,
+    flight: Option<Channel>,
+    timing: Option<Channel>,
+    buf: Vec<u8>,
+    flush_every: Option<Duration>,
+    last_flush: Instant,
+}
+
+/// The topic of a probe: `/probe/` and its name with `.` as `/` and anything but letters, digits and `_` as `_`.
+pub fn probe_topic(name: &str) -> String {
+    let mut s = String::from("/probe/");
+    for c in name.chars() {
+        match c {
+            '.' => s.push('/'),
+            c if c.is_ascii_alphanumeric() || c == '_' => s.push(c),
+            _ => s.push('_'),
+        }
+    }
+    while s.ends_with('_') {
+        s.pop();
+    }
+    s
+}
+
+fn io_err(path: &Path) -> impl Fn(mcap::McapError) -> String + '_ {
+    move |e| format!("cannot write {}: {e}", path.display())
+}
+
+fn number(buf: &mut Vec<u8>, v: f64) {
+    if v.is_finite() {
+        write_number(buf, v).expect("writing to a Vec");
+    } else {
+        buf.extend_from_slice(b"null");
+    }
+}
+
+fn ns(seconds: f64) -> u64 {
+    (seconds.max(0.0) * 1e9).round() as u64
+}
+
+impl McapRecorder {
+    /// Creates `path`, writes the schemas, channels and the diagram's attachments; `flight` adds the `/flight`
+    /// and `/timing` channels.
+    pub fn create(
+        path: &Path,
+        plan: &Plan,
+        source: &DiagramSource,
+        flight: bool,
+    ) -> Result<McapRecorder, String> {
+        let f = super::create_fresh(path)
+            .map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+        let options = mcap::WriteOptions::new()
+            .compression(None)
+            .profile("")
+            .library(concat!("ctrlgraph ", env!("CARGO_PKG_VERSION")))
+            .disable_seeking(true);
+        let mut w = options
+            .create(mcap::write::NoSeek::new(BufWriter::with_capacity(
+                1 << 16,
+                f,
+            )))
+            .map_err(io_err(path))?;
+        let e = io_err(path);
+        let mut probes = vec![];
+        for p in plan.probes() {
+            let names: Vec<&str> = p.columns.iter().map(|c| c.name.as_str()).collect();
+            let n = names.len();
+            let schema = json!({
+                "title": format!("ctrlgraph probe {}", p.name),
+                "type": "object",
+                "properties": {
+                    "t": {"type": "number", "description": "the diagram's time (s), log.csv's `t`"},
+                    "value": {
+                        "type": "array",
+                        "description": format!("the elements of {}: {}", p.name, names.join(", ")),
+                        "items": {"type": ["number", "null"]},
+                        "prefixItems": names.iter().map(|c| json!({"title": c})).collect::<Vec<_>>(),
+                        "minItems": n,
+                        "maxItems": n,
+                    },
+                },
+                "required": ["t", "value"],
+            });
+            let sid = w
+                .add_schema(
+                    &format!("ctrlgraph.probe.{}", p.name),
+                    "jsonschema",
+                    schema.to_string().as_bytes(),
+                )
+                .map_err(&e)?;
+            let mut meta = BTreeMap::new();
+            meta.insert("probe".to_string(), p.name.clone());
+            meta.insert("columns".to_string(), json!(names).to_string());
+            let id = w
+                .add_channel(sid, &probe_topic(&p.name), "json", &meta)
+                .map_err(&e)?;
+            probes.push(Channel {
+                id,
+                seq: 0,
+                offsets: p.columns.iter().map(|c| c.offset).collect(),
+            });
+        }
+        let (flight_ch, timing_ch) = if flight {
+            let num = |d: &str| json!({"type": ["number", "null"], "description": d});
+            let schema = json!({
+                "title": "ctrlgraph flight state",
+                "type": "object",
+                "properties": {
+                    "t": num("the diagram's time (s), log.csv's `t`"),
+                    "wall_s": num("time since the flight started (s)"),
+                    "state": num("safety state: 0 wait_pose, 1 takeoff, 2 flying, 3 failsafe, 4 landing"),
+                    "state_name": {"type": "string", "description": "the safety state's name"},
+                    "pose_age_s": num("age of the last pose (s); null before the first"),
+                    "sent_cmd": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4,
+                                 "description": "the command sent to the vehicle, ν clamped to ±1 (log.csv's sent.cmd[0..4])"},
+                    "send_errors": num("messages to the vehicle the link failed to send so far"),
+                },
+            });
+            let sid = w
+                .add_schema(
+                    "ctrlgraph.flight",
+                    "jsonschema",
+                    schema.to_string().as_bytes(),
+                )
+                .map_err(&e)?;
+            let fid = w
+                .add_channel(sid, "/flight", "json", &BTreeMap::new())
+                .map_err(&e)?;
+            let schema = json!({
+                "title": "ctrlgraph tick timing",
+                "type": "object",
+                "properties": {
+                    "wall_s": num("time since the flight started (s)"),
+                    "start_late_us": num("how late the tick started after its deadline (µs)"),
+                    "work_us": num("the tick's work, from its start to its log row queued (µs)"),
+                    "missed": {"type": "boolean", "description": "the tick ended after the next deadline"},
+                    "missed_total": num("missed deadlines so far"),
+                },
+            });
+            let sid = w
+                .add_schema(
+                    "ctrlgraph.timing",
+                    "jsonschema",
+                    schema.to_string().as_bytes(),
+                )
+                .map_err(&e)?;
+            let tid = w
+                .add_channel(sid, "/timing", "json", &BTreeMap::new())
+                .map_err(&e)?;
+            let ch = |id| Channel {
+                id,
+                seq: 0,
+                offsets: vec![],
+            };
+            (Some(ch(fid)), Some(ch(tid)))
+        } else {
+            (None, None)
+        };
+        for (name, text) in &source.files {
+            w.attach(&mcap::Attachment {
+                log_time: 0,
+                create_time: 0,
+                name: name.clone(),
+                media_type: "text/x-ron".into(),
+                data: Cow::Borrowed(text.as_bytes()),
+            })
+            .map_err(&e)?;
+        }
+        w.attach(&mcap::Attachment {
+            log_time: 0,
+            create_time: 0,
+            name: "diagram.sha256".into(),
+            media_type: "text/plain".into(),
+            data: Cow::Owned(format!("{}\n", source.sha256).into_bytes()),
+        })
+        .map_err(&e)?;
+        w.flush().map_err(&e)?;
+        Ok(McapRecorder {
+            w,
+            path: path.to_path_buf(),
+            probes,
+            flight: flight_ch,
+            timing: timing_ch,
+            buf: Vec::with_capacity(256),
+            flush_every: None,
+            last_flush: Instant::now(),
+        })
+    }
+
+    /// Closes the chunk being written (and flushes the file) at least every `every`, as rows arrive.
+    pub fn with_flush(mut self, every: Duration) -> McapRecorder {
+        self.flush_every = Some(every);
+        self
+    }
+
+    fn emit(
+        w: &mut mcap::Writer<impl Write + std::io::Seek>,
+        ch: &mut Channel,
+        log_ns: u64,
+        data: &[u8],
+    ) -> Result<(), mcap::McapError> {
+        let header = MessageHeader {
+            channel_id: ch.id,
+            sequence: ch.seq,
+            log_time: log_ns,
+            publish_time: log_ns,
+        };
+        ch.seq = ch.seq.wrapping_add(1);
+        w.write_to_known_channel(&header, data)
+    }
+
+    /// One message per probe: the values at `buf`'s probe offsets (a plan's buffer), at time `t` (the diagram's),
+    /// logged at `log_s` seconds from the start.
+    pub fn probes(&mut self, log_s: f64, t: f64, buf: &[f64]) -> Result<(), String> {
+        let log_ns = ns(log_s);
+        for ch in &mut self.probes {
+            self.buf.clear();
+            self.buf.extend_from_slice(b"{\"t\":");
+            number(&mut self.buf, t);
+            self.buf.extend_from_slice(b",\"value\":[");
+            for (i, &o) in ch.offsets.iter().enumerate() {
+                if i > 0 {
+                    self.buf.push(b',');
+                }
+                number(&mut self.buf, buf[o]);
+            }
+            self.buf.extend_from_slice(b"]}");
+            Self::emit(&mut self.w, ch, log_ns, &self.buf).map_err(io_err(&self.path))?;
+        }
+        self.maybe_flush()
+    }
+
+    /// The `/flight` message of a row: `own` holds log.csv's flight columns (wall_s, state, pose_age_s,
+    /// sent.cmd[0..4], send_errors), `state` the state's name.
+    pub fn flight(&mut self, t: f64, own: &[f64; 8], state: &str) -> Result<(), String> {
+        let Some(ch) = self.flight.as_mut() else {
+            return Ok(());
+        };
+        let b = &mut self.buf;
+        b.clear();
+        b.extend_from_slice(b"{\"t\":");
+        number(b, t);
+        b.extend_from_slice(b",\"wall_s\":");
+        number(b, own[0]);
+        b.extend_from_slice(b",\"state\":");
+        number(b, own[1]);
+        b.extend_from_slice(b",\"state_name\":\"");
+        b.extend_from_slice(state.as_bytes());
+        b.extend_from_slice(b"\",\"pose_age_s\":");
+        number(b, own[2]);
+        b.extend_from_slice(b",\"sent_cmd\":[");
+        for (i, &v) in own[3..7].iter().enumerate() {
+            if i > 0 {
+                b.push(b',');
+            }
+            number(b, v);
+        }
+        b.extend_from_slice(b"],\"send_errors\":");
+        number(b, own[7]);
+        b.push(b'}');
+        Self::emit(&mut self.w, ch, ns(own[0]), b).map_err(io_err(&self.path))?;
+        self.maybe_flush()
+    }
+
+    /// The `/timing` message of a tick.
+    pub fn timing(
+        &mut self,
+        wall_s: f64,
+        start_late_us: f64,
+        work_us: f64,
+        missed: bool,
+        missed_total: u64,
+    ) -> Result<(), String> {
+        let Some(ch) = self.timing.as_mut() else {
+            return Ok(());
+        };
+        let b = &mut self.buf;
+        b.clear();
+        b.extend_from_slice(b"{\"wall_s\":");
+        number(b, wall_s);
+        b.extend_from_slice(b",\"start_late_us\":");
+        number(b, start_late_us);
+        b.extend_from_slice(b",\"work_us\":");
+        number(b, work_us);
+        b.extend_from_slice(if missed {
+            b",\"missed\":true,\"missed_total\":"
+        } else {
+            b",\"missed\":false,\"missed_total\":"
+        });
+        write!(b, "{missed_total}}}").expect("writing to a Vec");
+        Self::emit(&mut self.w, ch, ns(wall_s), b).map_err(io_err(&self.path))
+    }
+
+    fn maybe_flush(&mut self) -> Result<(), String> {
+        if let Some(every) = self.flush_every {
+            if self.last_flush.elapsed() >= every {
+                self.last_flush = Instant::now();
+                self.w.flush().map_err(io_err(&self.path))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Closes the chunk being written and flushes the file, if the last flush is older than `every` (for a writer
+    /// that also gets no rows for a while).
+    pub fn tick_flush(&mut self) -> Result<(), String> {
+        self.maybe_flush()
+    }
+
+    /// Writes the metadata (`summary`: the summary's JSON text; `metrics`: each metric's JSON value), the index
+    /// and the footer.
+    pub fn finish(mut self, summary: &Value, metrics: &Map<String, Value>) -> Result<(), String> {
+        let e = io_err(&self.path);
+        let mut meta = BTreeMap::new();
+        meta.insert(
+            "summary.json".to_string(),
+            serde_json::to_string_pretty(summary).expect("json") + "\n",
+        );
+        self.w
+            .write_metadata(&mcap::records::Metadata {
+                name: "summary".into(),
+                metadata: meta,
+            })
+            .map_err(&e)?;
+        let metadata = metrics
+            .iter()
+            .map(|(k, v)| (k.clone(), v.to_string()))
+            .collect();
+        self.w
+            .write_metadata(&mcap::records::Metadata {
+                name: "metrics".into(),
+                metadata,
+            })
+            .map_err(&e)?;
+        self.w.finish().map_err(&e)?;
+        self.w
+            .into_inner()
+            .into_inner()
+            .flush()
+            .map_err(|err| format!("cannot write {}: {err}", self.path.display()))
+    }
+}

@@ -1,0 +1,248 @@
+#!/usr/bin/env python3
+"""Reads the log.mcap of ctrlgraph run folders with the `mcap` package (PyPI, an independent reader) and checks it
+against the same folder's log.csv and summary.json, number for number:
+
+* every probe channel has one message per log.csv row, in order (sequence 0, 1, ...), its `t` and `value` equal
+  to the row's `t` and the channel's columns (exact float equality; NaN/inf in the CSV is null in the JSON);
+* a flight's `/flight` channel equals the log's flight columns, and `/timing` has one message per tick whose
+  missed count, largest start delay and largest work time equal summary.json's `timing` exactly;
+* the attachments are the diagram's files (equal to the files on disk) and their SHA-256 is summary.json's
+  `diagram_sha256`; the `summary` metadata is summary.json, the `metrics` metadata its metrics.
+
+`--cut` is for a file whose writer was killed (kill -9): it is read sequentially up to the first record that does
+not read, every complete message before that must match the CSV's rows, and there must be some.
+
+Usage: check.py [--cut] DIR...   (run from the repository root; exit 1 naming the first mismatch)
+"""
+
+import hashlib
+import json
+import math
+import os
+import sys
+
+from mcap.reader import make_reader
+from mcap.records import Attachment, Channel, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+
+FLIGHT_COLUMNS = ["wall_s", "state", "pose_age_s", "sent.cmd[0]", "sent.cmd[1]", "sent.cmd[2]", "sent.cmd[3]",
+                  "send_errors"]
+
+
+class Mismatch(Exception):
+    pass
+
+
+def read_csv(path, cut):
+    with open(path, encoding="utf-8") as f:
+        text = f.read()
+    lines = text.split("\n")
+    # A file cut mid-row: its last line has no newline and is dropped.
+    if lines and lines[-1] == "":
+        lines.pop()
+    elif cut:
+        lines.pop()
+    else:
+        raise Mismatch(f"{path}: does not end with a newline")
+    header = lines[0].split(",")
+    rows = [line.split(",") for line in lines[1:]]
+    for i, r in enumerate(rows):
+        if len(r) != len(header):
+            raise Mismatch(f"{path}: row {i + 1} has {len(r)} cells, the header {len(header)}")
+    return header, rows
+
+
+def same(json_value, csv_text, what):
+    """A JSON number (or null) against a CSV cell: the same float, or null for a non-finite cell."""
+    x = float(csv_text)
+    if not math.isfinite(x):
+        if json_value is not None:
+            raise Mismatch(f"{what}: CSV {csv_text}, MCAP {json_value!r} (expected null)")
+        return
+    if json_value is None or isinstance(json_value, bool) or float(json_value) != x:
+        raise Mismatch(f"{what}: CSV {csv_text}, MCAP {json_value!r}")
+
+
+def read_full(path):
+    """Schemas, channels, messages per channel, attachments and metadata, through the index (seeking reader)."""
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        summary = reader.get_summary()
+        if summary is None:
+            raise Mismatch(f"{path}: no summary section (the writer did not finish)")
+        messages = {}
+        channels = {}
+        for _schema, channel, message in reader.iter_messages(log_time_order=False):
+            channels[channel.id] = channel
+            messages.setdefault(channel.id, []).append(message)
+        for cid, ch in summary.channels.items():
+            channels.setdefault(cid, ch)
+        stats = summary.statistics
+        total = sum(len(v) for v in messages.values())
+        if stats is not None and stats.message_count != total:
+            raise Mismatch(f"{path}: statistics say {stats.message_count} messages, {total} read")
+        attachments = list(reader.iter_attachments())
+        metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+        schemas = dict(summary.schemas)
+    return schemas, channels, messages, attachments, metadata
+
+
+def read_cut(path):
+    """The same, read sequentially until the first record that does not read (a killed writer's tail)."""
+    schemas, channels, messages, attachments, metadata = {}, {}, {}, [], {}
+    stopped = None
+    with open(path, "rb") as f:
+        try:
+            for r in StreamReader(f, validate_crcs=True).records:
+                if isinstance(r, Schema):
+                    schemas[r.id] = r
+                elif isinstance(r, Channel):
+                    channels[r.id] = r
+                elif isinstance(r, Message):
+                    messages.setdefault(r.channel_id, []).append(r)
+                elif isinstance(r, Attachment):
+                    attachments.append(r)
+                elif isinstance(r, Metadata):
+                    metadata[r.name] = r.metadata
+        except Exception as e:  # the cut: EndOfFile, a short struct, a chunk shorter than its length
+            stopped = f"{type(e).__name__}: {e}"
+    return schemas, channels, messages, attachments, metadata, stopped
+
+
+def check_dir(d, cut):
+    csv_path = os.path.join(d, "log.csv")
+    mcap_path = os.path.join(d, "log.mcap")
+    header, rows = read_csv(csv_path, cut)
+    col = {name: i for i, name in enumerate(header)}
+    stopped = None
+    if cut:
+        schemas, channels, messages, attachments, metadata, stopped = read_cut(mcap_path)
+        summary = None
+    else:
+        schemas, channels, messages, attachments, metadata = read_full(mcap_path)
+        with open(os.path.join(d, "summary.json"), encoding="utf-8") as f:
+            summary = json.load(f)
+    by_topic = {ch.topic: ch for ch in channels.values()}
+    probe_channels = [ch for ch in channels.values() if ch.topic.startswith("/probe/")]
+    if not probe_channels:
+        raise Mismatch(f"{mcap_path}: no probe channel")
+    # Every column of log.csv after `t` (and a flight's own columns) belongs to exactly one probe channel.
+    probe_cols = [c for c in header[1:] if c not in FLIGHT_COLUMNS]
+    covered = []
+    checked = 0
+    for ch in sorted(probe_channels, key=lambda c: c.topic):
+        names = json.loads(ch.metadata["columns"])
+        covered += names
+        schema = json.loads(schemas[ch.schema_id].data)
+        titles = [p["title"] for p in schema["properties"]["value"]["prefixItems"]]
+        if titles != names:
+            raise Mismatch(f"{ch.topic}: schema names {titles}, channel metadata {names}")
+        msgs = messages.get(ch.id, [])
+        n = len(msgs)
+        if cut:
+            # What was written before the kill: the CSV and the MCAP each lose their own tail.
+            n = min(n, len(rows))
+            if n == 0:
+                raise Mismatch(f"{mcap_path}: {ch.topic}: no complete message before the cut")
+        elif n != len(rows):
+            raise Mismatch(f"{ch.topic}: {n} messages, log.csv {len(rows)} rows")
+        for i in range(n):
+            m = msgs[i]
+            if m.sequence != i:
+                raise Mismatch(f"{ch.topic}: message {i} has sequence {m.sequence}")
+            body = json.loads(m.data)
+            row = rows[i]
+            same(body["t"], row[0], f"{ch.topic} message {i} t")
+            if len(body["value"]) != len(names):
+                raise Mismatch(f"{ch.topic} message {i}: {len(body['value'])} values for {len(names)} columns")
+            for name, v in zip(names, body["value"]):
+                same(v, row[col[name]], f"{ch.topic} message {i} {name} (log.csv row {i + 1})")
+                checked += 1
+    if sorted(covered) != sorted(probe_cols):
+        raise Mismatch(f"{mcap_path}: probe channels cover {covered}, log.csv has {probe_cols}")
+    flight = "wall_s" in col
+    if flight:
+        ch = by_topic.get("/flight")
+        if ch is None:
+            raise Mismatch(f"{mcap_path}: a flight without a /flight channel")
+        msgs = messages.get(ch.id, [])
+        n = min(len(msgs), len(rows)) if cut else len(msgs)
+        if not cut and n != len(rows):
+            raise Mismatch(f"/flight: {n} messages, log.csv {len(rows)} rows")
+        for i in range(n):
+            body = json.loads(msgs[i].data)
+            row = rows[i]
+            what = f"/flight message {i}"
+            same(body["t"], row[0], what + " t")
+            for key in ["wall_s", "state", "pose_age_s", "send_errors"]:
+                same(body[key], row[col[key]], f"{what} {key}")
+                checked += 1
+            for k in range(4):
+                same(body["sent_cmd"][k], row[col[f"sent.cmd[{k}]"]], f"{what} sent_cmd[{k}]")
+                checked += 1
+        ch = by_topic.get("/timing")
+        if ch is None:
+            raise Mismatch(f"{mcap_path}: a flight without a /timing channel")
+        timing = [json.loads(m.data) for m in messages.get(ch.id, [])]
+        if summary is not None:
+            t = summary["timing"]
+            if len(timing) != summary["ticks"]:
+                raise Mismatch(f"/timing: {len(timing)} messages, summary.json ticks {summary['ticks']}")
+            missed = sum(1 for x in timing if x["missed"])
+            if missed != t["missed_deadlines"] or timing[-1]["missed_total"] != missed:
+                raise Mismatch(f"/timing: {missed} missed, summary.json {t['missed_deadlines']}")
+            for key, sk in [("start_late_us", "start_late_us"), ("work_us", "tick_work_us")]:
+                top = max(x[key] for x in timing)
+                if top != t[sk]["max"]:
+                    raise Mismatch(f"/timing: largest {key} {top!r}, summary.json {sk}.max {t[sk]['max']!r}")
+    # The diagram: its files as attachments, and their hash.
+    files = [a for a in attachments if a.name != "diagram.sha256"]
+    sha = [a for a in attachments if a.name == "diagram.sha256"]
+    if not files or len(sha) != 1:
+        raise Mismatch(f"{mcap_path}: attachments {[a.name for a in attachments]}: expected the diagram's files "
+                       "and diagram.sha256")
+    h = hashlib.sha256()
+    for a in files:
+        h.update(a.data)
+        if os.path.exists(a.name):
+            with open(a.name, "rb") as f:
+                if f.read() != a.data:
+                    raise Mismatch(f"attachment {a.name} differs from the file on disk")
+    if sha[0].data.decode().strip() != h.hexdigest():
+        raise Mismatch(f"diagram.sha256 {sha[0].data!r}, the attachments hash to {h.hexdigest()}")
+    if summary is not None:
+        if summary.get("diagram_sha256") != h.hexdigest():
+            raise Mismatch(f"summary.json diagram_sha256 {summary.get('diagram_sha256')}, attachments {h.hexdigest()}")
+        if json.loads(metadata["summary"]["summary.json"]) != summary:
+            raise Mismatch(f"{mcap_path}: the summary metadata differs from summary.json")
+        runs = summary.get("runs", 1)
+        metrics = metadata["metrics"]
+        if runs == 1:
+            want = {k: v for k, v in summary["metrics"].items()}
+            got = {k: json.loads(v) for k, v in metrics.items()}
+            if got != want:
+                raise Mismatch(f"{mcap_path}: metrics metadata {got}, summary.json {want}")
+    n_msgs = sum(len(v) for v in messages.values())
+    tail = f", read up to: {stopped}" if stopped else ""
+    print(f"ok {d}: {len(channels)} channels, {n_msgs} messages, {checked} numbers equal to log.csv, "
+          f"{len(files)} diagram file(s), sha256 {h.hexdigest()[:12]}{tail}")
+
+
+def main(argv):
+    cut = "--cut" in argv
+    dirs = [a for a in argv if a != "--cut"]
+    if not dirs:
+        print(__doc__)
+        return 2
+    for d in dirs:
+        try:
+            check_dir(d, cut)
+        except (Mismatch, KeyError, OSError, ValueError) as e:
+            print(f"FAIL {d}: {type(e).__name__}: {e}")
+            return 1
+    print(f"{len(dirs)} passed, 0 failed")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
