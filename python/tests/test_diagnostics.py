@@ -76,3 +76,8 @@ def test_bad_set_is_a_diagram_error():
     with pytest.raises(ctrlgraph.DiagramError) as e:
         ctrlgraph.load("graphs/standalone/rlqr.ron", set={"ctrl.nope": 1.0})
     assert e.value.diagnostics and "nope" in str(e.value)
+
+
+def test_the_example_diagram_is_valid():
+    # examples/python/lqr_design.py needs python-control and matplotlib, which CI does not install.
+    assert ctrlgraph.validate("examples/python/lqr_gain.ron") == []
