@@ -42,7 +42,7 @@ def test_ctrl_c_raises_keyboard_interrupt_within_100_ms(tmp_path, what):
     )
     try:
         assert p.stdout.readline().strip() == "ready"
-        time.sleep(1.5)  # well inside the long call
+        time.sleep(0.5)  # inside the long call (the sweep takes ~4 s, the others far longer)
         assert p.poll() is None, p.stderr.read()
         sent = time.monotonic()
         p.send_signal(signal.SIGINT)
