@@ -8,6 +8,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_TARGET_DIR="$PWD/target"
 t0=$(date +%s)
+# The extension's lock starts from the main one (cargo keeps its versions and adds pyo3's crates), so a dependency
+# the main workspace added or bumped since python/Cargo.lock was committed is the same version here, built once.
+cp Cargo.lock python/Cargo.lock
 cargo fmt --manifest-path python/Cargo.toml -- --check
 timeout -k 10 900 cargo clippy --manifest-path python/Cargo.toml --all-targets -- -D warnings
 t1=$(date +%s)

@@ -483,6 +483,8 @@ fn run(
     record: bool,
     probes: Vec<String>,
 ) -> PyResult<(String, String, String)> {
+    // `..default()`: fields added to RunOptions later keep their defaults here.
+    #[allow(clippy::needless_update)]
     let opts = RunOptions {
         file: path,
         scenario,
@@ -493,6 +495,7 @@ fn run(
         out: Some(out),
         record,
         probes,
+        ..RunOptions::default()
     };
     let r = interruptible(py, || ctrlgraph::run::run(&opts))?;
     match r {
