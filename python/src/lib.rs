@@ -382,7 +382,7 @@ impl Sim {
 impl Sim {
     /// One tick: sense, outputs, act, updates.
     fn step(&self, py: Python<'_>) -> PyResult<()> {
-        let r = self.lock().step();
+        let r = guarded(|| Ok(self.lock().step()))?;
         match r {
             Ok(()) if !pyblock::has_error() => Ok(()),
             Ok(()) => Err(sim_error(py, String::new())),
@@ -570,7 +570,8 @@ fn sweep(
     threads: usize,
     out: PathBuf,
 ) -> PyResult<(usize, usize)> {
-    let plan = ctrlgraph::campaign::sweep::load(&file).map_err(|d| diagram_error(py, &d))?;
+    let plan =
+        guarded(|| ctrlgraph::campaign::sweep::load(&file).map_err(|d| diagram_error(py, &d)))?;
     let shard = match shard {
         Some((k, n)) => Some(
             ctrlgraph::campaign::sweep::Shard::parse(&format!("{k}/{n}"))
