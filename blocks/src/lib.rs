@@ -1,12 +1,14 @@
 //! `ctrlgraph-blocks`: the block library and its registry.
 //!
 //! Families (one folder each in `src/`): `generic` (sources, math, routing, discrete dynamics), `control`
-//! (LQR, RLQR, PID, feedback linearisation, input maps), `quad` (Bebop 2 model, plant, wind, trajectory).
+//! (LQR, RLQR, PID, feedback linearisation, input maps), `design` (LQR, Kalman and pole-placement designs
+//! computed at planning time, and the `Lqr` state feedback), `quad` (Bebop 2 model, plant, wind, trajectory).
 //! A new block is one file in its family folder plus one `register` line in the family's `mod.rs`; it names its
 //! port indices as constants and builds its spec from them with `ports!` (module `ports`), and checks its
 //! parameters with the shared checks of module `validate`.
 
 pub mod control;
+pub mod design;
 pub mod estimation;
 pub mod generic;
 pub mod neural;
@@ -23,6 +25,7 @@ pub fn registry() -> Registry {
     control::register(&mut r);
     estimation::register(&mut r);
     quad::register(&mut r);
+    design::register(&mut r);
     neural::register(&mut r);
     r
 }

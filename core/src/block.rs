@@ -242,6 +242,64 @@ pub trait Block: DynClone + Send {
 
     /// Restores the initial state (a clone of a fresh plan is equivalent).
     fn reset(&mut self) {}
+
+    /// Number of state elements the block shows to analysis (`linearize`, `analyze`): the values its `update`
+    /// changes and its outputs depend on, as Drake's discrete state. A block with an `update` that shows none has
+    /// its state held at the operating point; `linearize` lists such blocks.
+    fn state_len(&self) -> usize {
+        0
+    }
+
+    /// Names of the state elements (`state_len` of them), e.g. `"x[0]"` or `"dq.x"`; the model names a state
+    /// `block.name`.
+    fn state_names(&self) -> Vec<String> {
+        (0..self.state_len()).map(|i| format!("x[{i}]")).collect()
+    }
+
+    /// Copies the state into `x` (`state_len` elements). Analysis only: may allocate.
+    fn read_state(&self, x: &mut [f64]) {
+        let _ = x;
+    }
+
+    /// Sets the state from `x` (`state_len` elements). Analysis only: may allocate.
+    fn write_state(&mut self, x: &[f64]) {
+        let _ = x;
+    }
+
+    /// The block's exact Jacobians at the current state and inputs `u`, for blocks that know them (linear ones,
+    /// and bilinear ones such as a state feedback with a gain input); `None` makes `linearize` use central finite
+    /// differences of `output` and `update` instead.
+    fn jacobian(&self, tick: &Tick, u: &Inputs) -> Option<Jacobian> {
+        let _ = (tick, u);
+        None
+    }
+}
+
+/// A block's local linear model around its operating point: x⁺ = A x + B u, y = C x + D u, with x its
+/// [`Block::state_len`] state elements, u all its input elements and y all its output elements, each in port order.
+/// Matrices are dense, row-major.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Jacobian {
+    /// n × n.
+    pub a: Vec<f64>,
+    /// n × m.
+    pub b: Vec<f64>,
+    /// p × n.
+    pub c: Vec<f64>,
+    /// p × m.
+    pub d: Vec<f64>,
+}
+
+impl Jacobian {
+    /// All-zero matrices for `n` states, `m` input and `p` output elements.
+    pub fn zeros(n: usize, m: usize, p: usize) -> Self {
+        Jacobian {
+            a: vec![0.0; n * n],
+            b: vec![0.0; n * m],
+            c: vec![0.0; p * n],
+            d: vec![0.0; p * m],
+        }
+    }
 }
 
 dyn_clone::clone_trait_object!(Block);

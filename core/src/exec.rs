@@ -257,19 +257,7 @@ impl Plan {
     /// For set-up code, not for the hot path.
     pub fn probe_slot(&self, name: &str) -> Result<Slot, String> {
         let e = crate::flatten::Endpoint::parse(name)?;
-        let b = match self.ids.iter().position(|i| *i == e.block) {
-            Some(b) => b,
-            // `sub.port`: an exposed port of an inlined subsystem lives in its boundary block `sub/io:port`.
-            None => self
-                .ids
-                .iter()
-                .position(|i| {
-                    i.strip_prefix(&format!("{}/", e.block))
-                        .and_then(|r| r.strip_suffix(&format!(":{}", e.port)))
-                        .is_some_and(|io| !io.contains('/'))
-                })
-                .ok_or_else(|| format!("no block `{}` in the diagram", e.block))?,
-        };
+        let b = self.block_of(&e)?;
         let spec = &self.specs[b];
         let base = if let Some(k) = spec.outputs.iter().position(|p| p.name == e.port) {
             self.out_abs[self.out_range[b].0 + k]
@@ -302,6 +290,23 @@ impl Plan {
                 base.len
             )),
             None => Ok(base),
+        }
+    }
+
+    /// The index of the block an endpoint names (an exposed port of an inlined subsystem, `sub.port`, lives in
+    /// its boundary block `sub/io:port`).
+    pub(crate) fn block_of(&self, e: &crate::flatten::Endpoint) -> Result<usize, String> {
+        match self.ids.iter().position(|i| *i == e.block) {
+            Some(b) => Ok(b),
+            None => self
+                .ids
+                .iter()
+                .position(|i| {
+                    i.strip_prefix(&format!("{}/", e.block))
+                        .and_then(|r| r.strip_suffix(&format!(":{}", e.port)))
+                        .is_some_and(|io| !io.contains('/'))
+                })
+                .ok_or_else(|| format!("no block `{}` in the diagram", e.block)),
         }
     }
 

@@ -11,6 +11,7 @@ pub mod diagram;
 pub mod exec;
 pub mod files;
 pub mod flatten;
+pub mod linearize;
 pub mod params;
 pub mod plan;
 pub mod registry;
@@ -19,7 +20,7 @@ pub mod source;
 pub mod suggest;
 
 pub use block::{
-    Block, BlockSpec, Inputs, Outputs, PortShape, PortSpec, Slot, Tick, MAX_BUFFER, MAX_PORTS,
+    Block, BlockSpec, Inputs, Jacobian, Outputs, PortShape, PortSpec, Slot, Tick, MAX_BUFFER, MAX_PORTS,
     MAX_WIDTH,
 };
 pub use code::Code;

@@ -106,6 +106,12 @@ impl Block for IoBlock {
     fn has_update(&self) -> bool {
         false
     }
+    /// The adapter's values are exogenous: constant in a linear model unless perturbed by name.
+    fn jacobian(&self, _: &Tick, _: &Inputs) -> Option<crate::Jacobian> {
+        let m = self.spec.inputs.iter().map(shape_len).sum();
+        let p = self.spec.outputs.iter().map(shape_len).sum();
+        Some(crate::Jacobian::zeros(0, m, p))
+    }
 }
 
 /// The boundary of an inlined subsystem: each exposed port passes straight through.
@@ -125,6 +131,14 @@ impl Block for Boundary {
     }
     fn has_update(&self) -> bool {
         false
+    }
+    fn jacobian(&self, _: &Tick, _: &Inputs) -> Option<crate::Jacobian> {
+        let m: usize = self.spec.inputs.iter().map(shape_len).sum();
+        let mut j = crate::Jacobian::zeros(0, m, m);
+        for i in 0..m {
+            j.d[i * m + i] = 1.0;
+        }
+        Some(j)
     }
 }
 

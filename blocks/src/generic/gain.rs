@@ -3,7 +3,7 @@
 use super::values::Array;
 use crate::ports::ports;
 use ctrlgraph_core::{
-    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
+    Block, BlockSpec, Inputs, Jacobian, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
 
 ctrlgraph_core::params! {
@@ -127,6 +127,32 @@ impl Block for Gain {
     fn has_update(&self) -> bool {
         false
     }
+    /// D = K (diag(k) or k I for the element-wise forms).
+    fn jacobian(&self, _: &Tick, u: &Inputs) -> Option<Jacobian> {
+        let m = u.get(Self::IN_U).len();
+        Some(match &self.mode {
+            Mode::Scalar(k) => diagonal(m, |_| *k),
+            Mode::Elementwise(k) => diagonal(m, |i| k[i]),
+            Mode::Matrix { rows, cols, k } => {
+                let mut j = Jacobian::zeros(0, *cols, *rows);
+                for i in 0..*rows {
+                    for c in 0..*cols {
+                        j.d[i * cols + c] = k[c * rows + i];
+                    }
+                }
+                j
+            }
+        })
+    }
+}
+
+/// A stateless block's Jacobian with D = diag(d(0), …, d(m − 1)).
+pub(crate) fn diagonal(m: usize, d: impl Fn(usize) -> f64) -> Jacobian {
+    let mut j = Jacobian::zeros(0, m, m);
+    for i in 0..m {
+        j.d[i * m + i] = d(i);
+    }
+    j
 }
 
 /// Registers `Gain`.

@@ -4,7 +4,7 @@ use super::values::{check_input_shape, Array, Dense};
 use crate::ports::ports;
 use crate::validate::{limits, number};
 use ctrlgraph_core::{
-    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
+    Block, BlockSpec, Inputs, Jacobian, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
 
 ctrlgraph_core::params! {
@@ -177,6 +177,40 @@ impl Block for DiscreteIntegrator {
         if let Some(s) = self.shape {
             self.x = self.initial.expand(s.len());
         }
+    }
+    fn state_len(&self) -> usize {
+        self.x.len()
+    }
+    fn read_state(&self, x: &mut [f64]) {
+        x.copy_from_slice(&self.x);
+    }
+    fn write_state(&mut self, x: &[f64]) {
+        self.x.copy_from_slice(x);
+    }
+    /// Away from the limits: x⁺ = x + K T u with y = x (forward) or y = x + K T u (backward). At a limit the
+    /// one-sided slopes differ, so `linearize` falls back to central differences (which report the average).
+    fn jacobian(&self, tick: &Tick, u: &Inputs) -> Option<Jacobian> {
+        let kt = self.gain * tick.dt;
+        let inside = |v: f64| v > self.lower && v < self.upper;
+        let free = self
+            .x
+            .iter()
+            .zip(u.get(Self::IN_U))
+            .all(|(x, u)| inside(*x) && inside(x + kt * u));
+        if !free {
+            return None;
+        }
+        let n = self.x.len();
+        let mut j = Jacobian::zeros(n, n, n);
+        for i in 0..n {
+            j.a[i * n + i] = 1.0;
+            j.b[i * n + i] = kt;
+            j.c[i * n + i] = 1.0;
+            if self.method == Method::Backward {
+                j.d[i * n + i] = kt;
+            }
+        }
+        Some(j)
     }
 }
 

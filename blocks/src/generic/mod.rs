@@ -22,6 +22,7 @@ pub mod constant;
 pub mod gain;
 pub mod gaussian_noise;
 pub mod integrator;
+pub mod math_function;
 mod nary;
 pub mod probe;
 pub mod product;
@@ -38,7 +39,7 @@ pub mod values;
 pub mod zero_order_hold;
 
 #[cfg(test)]
-mod testutil;
+pub(crate) mod testutil;
 
 use ctrlgraph_core::Registry;
 
@@ -59,6 +60,7 @@ pub fn register(r: &mut Registry) {
     zero_order_hold::register(r);
     state_space::register(r);
     integrator::register(r);
+    math_function::register(r);
     probe::register(r);
     gaussian_noise::register(r);
     time_series::register(r);
@@ -73,9 +75,8 @@ mod tests {
     #[test]
     fn every_example_builds_and_resolves() {
         let r = super::testutil::registry();
-        assert_eq!(r.kinds().count(), 18);
-        for k in r.kinds() {
-            assert_eq!(k.family, "generic");
+        assert_eq!(r.kinds().filter(|k| k.family == "generic").count(), 19);
+        for k in r.kinds().filter(|k| k.family == "generic") {
             assert!(
                 !k.doc.is_empty() && (k.params)().iter().all(|p| !p.doc.is_empty()),
                 "{}",

@@ -3,7 +3,7 @@
 use super::values::{check_numbers, matrix};
 use crate::ports::ports;
 use ctrlgraph_core::{
-    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
+    Block, BlockSpec, Inputs, Jacobian, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
 
 ctrlgraph_core::params! {
@@ -240,6 +240,34 @@ impl Block for DiscreteStateSpace {
     }
     fn reset(&mut self) {
         self.x.copy_from_slice(&self.x0);
+    }
+    fn state_len(&self) -> usize {
+        self.x.len()
+    }
+    fn read_state(&self, x: &mut [f64]) {
+        x.copy_from_slice(&self.x);
+    }
+    fn write_state(&mut self, x: &[f64]) {
+        self.x.copy_from_slice(x);
+    }
+    /// Its own A, B, C, D.
+    fn jacobian(&self, _: &Tick, _: &Inputs) -> Option<Jacobian> {
+        let (n, m, p) = (self.a.rows, self.b.cols, self.c.rows);
+        let mut j = Jacobian::zeros(n, m, p);
+        let rows = |mat: &Mat, out: &mut [f64]| {
+            for i in 0..mat.rows {
+                for c in 0..mat.cols {
+                    out[i * mat.cols + c] = mat.data[c * mat.rows + i];
+                }
+            }
+        };
+        rows(&self.a, &mut j.a);
+        rows(&self.b, &mut j.b);
+        rows(&self.c, &mut j.c);
+        if let Some(d) = &self.d {
+            rows(d, &mut j.d);
+        }
+        Some(j)
     }
 }
 

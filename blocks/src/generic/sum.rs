@@ -1,7 +1,9 @@
 //! `Sum`: adds and subtracts inputs of one shape.
 
 use super::nary::SameShape;
-use ctrlgraph_core::{Block, BlockSpec, Inputs, Outputs, ParamError, Registry, Shape, Tick};
+use ctrlgraph_core::{
+    Block, BlockSpec, Inputs, Jacobian, Outputs, ParamError, Registry, Shape, Tick,
+};
 
 ctrlgraph_core::params! {
     /// Parameters of [`Sum`].
@@ -73,6 +75,18 @@ impl Block for Sum {
     /// `update` is the default no-op: the executor skips it.
     fn has_update(&self) -> bool {
         false
+    }
+    /// D = [s_0 I, s_1 I, …].
+    fn jacobian(&self, _: &Tick, u: &Inputs) -> Option<Jacobian> {
+        let w = u.get(0).len();
+        let cols = w * self.signs.len();
+        let mut j = Jacobian::zeros(0, cols, w);
+        for (k, s) in self.signs.iter().enumerate() {
+            for i in 0..w {
+                j.d[i * cols + k * w + i] = *s;
+            }
+        }
+        Some(j)
     }
 }
 

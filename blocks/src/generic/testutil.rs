@@ -14,10 +14,12 @@ use ctrlgraph_core::{
 /// Base period used by every test (the `BuildCtx::for_tests` period and `Tick::dt`).
 pub const DT: f64 = 0.01;
 
-/// A registry with only the generic family, so these tests do not depend on sibling families compiling.
+/// A registry with the generic family and the design family (whose blocks these helpers also test), so these
+/// tests do not depend on the other families compiling.
 pub fn registry() -> Registry {
     let mut r = Registry::new();
     super::register(&mut r);
+    crate::design::register(&mut r);
     r
 }
 

@@ -3,7 +3,7 @@
 use super::values::{check_input_shape, Array, Dense};
 use crate::ports::ports;
 use ctrlgraph_core::{
-    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
+    Block, BlockSpec, Inputs, Jacobian, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
 
 ctrlgraph_core::params! {
@@ -87,6 +87,25 @@ impl Block for UnitDelay {
         if let Some(s) = self.shape {
             self.x = self.initial.expand(s.len());
         }
+    }
+    fn state_len(&self) -> usize {
+        self.x.len()
+    }
+    fn read_state(&self, x: &mut [f64]) {
+        x.copy_from_slice(&self.x);
+    }
+    fn write_state(&mut self, x: &[f64]) {
+        self.x.copy_from_slice(x);
+    }
+    /// x⁺ = u, y = x.
+    fn jacobian(&self, _: &Tick, _: &Inputs) -> Option<Jacobian> {
+        let n = self.x.len();
+        let mut j = Jacobian::zeros(n, n, n);
+        for i in 0..n {
+            j.b[i * n + i] = 1.0;
+            j.c[i * n + i] = 1.0;
+        }
+        Some(j)
     }
 }
 

@@ -155,6 +155,23 @@ impl Block for BebopPlant {
     fn reset(&mut self) {
         self.world.reset();
     }
+
+    /// [q; q̇] (8); a command lag or latency queue is held at its operating value by `linearize`.
+    fn state_len(&self) -> usize {
+        8
+    }
+    fn state_names(&self) -> Vec<String> {
+        ["x", "y", "z", "psi", "dx", "dy", "dz", "dpsi"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
+    }
+    fn read_state(&self, x: &mut [f64]) {
+        x.copy_from_slice(&self.world.plant_state());
+    }
+    fn write_state(&mut self, x: &[f64]) {
+        self.world.set_plant_state(x);
+    }
 }
 
 /// Registers `BebopPlant`.

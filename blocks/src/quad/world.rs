@@ -318,6 +318,22 @@ impl BebopWorld {
     }
 
     /// Draws this instant's measurement noise (only when configured, so a noiseless run draws nothing).
+    /// The plant's state [q; q̇] (the command lag, latency queue and wind are not part of it).
+    pub fn plant_state(&self) -> [f64; 8] {
+        let mut x = [0.0; 8];
+        x[..4].copy_from_slice(self.q.as_slice());
+        x[4..].copy_from_slice(self.dq.as_slice());
+        x
+    }
+
+    /// Sets [q; q̇] (analysis: `linearize` moves the state); the measurements follow without noise.
+    pub fn set_plant_state(&mut self, x: &[f64]) {
+        self.q = model::v4(&x[..4]);
+        self.dq = model::v4(&x[4..8]);
+        self.q_meas.copy_from_slice(&x[..4]);
+        self.dq_meas.copy_from_slice(&x[4..8]);
+    }
+
     fn measure(&mut self) {
         for j in 0..4 {
             let mut nq = 0.0;

@@ -1,11 +1,13 @@
 //! The `ctrlgraph` command line: one file per command, each an args struct with an `execute`, and one mapping
 //! from what went wrong ([`Failure`]) to the message on stderr and the exit code.
 
+mod analyze;
 mod bench;
 mod blocks;
 mod compare;
 mod dataset;
 mod dot;
+mod linearize;
 mod merge;
 mod reproduce;
 pub mod run;
@@ -60,6 +62,12 @@ enum Cmd {
         #[command(subcommand)]
         which: dataset::Args,
     },
+    /// The discrete linear model (A, B, C, D) of the diagram around an operating point, states named by block:
+    /// exact for linear blocks, central differences for the others (docs/analysis.md).
+    Linearize(Box<linearize::Args>),
+    /// Closed-loop eigenvalues and spectral radius, gain and phase margins of a loop broken at a port, Bode plots
+    /// (docs/analysis.md).
+    Analyze(Box<analyze::Args>),
 }
 
 /// Why a command failed, and so what it prints and which exit code it returns.
@@ -142,6 +150,8 @@ pub fn main() -> ExitCode {
         Cmd::Bench(a) => a.execute(),
         Cmd::Merge(a) => a.execute(),
         Cmd::Dataset { which } => which.execute(),
+        Cmd::Linearize(a) => a.execute(),
+        Cmd::Analyze(a) => a.execute(),
     };
     outcome.unwrap_or_else(Failure::report)
 }

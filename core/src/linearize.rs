@@ -1,0 +1,550 @@
+//! Linearisation of a plan around its operating point: the discrete model x⁺ = A x + B w, z = C x + D w of one base
+//! tick, where x is the state every block shows ([`Block::state_len`]), w perturbations injected at named ports and
+//! z named signals.
+//!
+//! Each block contributes its local Jacobians at the operating point: exact ones when it reports them
+//! ([`Block::jacobian`]: the linear blocks), otherwise central finite differences of a clone's `output` and
+//! `update`, one element at a time, with step h = [`FD_STEP`]·max(1, |v|). The local models are then connected
+//! through the wires in the output phase's topological order, so no matrix is inverted: a feedthrough path is a
+//! chain of products, and an algebraic loop cannot exist (the planner rejected it).
+//!
+//! Ports named as inputs take an additive perturbation: at an input port only that block sees it, at an output
+//! port every reader does. With `open`, an input port is cut from its driver instead (the loop opened there), which
+//! is what a loop transfer function needs.
+//!
+//! [`Block::state_len`]: crate::Block::state_len
+//! [`Block::jacobian`]: crate::Block::jacobian
+
+use crate::block::{Inputs, Jacobian, Outputs, Slot, Tick};
+use crate::plan::Plan;
+
+/// Relative step of the central differences: ∛ε of f64, which balances the O(h²) truncation error against the
+/// O(ε/h) rounding error (the derivative of a smooth block comes out to about ε^⅔ ≈ 4e-11 relative).
+pub const FD_STEP: f64 = 6.055454452393339e-6;
+
+/// A dense row-major matrix.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Matrix {
+    /// Number of rows.
+    pub rows: usize,
+    /// Number of columns.
+    pub cols: usize,
+    /// `rows × cols` entries, row after row.
+    pub data: Vec<f64>,
+}
+
+impl Matrix {
+    /// A zero matrix.
+    pub fn zeros(rows: usize, cols: usize) -> Matrix {
+        Matrix {
+            rows,
+            cols,
+            data: vec![0.0; rows * cols],
+        }
+    }
+
+    /// Entry (i, j).
+    pub fn get(&self, i: usize, j: usize) -> f64 {
+        self.data[i * self.cols + j]
+    }
+
+    /// Row `i`.
+    pub fn row(&self, i: usize) -> &[f64] {
+        &self.data[i * self.cols..(i + 1) * self.cols]
+    }
+
+    /// The rows as nested vectors (RON/JSON output, diagram parameters).
+    pub fn to_rows(&self) -> Vec<Vec<f64>> {
+        (0..self.rows).map(|i| self.row(i).to_vec()).collect()
+    }
+}
+
+/// What to linearise.
+#[derive(Clone, Debug, Default)]
+pub struct Request {
+    /// Ports that take a perturbation (`block.port`, `block.port[i]`, `block.port[a..b]`).
+    pub inputs: Vec<String>,
+    /// Signals to measure (an output port, or an input port meaning the signal it reads).
+    pub outputs: Vec<String>,
+    /// Cut the wire into every input port of `inputs` (open loop) instead of adding to it.
+    pub open: bool,
+}
+
+/// The linear model of one base tick around the operating point.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinearModel {
+    /// Sample time: the plan's base period.
+    pub dt: f64,
+    /// Time of the operating point.
+    pub t: f64,
+    /// n × n.
+    pub a: Matrix,
+    /// n × m.
+    pub b: Matrix,
+    /// p × n.
+    pub c: Matrix,
+    /// p × m.
+    pub d: Matrix,
+    /// `block.state` for each of the n states.
+    pub states: Vec<String>,
+    /// `block.port[i]` for each of the m inputs.
+    pub inputs: Vec<String>,
+    /// `block.port[i]` for each of the p outputs.
+    pub outputs: Vec<String>,
+    /// The state at the operating point.
+    pub x0: Vec<f64>,
+    /// The signals at the inputs' ports at the operating point.
+    pub u0: Vec<f64>,
+    /// The outputs at the operating point.
+    pub y0: Vec<f64>,
+    /// x⁺ − x at the operating point: zero at an equilibrium.
+    pub residual: Vec<f64>,
+    /// Blocks whose exact Jacobians were used.
+    pub exact: Vec<String>,
+    /// Blocks differentiated by central finite differences.
+    pub numeric: Vec<String>,
+    /// Blocks with an internal state they do not show (held at its operating value in the model).
+    pub held: Vec<String>,
+}
+
+/// Where one element of the perturbation vector w enters.
+#[derive(Clone, Copy, Debug)]
+enum Entry {
+    /// Added to (or, open, replacing) element `e` of input port `port` of block `block`.
+    Input { block: usize, port: usize, e: usize },
+    /// Added to buffer element `offset` (an output port), seen by every reader.
+    Output { offset: usize },
+}
+
+/// A named port resolved to a block and a direction: input (block, port) or an output.
+enum PortRef {
+    Input(usize, usize),
+    Output,
+}
+
+/// Linearises `plan` at its current tick. The `Io` blocks' outputs are taken as they are in the buffer (an adapter
+/// has sensed them, or they are zero) and are constant in the model unless named in `inputs`.
+pub fn linearize(plan: &Plan, req: &Request) -> Result<LinearModel, String> {
+    check_single_rate(plan)?;
+    let (entries, input_names) = resolve_inputs(plan, &req.inputs)?;
+    let (out_offsets, output_names) = resolve_outputs(plan, &req.outputs)?;
+
+    // The operating point: the signals of this tick's output phase, computed on a copy so the plan is untouched.
+    let mut op = plan.clone();
+    op.output_phase();
+    let tick = plan.tick;
+    let t = tick as f64 * plan.base_period;
+
+    let nb = plan.blocks.len();
+    let mut xo = vec![0; nb + 1];
+    for b in 0..nb {
+        xo[b + 1] = xo[b] + plan.blocks[b].state_len();
+    }
+    let n = xo[nb];
+    let k = entries.len();
+    let cols = n + k;
+
+    let mut exact = Vec::new();
+    let mut numeric = Vec::new();
+    let mut held = Vec::new();
+    let mut jac = Vec::with_capacity(nb);
+    for b in 0..nb {
+        let ti = Tick {
+            index: tick,
+            t,
+            dt: plan.base_period,
+        };
+        let (i0, i1) = plan.in_range[b];
+        let u = Inputs::new(&op.buf, &plan.in_slots[i0..i1], &plan.zeros);
+        let j = match plan.blocks[b].jacobian(&ti, &u) {
+            Some(j) => {
+                exact.push(plan.ids[b].clone());
+                j
+            }
+            None => {
+                let j = finite_differences(plan, &op.buf, b, &ti);
+                let m: usize = plan.in_slots[i0..i1].iter().map(|s| s.len).sum();
+                if m + plan.blocks[b].state_len() > 0 {
+                    numeric.push(plan.ids[b].clone());
+                }
+                j
+            }
+        };
+        check_jacobian(plan, b, &j)?;
+        if plan.blocks[b].has_update() && plan.blocks[b].state_len() == 0 {
+            held.push(plan.ids[b].clone());
+        }
+        jac.push(j);
+    }
+
+    // Each signal of the buffer as a row over [x; w], filled in the output phase's order.
+    let mut y = vec![0.0; plan.buf.len() * cols];
+    for &b in &plan.order {
+        let u = block_inputs(plan, b, &y, cols, &entries, req.open, n);
+        let (o0, o1) = plan.out_region[b];
+        let p = o1 - o0;
+        let m = u.len() / cols;
+        let nbk = xo[b + 1] - xo[b];
+        let j = &jac[b];
+        for r in 0..p {
+            let row = &mut y[(o0 + r) * cols..(o0 + r + 1) * cols];
+            for s in 0..nbk {
+                row[xo[b] + s] += j.c[r * nbk + s];
+            }
+            for (q, urow) in u.chunks(cols).enumerate().take(m) {
+                let d = j.d[r * m + q];
+                if d != 0.0 {
+                    row.iter_mut().zip(urow).for_each(|(o, v)| *o += d * v);
+                }
+            }
+        }
+        for (w, e) in entries.iter().enumerate() {
+            if let Entry::Output { offset } = *e {
+                if (o0..o1).contains(&offset) {
+                    y[offset * cols + n + w] += 1.0;
+                }
+            }
+        }
+    }
+
+    // x⁺ from the complete signal rows (inputs without feedthrough may come from later blocks).
+    let mut xp = vec![0.0; n * cols];
+    for b in 0..nb {
+        let nbk = xo[b + 1] - xo[b];
+        if nbk == 0 {
+            continue;
+        }
+        let u = block_inputs(plan, b, &y, cols, &entries, req.open, n);
+        let m = u.len() / cols;
+        let j = &jac[b];
+        for r in 0..nbk {
+            let row = &mut xp[(xo[b] + r) * cols..(xo[b] + r + 1) * cols];
+            for s in 0..nbk {
+                row[xo[b] + s] += j.a[r * nbk + s];
+            }
+            for (q, urow) in u.chunks(cols).enumerate().take(m) {
+                let bb = j.b[r * m + q];
+                if bb != 0.0 {
+                    row.iter_mut().zip(urow).for_each(|(o, v)| *o += bb * v);
+                }
+            }
+        }
+    }
+
+    let split = |rows: &[f64], nrows: usize| {
+        let mut l = Matrix::zeros(nrows, n);
+        let mut r = Matrix::zeros(nrows, k);
+        for i in 0..nrows {
+            l.data[i * n..(i + 1) * n].copy_from_slice(&rows[i * cols..i * cols + n]);
+            r.data[i * k..(i + 1) * k].copy_from_slice(&rows[i * cols + n..(i + 1) * cols]);
+        }
+        (l, r)
+    };
+    let (a, bm) = split(&xp, n);
+    let zrows: Vec<f64> = out_offsets
+        .iter()
+        .flat_map(|&o| y[o * cols..(o + 1) * cols].iter().copied())
+        .collect();
+    let (c, d) = split(&zrows, out_offsets.len());
+
+    let (states, x0, residual) = states_at(plan, &op, &xo)?;
+    let u0 = entries
+        .iter()
+        .map(|e| match *e {
+            Entry::Input { block, port, e } => {
+                let s = plan.in_slots[plan.in_range[block].0 + port];
+                op.buf[s.offset + e]
+            }
+            Entry::Output { offset } => op.buf[offset],
+        })
+        .collect();
+    let y0 = out_offsets.iter().map(|&o| op.buf[o]).collect();
+    Ok(LinearModel {
+        dt: plan.base_period,
+        t,
+        a,
+        b: bm,
+        c,
+        d,
+        states,
+        inputs: input_names,
+        outputs: output_names,
+        x0,
+        u0,
+        y0,
+        residual,
+        exact,
+        numeric,
+        held,
+    })
+}
+
+/// The model is of one base tick: a block running every N > 1 ticks would make it periodic, not time-invariant.
+fn check_single_rate(plan: &Plan) -> Result<(), String> {
+    match plan.every.iter().position(|&e| e != 1) {
+        Some(b) => Err(format!(
+            "block `{}` runs every {} ticks: linearize handles single-rate diagrams; remove `every` (or give the \
+             block the base period) to linearise this diagram",
+            plan.ids[b], plan.every[b]
+        )),
+        None => Ok(()),
+    }
+}
+
+/// State names, values and x⁺ − x.
+type StatesAt = (Vec<String>, Vec<f64>, Vec<f64>);
+
+/// Every state element's name and value, and x⁺ − x at the operating point (the blocks' own update on copies).
+fn states_at(plan: &Plan, op: &Plan, xo: &[usize]) -> Result<StatesAt, String> {
+    let n = *xo.last().unwrap_or(&0);
+    let (mut names, mut x0, mut residual) = (Vec::with_capacity(n), vec![0.0; n], vec![0.0; n]);
+    let ti = Tick {
+        index: plan.tick,
+        t: plan.tick as f64 * plan.base_period,
+        dt: plan.base_period,
+    };
+    for (b, blk) in plan.blocks.iter().enumerate() {
+        let nbk = xo[b + 1] - xo[b];
+        if nbk == 0 {
+            continue;
+        }
+        let local = blk.state_names();
+        if local.len() != nbk {
+            return Err(format!(
+                "block `{}` names {} state elements but shows {}: a bug in its kind",
+                plan.ids[b],
+                local.len(),
+                nbk
+            ));
+        }
+        names.extend(local.iter().map(|s| format!("{}.{s}", plan.ids[b])));
+        blk.read_state(&mut x0[xo[b]..xo[b + 1]]);
+        let mut c = dyn_clone::clone_box(&**blk);
+        let (i0, i1) = plan.in_range[b];
+        c.update(
+            &ti,
+            &Inputs::new(&op.buf, &plan.in_slots[i0..i1], &plan.zeros),
+        );
+        c.read_state(&mut residual[xo[b]..xo[b + 1]]);
+        for i in xo[b]..xo[b + 1] {
+            residual[i] -= x0[i];
+        }
+    }
+    Ok((names, x0, residual))
+}
+
+/// Rows over [x; w] of block `b`'s input elements, in port order, read from the signal rows `y`.
+fn block_inputs(
+    plan: &Plan,
+    b: usize,
+    y: &[f64],
+    cols: usize,
+    entries: &[Entry],
+    open: bool,
+    n: usize,
+) -> Vec<f64> {
+    let (i0, i1) = plan.in_range[b];
+    let mut u = Vec::new();
+    for (port, s) in plan.in_slots[i0..i1].iter().enumerate() {
+        for e in 0..s.len {
+            let start = u.len();
+            u.extend_from_slice(&y[(s.offset + e) * cols..(s.offset + e + 1) * cols]);
+            for (w, en) in entries.iter().enumerate() {
+                if let Entry::Input {
+                    block,
+                    port: p,
+                    e: el,
+                } = *en
+                {
+                    if block == b && p == port && el == e {
+                        if open {
+                            u[start..start + cols].fill(0.0);
+                        }
+                        u[start + n + w] += 1.0;
+                    }
+                }
+            }
+        }
+    }
+    u
+}
+
+/// Central differences of block `b`'s `output` and `update` with respect to its state and each input element.
+fn finite_differences(plan: &Plan, buf: &[f64], b: usize, ti: &Tick) -> Jacobian {
+    let blk = &plan.blocks[b];
+    let nbk = blk.state_len();
+    let (i0, i1) = plan.in_range[b];
+    let slots = &plan.in_slots[i0..i1];
+    // The block's inputs copied into a buffer of its own, so one element moves without moving another port that
+    // reads the same signal.
+    let mut local = Vec::with_capacity(slots.len());
+    let mut u0 = Vec::new();
+    for s in slots {
+        local.push(Slot {
+            offset: u0.len(),
+            len: s.len,
+        });
+        u0.extend_from_slice(&buf[s.offset..s.offset + s.len]);
+    }
+    let m = u0.len();
+    let (o0, o1) = plan.out_region[b];
+    let p = o1 - o0;
+    let (r0, r1) = plan.out_range[b];
+    let out_rel = &plan.out_rel[r0..r1];
+    let mut x0 = vec![0.0; nbk];
+    blk.read_state(&mut x0);
+
+    let eval = |x: &[f64], u: &[f64]| -> (Vec<f64>, Vec<f64>) {
+        let mut c = dyn_clone::clone_box(&**blk);
+        if nbk > 0 {
+            c.write_state(x);
+        }
+        let mut y = buf[o0..o1].to_vec();
+        let inputs = Inputs::new(u, &local, &plan.zeros);
+        c.output(ti, &inputs, &mut Outputs::new(&mut y, out_rel));
+        c.update(ti, &inputs);
+        let mut xp = vec![0.0; nbk];
+        c.read_state(&mut xp);
+        (xp, y)
+    };
+
+    let mut j = Jacobian::zeros(nbk, m, p);
+    for col in 0..nbk + m {
+        let (mut xa, mut xb, mut ua, mut ub) = (x0.clone(), x0.clone(), u0.clone(), u0.clone());
+        let v = if col < nbk { x0[col] } else { u0[col - nbk] };
+        let h = FD_STEP * v.abs().max(1.0);
+        if col < nbk {
+            xa[col] += h;
+            xb[col] -= h;
+        } else {
+            ua[col - nbk] += h;
+            ub[col - nbk] -= h;
+        }
+        // The step actually taken, after rounding of v ± h.
+        let width = if col < nbk {
+            xa[col] - xb[col]
+        } else {
+            ua[col - nbk] - ub[col - nbk]
+        };
+        let (xpa, ya) = eval(&xa, &ua);
+        let (xpb, yb) = eval(&xb, &ub);
+        for r in 0..nbk {
+            let v = (xpa[r] - xpb[r]) / width;
+            if col < nbk {
+                j.a[r * nbk + col] = v;
+            } else {
+                j.b[r * m + col - nbk] = v;
+            }
+        }
+        for r in 0..p {
+            let v = (ya[r] - yb[r]) / width;
+            if col < nbk {
+                j.c[r * nbk + col] = v;
+            } else {
+                j.d[r * m + col - nbk] = v;
+            }
+        }
+    }
+    j
+}
+
+/// A Jacobian of the wrong size is a bug in a block kind; a non-finite one means the model is not differentiable
+/// at this point (or a parameter is NaN): both are reported with the block named.
+fn check_jacobian(plan: &Plan, b: usize, j: &Jacobian) -> Result<(), String> {
+    let n = plan.blocks[b].state_len();
+    let (i0, i1) = plan.in_range[b];
+    let m: usize = plan.in_slots[i0..i1].iter().map(|s| s.len).sum();
+    let (o0, o1) = plan.out_region[b];
+    let p = o1 - o0;
+    let id = &plan.ids[b];
+    for (name, mat, len) in [
+        ("A", &j.a, n * n),
+        ("B", &j.b, n * m),
+        ("C", &j.c, p * n),
+        ("D", &j.d, p * m),
+    ] {
+        if mat.len() != len {
+            return Err(format!(
+                "block `{id}` reported a local {name} of {} entries where {len} were expected: a bug in its kind",
+                mat.len()
+            ));
+        }
+        if let Some(i) = mat.iter().position(|v| !v.is_finite()) {
+            return Err(format!(
+                "block `{id}`: its local {name} has {} at entry {i}: the model is not differentiable at this \
+                 operating point (a NaN in its signals or parameters, or a kink exactly here); move the \
+                 operating point with --at",
+                mat[i]
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// A port, its element selection and its `block.port` label.
+type Resolved = (PortRef, Option<(usize, usize)>, String);
+
+/// Resolves `block.port` (with an optional selection) to a block and a port.
+fn resolve(plan: &Plan, name: &str) -> Result<Resolved, String> {
+    let e = crate::flatten::Endpoint::parse(name)?;
+    let b = plan.block_of(&e)?;
+    let spec = &plan.specs[b];
+    let pref = if spec.outputs.iter().any(|p| p.name == e.port) {
+        PortRef::Output
+    } else if let Some(k) = spec.inputs.iter().position(|p| p.name == e.port) {
+        PortRef::Input(b, k)
+    } else {
+        // The same message as a probe of a missing port.
+        return Err(plan.probe_slot(name).err().unwrap_or_default());
+    };
+    Ok((pref, e.sel, format!("{}.{}", e.block, e.port)))
+}
+
+fn resolve_inputs(plan: &Plan, names: &[String]) -> Result<(Vec<Entry>, Vec<String>), String> {
+    let mut entries = Vec::new();
+    let mut labels = Vec::new();
+    for name in names {
+        let (pref, sel, base) = resolve(plan, name).map_err(|e| format!("--input {name}: {e}"))?;
+        let slot = plan
+            .probe_slot(name)
+            .map_err(|e| format!("--input {name}: {e}"))?;
+        let first = sel.map_or(0, |s| s.0);
+        for i in 0..slot.len {
+            labels.push(format!("{base}[{}]", first + i));
+            entries.push(match pref {
+                PortRef::Input(b, port) => Entry::Input {
+                    block: b,
+                    port,
+                    e: first + i,
+                },
+                PortRef::Output => Entry::Output {
+                    offset: slot.offset + i,
+                },
+            });
+        }
+    }
+    let mut seen = std::collections::HashSet::new();
+    if let Some(dup) = labels.iter().find(|l| !seen.insert(l.as_str())) {
+        return Err(format!(
+            "--input names `{dup}` twice: give each port (or element) once"
+        ));
+    }
+    Ok((entries, labels))
+}
+
+fn resolve_outputs(plan: &Plan, names: &[String]) -> Result<(Vec<usize>, Vec<String>), String> {
+    let mut offsets = Vec::new();
+    let mut labels = Vec::new();
+    for name in names {
+        let (_, sel, base) = resolve(plan, name).map_err(|e| format!("--output {name}: {e}"))?;
+        let slot = plan
+            .probe_slot(name)
+            .map_err(|e| format!("--output {name}: {e}"))?;
+        let first = sel.map_or(0, |s| s.0);
+        for i in 0..slot.len {
+            labels.push(format!("{base}[{}]", first + i));
+            offsets.push(slot.offset + i);
+        }
+    }
+    Ok((offsets, labels))
+}
