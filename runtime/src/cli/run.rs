@@ -104,6 +104,11 @@ pub struct Args {
     /// docs/monitoring.md) or `both`.
     #[arg(long, value_enum, default_value_t = Record::Csv, value_name = "csv|mcap|both")]
     record: Record,
+    /// With `--io simflight --realtime` or `--io ros1`: serve a live view of the flight on the Foxglove WebSocket
+    /// protocol (every probe, the safety state, tick timing, a 3-D scene), at ADDR (default 127.0.0.1:8765);
+    /// open it in Foxglove or Lichtblick (docs/monitoring.md). A slow viewer loses messages, never a tick.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = ctrlgraph::record::live::DEFAULT_ADDR)]
+    live: Option<String>,
     /// The world: `sim` (the simulated Bebop of the scenario, default), `simflight` (the same Bebop flown
     /// through the real-flight loop: takeoff, failsafe, landing, the scenario's faults; chosen by itself when
     /// the scenario has faults), `replay:DIR` (open loop, fed from the pose stream of a recorded run's
@@ -177,12 +182,21 @@ impl Args {
                 "drop `--record`, or record the run itself with `--record mcap`",
             ));
         }
+        if self.live.is_some()
+            && !(self.io == Io::Ros1 || (self.io == Io::SimFlight && self.realtime))
+        {
+            return Err(Failure::usage(
+                "`--live` shows a flight as it flies: a real-time simulated flight or a real one",
+                "add `--io simflight --realtime`, or `--io ros1`",
+            ));
+        }
         let rt_asked = self.rt_priority.is_some() || self.mlockall;
         ctrlgraph::flight::realtime::set_default_options(
             ctrlgraph::flight::realtime::FlightOptions {
                 rt_priority: self.rt_priority,
                 mlockall: self.mlockall,
                 formats: self.record.formats(),
+                live: self.live.clone(),
                 ..Default::default()
             },
         );

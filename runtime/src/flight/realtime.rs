@@ -25,6 +25,7 @@
 //! the very same state machine deterministically and as fast as the CPU allows.
 
 use crate::episode::{self, Stop, Timing};
+use crate::record::live::Live;
 use crate::record::{DiagramSource, Formats, McapRecorder, Metrics, Recorder};
 use crate::scenario::Safety;
 use crate::stats::LogHistogram;
@@ -416,6 +417,8 @@ pub struct FlightOptions {
     pub source: Option<DiagramSource>,
     /// Keys the caller adds to `summary.json` (and to `log.mcap`'s `summary` metadata): scenario, seed, ….
     pub summary_extra: Vec<(String, Value)>,
+    /// Serve the live view on this address (`--live`, [`crate::record::live`]).
+    pub live: Option<String>,
 }
 
 /// What a tick does with its log row when the ring is full (the writer thread has fallen behind).
@@ -437,6 +440,7 @@ impl FlightOptions {
         formats: Formats::CSV,
         source: None,
         summary_extra: Vec::new(),
+        live: None,
     };
 }
 
@@ -581,6 +585,54 @@ fn set_fifo(prio: i32) -> Result<(i32, i32), String> {
     }
 }
 
+/// The reference of the live view's 3-D scene: the `qd` output of the diagram's trajectory block, if it has one.
+fn reference_slot(plan: &Plan) -> Option<Slot> {
+    plan.block_ids()
+        .iter()
+        .zip(plan.block_kinds())
+        .filter(|(_, k)| k.contains("Trajectory") || k.as_str() == "Lissajous")
+        .find_map(|(id, _)| plan.probe_slot(&format!("{id}.qd")).ok())
+        .filter(|s| s.len >= 3)
+}
+
+/// The live view's messages of one log row (on the writer thread): every probe, `/flight`, and the 3-D scene from
+/// `scene` (the pose's 4 offsets, then the reference's 3 if any), all at the row's wall time.
+fn publish_row(
+    live: &Live,
+    channels: &[crate::record::mcap::ChannelSpec],
+    head: &[f64],
+    buf: &[f64],
+    scene: &[usize],
+    json: &mut Vec<u8>,
+) {
+    use crate::record::{live as lv, mcap as mc};
+    if !live.has_clients() {
+        return;
+    }
+    let log_ns = mc::ns(head[1]);
+    let n_probes = channels.len() - 2;
+    for (i, c) in channels[..n_probes].iter().enumerate() {
+        mc::encode_probe(json, head[0], &c.offsets, buf);
+        live.publish(i as u32, log_ns, json);
+    }
+    let own: &[f64; FLIGHT_COLUMNS.len()] = head[1..].try_into().expect("the flight columns");
+    mc::encode_flight(json, head[0], own, State::name_of(own[1]));
+    live.publish(n_probes as u32, log_ns, json);
+    let q: Vec<f64> = scene[..4].iter().map(|&o| buf[o]).collect();
+    let r: Option<Vec<f64>> =
+        (scene.len() >= 7).then(|| scene[4..7].iter().map(|&o| buf[o]).collect());
+    let base = live.scene_base();
+    lv::encode_pose(json, log_ns, &q);
+    live.publish(base + lv::POSE, log_ns, json);
+    if let Some(r) = &r {
+        let rq = [r[0], r[1], r[2], 0.0];
+        lv::encode_pose(json, log_ns, &rq);
+        live.publish(base + lv::REFERENCE, log_ns, json);
+    }
+    lv::encode_scene(json, log_ns, &q, r.as_deref());
+    live.publish(base + lv::SCENE, log_ns, json);
+}
+
 /// The control thread's end of the logs: pushes a tick's row (and, for `log.mcap`, its timing) into a ring, or
 /// drops and counts it when full.
 struct LogQueue {
@@ -611,6 +663,7 @@ impl LogQueue {
         full: LogFull,
         formats: Formats,
         source: Option<&DiagramSource>,
+        live: Option<(Arc<Live>, Vec<usize>)>,
     ) -> Result<LogQueue, String> {
         let mut csv = if formats.csv {
             Some(Recorder::with_columns(
@@ -631,14 +684,20 @@ impl LogQueue {
         } else {
             None
         };
-        let offsets: Vec<usize> = plan
+        let mut offsets: Vec<usize> = plan
             .probes()
             .iter()
             .flat_map(|p| p.columns.iter().map(|c| c.offset))
             .collect();
+        // The live view's pose (4) and reference (4, if any) ride along after the probes.
+        let scene_at = offsets.len();
+        if let Some((_, extra)) = &live {
+            offsets.extend(extra);
+        }
+        let live_channels = crate::record::mcap::channels(plan, true);
         let width = 1 + FLIGHT_COLUMNS.len() + offsets.len();
         let (tx, mut rx) = rtrb::RingBuffer::<f64>::new(rows.max(1) * width);
-        let (timing, mut timing_rx) = if formats.mcap {
+        let (timing, mut timing_rx) = if formats.mcap || live.is_some() {
             let (t, r) = rtrb::RingBuffer::<f64>::new(rows.max(1) * TIMING_WIDTH);
             (Some(t), Some(r))
         } else {
@@ -653,6 +712,7 @@ impl LogQueue {
             .spawn(move || -> Written {
                 let mut row = vec![0.0; width];
                 let mut trow = [0.0; TIMING_WIDTH];
+                let mut json = Vec::with_capacity(512);
                 let mut written = 0u64;
                 let mut error: Option<String> = None;
                 let own_n = FLIGHT_COLUMNS.len();
@@ -689,21 +749,39 @@ impl LogQueue {
                             Ok(()) => written += 1,
                             Err(e) => fail(e, &mut error),
                         }
+                        if let Some((live, _)) = &live {
+                            publish_row(
+                                live,
+                                &live_channels,
+                                &row[..1 + own_n],
+                                shadow.buffer(),
+                                &cols[scene_at..],
+                                &mut json,
+                            );
+                        }
                     }
-                    if let (Some(trx), Some(m)) = (timing_rx.as_mut(), mcap.as_mut()) {
+                    if let Some(trx) = timing_rx.as_mut() {
                         while trx.pop_entire_slice(&mut trow).is_ok() {
+                            if let Some((live, _)) = &live {
+                                if live.has_clients() {
+                                    crate::record::mcap::encode_timing(&mut json, &trow);
+                                    let timing = live_channels.len() as u32 - 1;
+                                    live.publish(timing, crate::record::mcap::ns(trow[0]), &json);
+                                }
+                            }
+                            let Some(m) = mcap.as_mut() else { continue };
                             if error.is_none() {
                                 if let Err(e) =
-                                    m.timing(trow[0], trow[1], trow[2], trow[3] != 0.0, trow[4] as u64)
+                                    m.timing(&trow)
                                 {
                                     fail(e, &mut error);
                                 }
                             }
                         }
-                        if error.is_none() {
-                            if let Err(e) = m.tick_flush() {
-                                fail(e, &mut error);
-                            }
+                    }
+                    if let (Some(m), None) = (mcap.as_mut(), &error) {
+                        if let Err(e) = m.tick_flush() {
+                            fail(e, &mut error);
                         }
                     }
                     if abandoned {
@@ -860,6 +938,25 @@ pub fn fly_with_options(
         Clock::Wall => LogFull::Drop,
         Clock::Virtual(_) => LogFull::Wait,
     });
+    // The live view's address is taken before anything flies: a bad one is an error now, not after takeoff.
+    let live = match &options.live {
+        Some(addr) => {
+            let l = Arc::new(Live::bind(
+                addr,
+                &crate::record::mcap::channels(&plan, true),
+            )?);
+            eprintln!(
+                "live view on ws://{} (Foxglove/Lichtblick: Open connection → Foxglove WebSocket)",
+                l.addr()
+            );
+            let mut extra: Vec<usize> = (0..4).map(|i| io.pose.offset + i).collect();
+            if let Some(r) = reference_slot(&plan) {
+                extra.extend((0..3).map(|i| r.offset + i));
+            }
+            Some((l, extra))
+        }
+        None => None,
+    };
     let mut log = LogQueue::start(
         out,
         &plan,
@@ -867,6 +964,7 @@ pub fn fly_with_options(
         full,
         options.formats,
         options.source.as_ref(),
+        live.clone(),
     )?;
     // After the writer thread started, so that it stays on the normal scheduler (threads inherit the policy).
     let rt = RealTime::apply(options);
@@ -881,6 +979,9 @@ pub fn fly_with_options(
     summary["log_rows_dropped"] = json!(dropped);
     summary["log_rows_written"] = json!(written);
     summary["control_thread"] = rt.summary(options);
+    if let Some((l, _)) = &live {
+        summary["live"] = l.finish();
+    }
     for (k, v) in &options.summary_extra {
         summary[k.as_str()] = v.clone();
     }

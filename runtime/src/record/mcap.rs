@@ -99,7 +99,158 @@ fn number(buf: &mut Vec<u8>, v: f64) {
     }
 }
 
-fn ns(seconds: f64) -> u64 {
+/// A channel of log.mcap and of the live view: topic, schema (JSON schema text), metadata, and for a probe the
+/// buffer offsets of its elements.
+pub struct ChannelSpec {
+    /// `/probe/<block>/<port>`, `/flight`, `/timing`.
+    pub topic: String,
+    /// `ctrlgraph.probe.<name>`, `ctrlgraph.flight`, `ctrlgraph.timing`.
+    pub schema_name: String,
+    /// The JSON schema.
+    pub schema: String,
+    /// For a probe: `probe` (its name) and `columns` (a JSON list of log.csv's column names).
+    pub metadata: BTreeMap<String, String>,
+    /// For a probe: the buffer offsets of its elements.
+    pub offsets: Vec<usize>,
+}
+
+/// The channels of `plan`'s probes, and with `flight` the `/flight` and `/timing` channels.
+pub fn channels(plan: &Plan, flight: bool) -> Vec<ChannelSpec> {
+    let mut out = vec![];
+    for p in plan.probes() {
+        let names: Vec<&str> = p.columns.iter().map(|c| c.name.as_str()).collect();
+        let n = names.len();
+        let schema = json!({
+            "title": format!("ctrlgraph probe {}", p.name),
+            "type": "object",
+            "properties": {
+                "t": {"type": "number", "description": "the diagram's time (s), log.csv's `t`"},
+                "value": {
+                    "type": "array",
+                    "description": format!("the elements of {}: {}", p.name, names.join(", ")),
+                    "items": {"type": ["number", "null"]},
+                    "prefixItems": names.iter().map(|c| json!({"title": c})).collect::<Vec<_>>(),
+                    "minItems": n,
+                    "maxItems": n,
+                },
+            },
+            "required": ["t", "value"],
+        });
+        let mut metadata = BTreeMap::new();
+        metadata.insert("probe".to_string(), p.name.clone());
+        metadata.insert("columns".to_string(), json!(names).to_string());
+        out.push(ChannelSpec {
+            topic: probe_topic(&p.name),
+            schema_name: format!("ctrlgraph.probe.{}", p.name),
+            schema: schema.to_string(),
+            metadata,
+            offsets: p.columns.iter().map(|c| c.offset).collect(),
+        });
+    }
+    if flight {
+        let num = |d: &str| json!({"type": ["number", "null"], "description": d});
+        let schema = json!({
+            "title": "ctrlgraph flight state",
+            "type": "object",
+            "properties": {
+                "t": num("the diagram's time (s), log.csv's `t`"),
+                "wall_s": num("time since the flight started (s)"),
+                "state": num("safety state: 0 wait_pose, 1 takeoff, 2 flying, 3 failsafe, 4 landing"),
+                "state_name": {"type": "string", "description": "the safety state's name"},
+                "pose_age_s": num("age of the last pose (s); null before the first"),
+                "sent_cmd": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4,
+                             "description": "the command sent to the vehicle, ν clamped to ±1 (log.csv's sent.cmd[0..4])"},
+                "send_errors": num("messages to the vehicle the link failed to send so far"),
+            },
+        });
+        out.push(ChannelSpec {
+            topic: "/flight".into(),
+            schema_name: "ctrlgraph.flight".into(),
+            schema: schema.to_string(),
+            metadata: BTreeMap::new(),
+            offsets: vec![],
+        });
+        let schema = json!({
+            "title": "ctrlgraph tick timing",
+            "type": "object",
+            "properties": {
+                "wall_s": num("time since the flight started (s)"),
+                "start_late_us": num("how late the tick started after its deadline (µs)"),
+                "work_us": num("the tick's work, from its start to its log row queued (µs)"),
+                "missed": {"type": "boolean", "description": "the tick ended after the next deadline"},
+                "missed_total": num("missed deadlines so far"),
+            },
+        });
+        out.push(ChannelSpec {
+            topic: "/timing".into(),
+            schema_name: "ctrlgraph.timing".into(),
+            schema: schema.to_string(),
+            metadata: BTreeMap::new(),
+            offsets: vec![],
+        });
+    }
+    out
+}
+
+/// A probe's message: `{"t": t, "value": [data[o] for o in offsets]}`.
+pub fn encode_probe(b: &mut Vec<u8>, t: f64, offsets: &[usize], data: &[f64]) {
+    b.clear();
+    b.extend_from_slice(b"{\"t\":");
+    number(b, t);
+    b.extend_from_slice(b",\"value\":[");
+    for (i, &o) in offsets.iter().enumerate() {
+        if i > 0 {
+            b.push(b',');
+        }
+        number(b, data[o]);
+    }
+    b.extend_from_slice(b"]}");
+}
+
+/// A `/flight` message from log.csv's flight columns `own` and the state's name.
+pub fn encode_flight(b: &mut Vec<u8>, t: f64, own: &[f64; 8], state: &str) {
+    b.clear();
+    b.extend_from_slice(b"{\"t\":");
+    number(b, t);
+    b.extend_from_slice(b",\"wall_s\":");
+    number(b, own[0]);
+    b.extend_from_slice(b",\"state\":");
+    number(b, own[1]);
+    b.extend_from_slice(b",\"state_name\":\"");
+    b.extend_from_slice(state.as_bytes());
+    b.extend_from_slice(b"\",\"pose_age_s\":");
+    number(b, own[2]);
+    b.extend_from_slice(b",\"sent_cmd\":[");
+    for (i, &v) in own[3..7].iter().enumerate() {
+        if i > 0 {
+            b.push(b',');
+        }
+        number(b, v);
+    }
+    b.extend_from_slice(b"],\"send_errors\":");
+    number(b, own[7]);
+    b.push(b'}');
+}
+
+/// A `/timing` message from [wall_s, start late µs, work µs, missed 0/1, missed so far].
+pub fn encode_timing(b: &mut Vec<u8>, t: &[f64; 5]) {
+    b.clear();
+    b.extend_from_slice(b"{\"wall_s\":");
+    number(b, t[0]);
+    b.extend_from_slice(b",\"start_late_us\":");
+    number(b, t[1]);
+    b.extend_from_slice(b",\"work_us\":");
+    number(b, t[2]);
+    b.extend_from_slice(if t[3] != 0.0 {
+        b",\"missed\":true,\"missed_total\":"
+    } else {
+        b",\"missed\":false,\"missed_total\":"
+    });
+    write!(b, "{}}}", t[4] as u64).expect("writing to a Vec");
+}
+
+/// Message time of `seconds` from the start, ns.
+pub fn ns(seconds: f64) -> u64 {
     (seconds.max(0.0) * 1e9).round() as u64
 }
 
@@ -127,100 +278,25 @@ impl McapRecorder {
             .map_err(io_err(path))?;
         let e = io_err(path);
         let mut probes = vec![];
-        for p in plan.probes() {
-            let names: Vec<&str> = p.columns.iter().map(|c| c.name.as_str()).collect();
-            let n = names.len();
-            let schema = json!({
-                "title": format!("ctrlgraph probe {}", p.name),
-                "type": "object",
-                "properties": {
-                    "t": {"type": "number", "description": "the diagram's time (s), log.csv's `t`"},
-                    "value": {
-                        "type": "array",
-                        "description": format!("the elements of {}: {}", p.name, names.join(", ")),
-                        "items": {"type": ["number", "null"]},
-                        "prefixItems": names.iter().map(|c| json!({"title": c})).collect::<Vec<_>>(),
-                        "minItems": n,
-                        "maxItems": n,
-                    },
-                },
-                "required": ["t", "value"],
-            });
+        let (mut flight_ch, mut timing_ch) = (None, None);
+        for spec in channels(plan, flight) {
             let sid = w
-                .add_schema(
-                    &format!("ctrlgraph.probe.{}", p.name),
-                    "jsonschema",
-                    schema.to_string().as_bytes(),
-                )
+                .add_schema(&spec.schema_name, "jsonschema", spec.schema.as_bytes())
                 .map_err(&e)?;
-            let mut meta = BTreeMap::new();
-            meta.insert("probe".to_string(), p.name.clone());
-            meta.insert("columns".to_string(), json!(names).to_string());
             let id = w
-                .add_channel(sid, &probe_topic(&p.name), "json", &meta)
+                .add_channel(sid, &spec.topic, "json", &spec.metadata)
                 .map_err(&e)?;
-            probes.push(Channel {
+            let ch = Channel {
                 id,
                 seq: 0,
-                offsets: p.columns.iter().map(|c| c.offset).collect(),
-            });
-        }
-        let (flight_ch, timing_ch) = if flight {
-            let num = |d: &str| json!({"type": ["number", "null"], "description": d});
-            let schema = json!({
-                "title": "ctrlgraph flight state",
-                "type": "object",
-                "properties": {
-                    "t": num("the diagram's time (s), log.csv's `t`"),
-                    "wall_s": num("time since the flight started (s)"),
-                    "state": num("safety state: 0 wait_pose, 1 takeoff, 2 flying, 3 failsafe, 4 landing"),
-                    "state_name": {"type": "string", "description": "the safety state's name"},
-                    "pose_age_s": num("age of the last pose (s); null before the first"),
-                    "sent_cmd": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4,
-                                 "description": "the command sent to the vehicle, ν clamped to ±1 (log.csv's sent.cmd[0..4])"},
-                    "send_errors": num("messages to the vehicle the link failed to send so far"),
-                },
-            });
-            let sid = w
-                .add_schema(
-                    "ctrlgraph.flight",
-                    "jsonschema",
-                    schema.to_string().as_bytes(),
-                )
-                .map_err(&e)?;
-            let fid = w
-                .add_channel(sid, "/flight", "json", &BTreeMap::new())
-                .map_err(&e)?;
-            let schema = json!({
-                "title": "ctrlgraph tick timing",
-                "type": "object",
-                "properties": {
-                    "wall_s": num("time since the flight started (s)"),
-                    "start_late_us": num("how late the tick started after its deadline (µs)"),
-                    "work_us": num("the tick's work, from its start to its log row queued (µs)"),
-                    "missed": {"type": "boolean", "description": "the tick ended after the next deadline"},
-                    "missed_total": num("missed deadlines so far"),
-                },
-            });
-            let sid = w
-                .add_schema(
-                    "ctrlgraph.timing",
-                    "jsonschema",
-                    schema.to_string().as_bytes(),
-                )
-                .map_err(&e)?;
-            let tid = w
-                .add_channel(sid, "/timing", "json", &BTreeMap::new())
-                .map_err(&e)?;
-            let ch = |id| Channel {
-                id,
-                seq: 0,
-                offsets: vec![],
+                offsets: spec.offsets,
             };
-            (Some(ch(fid)), Some(ch(tid)))
-        } else {
-            (None, None)
-        };
+            match spec.topic.as_str() {
+                "/flight" => flight_ch = Some(ch),
+                "/timing" => timing_ch = Some(ch),
+                _ => probes.push(ch),
+            }
+        }
         for (name, text) in &source.files {
             w.attach(&mcap::Attachment {
                 log_time: 0,
@@ -279,17 +355,7 @@ impl McapRecorder {
     pub fn probes(&mut self, log_s: f64, t: f64, buf: &[f64]) -> Result<(), String> {
         let log_ns = ns(log_s);
         for ch in &mut self.probes {
-            self.buf.clear();
-            self.buf.extend_from_slice(b"{\"t\":");
-            number(&mut self.buf, t);
-            self.buf.extend_from_slice(b",\"value\":[");
-            for (i, &o) in ch.offsets.iter().enumerate() {
-                if i > 0 {
-                    self.buf.push(b',');
-                }
-                number(&mut self.buf, buf[o]);
-            }
-            self.buf.extend_from_slice(b"]}");
+            encode_probe(&mut self.buf, t, &ch.offsets, buf);
             Self::emit(&mut self.w, ch, log_ns, &self.buf).map_err(io_err(&self.path))?;
         }
         self.maybe_flush()
@@ -301,59 +367,18 @@ impl McapRecorder {
         let Some(ch) = self.flight.as_mut() else {
             return Ok(());
         };
-        let b = &mut self.buf;
-        b.clear();
-        b.extend_from_slice(b"{\"t\":");
-        number(b, t);
-        b.extend_from_slice(b",\"wall_s\":");
-        number(b, own[0]);
-        b.extend_from_slice(b",\"state\":");
-        number(b, own[1]);
-        b.extend_from_slice(b",\"state_name\":\"");
-        b.extend_from_slice(state.as_bytes());
-        b.extend_from_slice(b"\",\"pose_age_s\":");
-        number(b, own[2]);
-        b.extend_from_slice(b",\"sent_cmd\":[");
-        for (i, &v) in own[3..7].iter().enumerate() {
-            if i > 0 {
-                b.push(b',');
-            }
-            number(b, v);
-        }
-        b.extend_from_slice(b"],\"send_errors\":");
-        number(b, own[7]);
-        b.push(b'}');
-        Self::emit(&mut self.w, ch, ns(own[0]), b).map_err(io_err(&self.path))?;
+        encode_flight(&mut self.buf, t, own, state);
+        Self::emit(&mut self.w, ch, ns(own[0]), &self.buf).map_err(io_err(&self.path))?;
         self.maybe_flush()
     }
 
     /// The `/timing` message of a tick.
-    pub fn timing(
-        &mut self,
-        wall_s: f64,
-        start_late_us: f64,
-        work_us: f64,
-        missed: bool,
-        missed_total: u64,
-    ) -> Result<(), String> {
+    pub fn timing(&mut self, t: &[f64; 5]) -> Result<(), String> {
         let Some(ch) = self.timing.as_mut() else {
             return Ok(());
         };
-        let b = &mut self.buf;
-        b.clear();
-        b.extend_from_slice(b"{\"wall_s\":");
-        number(b, wall_s);
-        b.extend_from_slice(b",\"start_late_us\":");
-        number(b, start_late_us);
-        b.extend_from_slice(b",\"work_us\":");
-        number(b, work_us);
-        b.extend_from_slice(if missed {
-            b",\"missed\":true,\"missed_total\":"
-        } else {
-            b",\"missed\":false,\"missed_total\":"
-        });
-        write!(b, "{missed_total}}}").expect("writing to a Vec");
-        Self::emit(&mut self.w, ch, ns(wall_s), b).map_err(io_err(&self.path))
+        encode_timing(&mut self.buf, t);
+        Self::emit(&mut self.w, ch, ns(t[0]), &self.buf).map_err(io_err(&self.path))
     }
 
     fn maybe_flush(&mut self) -> Result<(), String> {

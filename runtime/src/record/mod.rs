@@ -7,6 +7,7 @@
 //! replaces the link with a regular file instead and leaves the target alone.
 
 pub mod csv;
+pub mod live;
 pub mod lock;
 pub mod mcap;
 pub mod metrics;

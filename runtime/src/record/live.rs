@@ -1,0 +1,465 @@
+//! The live view of a flight (`--live [ADDR]`, docs/monitoring.md): a Foxglove WebSocket server
+//! (subprotocol `foxglove.websocket.v1`) that Foxglove or Lichtblick connects to, with the channels of log.mcap
+//! (every probe, `/flight` with the safety state, `/timing`) and a 3-D scene: `/pose` and `/reference`
+//! (`foxglove.PoseInFrame`) and `/scene` (`foxglove.SceneUpdate`: the drone and its reference as shapes), in the
+//! frame `world`.
+//!
+//! Nothing here runs on the control thread: the flight's log writer thread calls [`Live::publish`], which hands
+//! each message to every subscribed client's bounded queue and drops it when that queue is full (counted); each
+//! client has its own thread that writes to its socket. A viewer that stops reading fills its own queue and loses
+//! messages; the flight does not wait for it. A client that sends what the protocol does not know, or closes
+//! mid-frame, is dropped with a line on stderr.
+
+use super::mcap::ChannelSpec;
+use serde_json::{json, Value};
+use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// The address `--live` serves on without one.
+pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
+
+/// Messages a client's queue holds before new ones are dropped (about a second of a flight's channels at 100 Hz).
+pub const CLIENT_QUEUE: usize = 1024;
+
+/// One message to send: channel index, log time (ns), JSON payload.
+type Msg = (u32, u64, Arc<[u8]>);
+
+struct Client {
+    tx: SyncSender<Msg>,
+    /// (channel id, subscription id) pairs the client asked for.
+    subs: Mutex<Vec<(u32, u32)>>,
+    alive: AtomicBool,
+}
+
+struct Hub {
+    channels: Vec<Value>,
+    clients: Mutex<Vec<Arc<Client>>>,
+    sent: AtomicU64,
+    dropped: AtomicU64,
+    connections: AtomicU64,
+    stop: AtomicBool,
+}
+
+/// A running live-view server.
+pub struct Live {
+    addr: SocketAddr,
+    hub: Arc<Hub>,
+    accept: Mutex<Option<std::thread::JoinHandle<()>>>,
+}
+
+/// The 3-D channels after the log's: `/pose`, `/reference`, `/scene`.
+pub const POSE: u32 = 0;
+/// See [`POSE`].
+pub const REFERENCE: u32 = 1;
+/// See [`POSE`].
+pub const SCENE: u32 = 2;
+
+fn pose_schema() -> Value {
+    let vec3 = json!({"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}});
+    let quat = json!({"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}, "w": {"type": "number"}}});
+    let time = json!({"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}});
+    json!({
+        "title": "foxglove.PoseInFrame",
+        "type": "object",
+        "properties": {
+            "timestamp": time,
+            "frame_id": {"type": "string"},
+            "pose": {"type": "object", "properties": {"position": vec3, "orientation": quat}},
+        },
+    })
+}
+
+fn scene_schema() -> Value {
+    let vec3 = json!({"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}});
+    let quat = json!({"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}, "w": {"type": "number"}}});
+    let color = json!({"type": "object", "properties": {"r": {"type": "number"}, "g": {"type": "number"}, "b": {"type": "number"}, "a": {"type": "number"}}});
+    let time = json!({"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}});
+    let pose = json!({"type": "object", "properties": {"position": vec3, "orientation": quat}});
+    let shape = json!({"type": "array", "items": {"type": "object", "properties": {"pose": pose, "size": vec3, "color": color}}});
+    json!({
+        "title": "foxglove.SceneUpdate",
+        "type": "object",
+        "properties": {
+            "deletions": {"type": "array", "items": {"type": "object"}},
+            "entities": {"type": "array", "items": {"type": "object", "properties": {
+                "timestamp": time, "frame_id": {"type": "string"}, "id": {"type": "string"},
+                "lifetime": time, "frame_locked": {"type": "boolean"},
+                "cubes": shape, "spheres": shape, "arrows": {"type": "array"},
+            }}},
+        },
+    })
+}
+
+/// `/pose` or `/reference`: position and yaw ψ as a `foxglove.PoseInFrame`.
+pub fn encode_pose(b: &mut Vec<u8>, log_ns: u64, q: &[f64]) {
+    use std::io::Write;
+    b.clear();
+    let (s, c) = (q[3] / 2.0).sin_cos();
+    let _ = write!(
+        b,
+        "{{\"timestamp\":{{\"sec\":{},\"nsec\":{}}},\"frame_id\":\"world\",\"pose\":{{\"position\":{{\"x\":{},\"y\":{},\"z\":{}}},\"orientation\":{{\"x\":0,\"y\":0,\"z\":{s},\"w\":{c}}}}}}}",
+        log_ns / 1_000_000_000,
+        log_ns % 1_000_000_000,
+        finite(q[0]),
+        finite(q[1]),
+        finite(q[2]),
+    );
+}
+
+fn finite(v: f64) -> f64 {
+    if v.is_finite() {
+        v
+    } else {
+        0.0
+    }
+}
+
+/// `/scene`: the drone (a flat box, turned by ψ) at `q`, its reference (a sphere) at `r`.
+pub fn encode_scene(b: &mut Vec<u8>, log_ns: u64, q: &[f64], r: Option<&[f64]>) {
+    use std::io::Write;
+    b.clear();
+    let (sec, nsec) = (log_ns / 1_000_000_000, log_ns % 1_000_000_000);
+    let (s, c) = (finite(q[3]) / 2.0).sin_cos();
+    let _ = write!(
+        b,
+        "{{\"deletions\":[],\"entities\":[{{\"timestamp\":{{\"sec\":{sec},\"nsec\":{nsec}}},\"frame_id\":\"world\",\"id\":\"drone\",\"lifetime\":{{\"sec\":0,\"nsec\":0}},\"frame_locked\":false,\"cubes\":[{{\"pose\":{{\"position\":{{\"x\":{},\"y\":{},\"z\":{}}},\"orientation\":{{\"x\":0,\"y\":0,\"z\":{s},\"w\":{c}}}}},\"size\":{{\"x\":0.33,\"y\":0.38,\"z\":0.09}},\"color\":{{\"r\":0.1,\"g\":0.4,\"b\":0.9,\"a\":1}}}}],\"spheres\":[],\"arrows\":[]}}",
+        finite(q[0]),
+        finite(q[1]),
+        finite(q[2]),
+    );
+    if let Some(r) = r {
+        let _ = write!(
+            b,
+            ",{{\"timestamp\":{{\"sec\":{sec},\"nsec\":{nsec}}},\"frame_id\":\"world\",\"id\":\"reference\",\"lifetime\":{{\"sec\":0,\"nsec\":0}},\"frame_locked\":false,\"cubes\":[],\"spheres\":[{{\"pose\":{{\"position\":{{\"x\":{},\"y\":{},\"z\":{}}},\"orientation\":{{\"x\":0,\"y\":0,\"z\":0,\"w\":1}}}},\"size\":{{\"x\":0.1,\"y\":0.1,\"z\":0.1}},\"color\":{{\"r\":0.9,\"g\":0.2,\"b\":0.1,\"a\":0.8}}}}],\"arrows\":[]}}",
+            finite(r[0]),
+            finite(r[1]),
+            finite(r[2]),
+        );
+    }
+    b.extend_from_slice(b"]}");
+}
+
+impl Live {
+    /// Listens on `addr` and serves `log` (the log's channels, [`super::mcap::channels`]) then `/pose`,
+    /// `/reference` and `/scene`. Fails now, before anything flies, when the address cannot be used.
+    pub fn bind(addr: &str, log: &[ChannelSpec]) -> Result<Live, String> {
+        let fail = |e: &dyn std::fmt::Display| {
+            format!(
+                "--live {addr}: cannot serve the live view there: {e}; give a free local address, e.g. \
+                 `--live 127.0.0.1:8766` (nothing flew)"
+            )
+        };
+        let sock: SocketAddr = addr.parse().map_err(|e: std::net::AddrParseError| {
+            fail(&format!("not an IP:PORT address ({e})"))
+        })?;
+        let listener = TcpListener::bind(sock).map_err(|e| fail(&e))?;
+        listener.set_nonblocking(true).map_err(|e| fail(&e))?;
+        let local = listener.local_addr().map_err(|e| fail(&e))?;
+        let mut channels = vec![];
+        for (i, c) in log.iter().enumerate() {
+            channels.push(json!({
+                "id": i, "topic": c.topic, "encoding": "json", "schemaName": c.schema_name,
+                "schema": c.schema, "schemaEncoding": "jsonschema",
+            }));
+        }
+        let n = log.len();
+        for (k, (topic, name, schema)) in [
+            ("/pose", "foxglove.PoseInFrame", pose_schema()),
+            ("/reference", "foxglove.PoseInFrame", pose_schema()),
+            ("/scene", "foxglove.SceneUpdate", scene_schema()),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            channels.push(json!({
+                "id": n + k, "topic": topic, "encoding": "json", "schemaName": name,
+                "schema": schema.to_string(), "schemaEncoding": "jsonschema",
+            }));
+        }
+        let hub = Arc::new(Hub {
+            channels,
+            clients: Mutex::new(vec![]),
+            sent: AtomicU64::new(0),
+            dropped: AtomicU64::new(0),
+            connections: AtomicU64::new(0),
+            stop: AtomicBool::new(false),
+        });
+        let h = hub.clone();
+        let accept = std::thread::Builder::new()
+            .name("ctrlgraph-live".into())
+            .spawn(move || accept_loop(listener, h))
+            .map_err(|e| fail(&e))?;
+        Ok(Live {
+            addr: local,
+            hub,
+            accept: Mutex::new(Some(accept)),
+        })
+    }
+
+    /// The address it listens on.
+    pub fn addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// Index of the first 3-D channel ([`POSE`] is `base + POSE`): the log's channels come first.
+    pub fn scene_base(&self) -> u32 {
+        self.hub.channels.len() as u32 - 3
+    }
+
+    /// Whether any client is connected (so the caller can skip encoding).
+    pub fn has_clients(&self) -> bool {
+        !self
+            .hub
+            .clients
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .is_empty()
+    }
+
+    /// Queues `data` on `channel` for every client subscribed to it; a full queue drops it (counted). Never
+    /// blocks on a client.
+    pub fn publish(&self, channel: u32, log_ns: u64, data: &[u8]) {
+        let mut clients = self.hub.clients.lock().unwrap_or_else(|e| e.into_inner());
+        clients.retain(|c| c.alive.load(Ordering::Relaxed));
+        let mut payload: Option<Arc<[u8]>> = None;
+        for c in clients.iter() {
+            let subscribed = c
+                .subs
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .iter()
+                .any(|&(ch, _)| ch == channel);
+            if !subscribed {
+                continue;
+            }
+            let p = payload.get_or_insert_with(|| Arc::from(data)).clone();
+            match c.tx.try_send((channel, log_ns, p)) {
+                Ok(()) => {}
+                Err(TrySendError::Full(_)) => {
+                    self.hub.dropped.fetch_add(1, Ordering::Relaxed);
+                }
+                Err(TrySendError::Disconnected(_)) => c.alive.store(false, Ordering::Relaxed),
+            }
+        }
+    }
+
+    /// Stops serving; what it did, for summary.json's `live`.
+    pub fn finish(&self) -> Value {
+        self.hub.stop.store(true, Ordering::Relaxed);
+        let accept = self.accept.lock().unwrap_or_else(|e| e.into_inner()).take();
+        if let Some(a) = accept {
+            let _ = a.join();
+        }
+        json!({
+            "address": self.addr.to_string(),
+            "connections": self.hub.connections.load(Ordering::Relaxed),
+            "messages_sent": self.hub.sent.load(Ordering::Relaxed),
+            "messages_dropped": self.hub.dropped.load(Ordering::Relaxed),
+            "client_queue": CLIENT_QUEUE,
+        })
+    }
+}
+
+fn accept_loop(listener: TcpListener, hub: Arc<Hub>) {
+    while !hub.stop.load(Ordering::Relaxed) {
+        match listener.accept() {
+            Ok((stream, peer)) => {
+                let h = hub.clone();
+                let _ = std::thread::Builder::new()
+                    .name("ctrlgraph-live-client".into())
+                    .spawn(move || {
+                        if let Err(e) = serve(stream, &h) {
+                            eprintln!("live view: client {peer} dropped: {e}");
+                        }
+                    });
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            Err(e) => {
+                eprintln!("live view: accept failed: {e}");
+                std::thread::sleep(Duration::from_millis(100));
+            }
+        }
+    }
+}
+
+const SUBPROTOCOL: &str = "foxglove.websocket.v1";
+
+fn serve(stream: TcpStream, hub: &Hub) -> Result<(), String> {
+    use tungstenite::handshake::server::{ErrorResponse, Request, Response};
+    use tungstenite::Message;
+    stream.set_nonblocking(false).map_err(|e| e.to_string())?;
+    stream
+        .set_read_timeout(Some(Duration::from_secs(5)))
+        .map_err(|e| e.to_string())?;
+    stream
+        .set_write_timeout(Some(Duration::from_secs(1)))
+        .map_err(|e| e.to_string())?;
+    let _ = stream.set_nodelay(true);
+    // A small kernel send buffer: a viewer that stops reading backs up into its own queue (and loses messages)
+    // after ~128 KiB instead of several MB of stale data (Linux doubles the value for its bookkeeping).
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::fd::AsRawFd;
+        let v: libc::c_int = 128 * 1024;
+        // SAFETY: a valid socket, a pointer to an int and its size.
+        unsafe {
+            libc::setsockopt(
+                stream.as_raw_fd(),
+                libc::SOL_SOCKET,
+                libc::SO_SNDBUF,
+                (&v as *const libc::c_int).cast(),
+                std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+            )
+        };
+    }
+    let choose = |req: &Request, mut resp: Response| -> Result<Response, ErrorResponse> {
+        let offered = req
+            .headers()
+            .get_all("Sec-WebSocket-Protocol")
+            .iter()
+            .filter_map(|v| v.to_str().ok())
+            .any(|v| v.split(',').any(|p| p.trim() == SUBPROTOCOL));
+        if offered {
+            resp.headers_mut().insert(
+                "Sec-WebSocket-Protocol",
+                SUBPROTOCOL.parse().expect("a header value"),
+            );
+        }
+        Ok(resp)
+    };
+    let config = tungstenite::protocol::WebSocketConfig::default()
+        .max_write_buffer_size(1 << 20)
+        .max_message_size(Some(1 << 20));
+    let mut ws = tungstenite::accept_hdr_with_config(stream, choose, Some(config))
+        .map_err(|e| format!("WebSocket handshake: {e}"))?;
+    ws.get_ref()
+        .set_read_timeout(Some(Duration::from_millis(2)))
+        .map_err(|e| e.to_string())?;
+    let (tx, rx): (SyncSender<Msg>, Receiver<Msg>) = sync_channel(CLIENT_QUEUE);
+    let me = Arc::new(Client {
+        tx,
+        subs: Mutex::new(vec![]),
+        alive: AtomicBool::new(true),
+    });
+    let info = json!({
+        "op": "serverInfo", "name": "ctrlgraph", "capabilities": [], "supportedEncodings": [],
+        "metadata": {}, "sessionId": format!("{}", std::process::id()),
+    });
+    let adv = json!({"op": "advertise", "channels": hub.channels});
+    ws.send(Message::text(info.to_string()))
+        .map_err(|e| e.to_string())?;
+    ws.send(Message::text(adv.to_string()))
+        .map_err(|e| e.to_string())?;
+    hub.connections.fetch_add(1, Ordering::Relaxed);
+    hub.clients
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .push(me.clone());
+    let result = client_loop(&mut ws, hub, &me, &rx);
+    me.alive.store(false, Ordering::Relaxed);
+    result
+}
+
+fn would_block(e: &tungstenite::Error) -> bool {
+    matches!(e, tungstenite::Error::Io(io) if matches!(io.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut))
+}
+
+fn client_loop(
+    ws: &mut tungstenite::WebSocket<TcpStream>,
+    hub: &Hub,
+    me: &Client,
+    rx: &Receiver<Msg>,
+) -> Result<(), String> {
+    use tungstenite::Message;
+    let mut frame = Vec::with_capacity(1024);
+    loop {
+        if hub.stop.load(Ordering::Relaxed) {
+            let _ = ws.close(None);
+            let _ = ws.flush();
+            return Ok(());
+        }
+        match ws.read() {
+            Ok(Message::Text(t)) => handle(t.as_str(), me)?,
+            Ok(Message::Binary(_)) => {
+                return Err("sent a binary message, which this server does not take".into())
+            }
+            Ok(Message::Close(_)) => return Ok(()),
+            Ok(_) => {}
+            Err(e) if would_block(&e) => {}
+            Err(tungstenite::Error::ConnectionClosed) => return Ok(()),
+            Err(e) => return Err(e.to_string()),
+        }
+        // Send what is queued; a socket that does not drain leaves it queued (and the publisher drops new ones).
+        let mut wrote = false;
+        for _ in 0..CLIENT_QUEUE {
+            let Ok((channel, log_ns, data)) = rx.try_recv() else {
+                break;
+            };
+            let sub = me
+                .subs
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .iter()
+                .find(|&&(ch, _)| ch == channel)
+                .map(|&(_, s)| s);
+            let Some(sub) = sub else { continue };
+            frame.clear();
+            frame.push(1u8);
+            frame.extend_from_slice(&sub.to_le_bytes());
+            frame.extend_from_slice(&log_ns.to_le_bytes());
+            frame.extend_from_slice(&data);
+            match ws.write(Message::binary(frame.clone())) {
+                Ok(()) => {
+                    hub.sent.fetch_add(1, Ordering::Relaxed);
+                    wrote = true;
+                }
+                Err(tungstenite::Error::WriteBufferFull(_)) => {
+                    hub.dropped.fetch_add(1, Ordering::Relaxed);
+                    break;
+                }
+                Err(e) if would_block(&e) => break,
+                Err(e) => return Err(e.to_string()),
+            }
+        }
+        if wrote {
+            match ws.flush() {
+                Ok(()) => {}
+                Err(e) if would_block(&e) => {}
+                Err(e) => return Err(e.to_string()),
+            }
+        }
+    }
+}
+
+/// A client's text message: `subscribe` / `unsubscribe`; anything else that is not JSON is an error (the client
+/// is dropped), an operation this server does not offer is ignored.
+fn handle(text: &str, me: &Client) -> Result<(), String> {
+    let v: Value =
+        serde_json::from_str(text).map_err(|e| format!("sent text that is not JSON ({e})"))?;
+    let mut subs = me.subs.lock().unwrap_or_else(|e| e.into_inner());
+    match v["op"].as_str() {
+        Some("subscribe") => {
+            for s in v["subscriptions"].as_array().into_iter().flatten() {
+                if let (Some(id), Some(ch)) = (s["id"].as_u64(), s["channelId"].as_u64()) {
+                    subs.retain(|&(_, sid)| u64::from(sid) != id);
+                    subs.push((ch as u32, id as u32));
+                }
+            }
+        }
+        Some("unsubscribe") => {
+            for id in v["subscriptionIds"].as_array().into_iter().flatten() {
+                if let Some(id) = id.as_u64() {
+                    subs.retain(|&(_, sid)| u64::from(sid) != id);
+                }
+            }
+        }
+        Some(_) => {}
+        None => return Err("sent a JSON message without `op`".into()),
+    }
+    Ok(())
+}
