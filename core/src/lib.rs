@@ -20,8 +20,8 @@ pub mod source;
 pub mod suggest;
 
 pub use block::{
-    Block, BlockSpec, Inputs, Jacobian, Outputs, PortShape, PortSpec, Slot, Tick, MAX_BUFFER, MAX_PORTS,
-    MAX_WIDTH,
+    Block, BlockSpec, Inputs, Jacobian, Outputs, PortShape, PortSpec, Slot, Tick, MAX_BUFFER,
+    MAX_PORTS, MAX_WIDTH,
 };
 pub use code::Code;
 pub use diag::{Diagnostic, Diagnostics, SourceFileExt};

@@ -473,3 +473,69 @@ fn lqr_designed_flies_the_python_control_gain() {
     }
     assert!(worst < 1e-10, "max |u − (−K x)| = {worst:e}");
 }
+
+#[test]
+fn dlqr_designs_from_the_linearisation_of_a_part() {
+    // graphs/analysis/lqr_from_part.ron: Dlqr(from: "error_model.ron", input: "plant.u") linearises the part it
+    // flies as its plant and gets python-control's gain of the same model.
+    let fx = fixture();
+    let mut p = load_graph("graphs/analysis/lqr_from_part.ron");
+    p.output_phase();
+    assert_matrix(
+        "K",
+        &signal_rows(&p, "design.k", 4),
+        &rows(&fx["dlqr_bebop"]["k"]),
+        1e-9,
+    );
+    let m = linearize(
+        &load_graph("graphs/analysis/lqr_from_part.ron"),
+        &Request::default(),
+    )
+    .unwrap();
+    let ev = linalg::eigenvalues(&ctrlgraph::tools::analysis::to_faer(&m.a)).unwrap();
+    let rho = ev.iter().map(|(r, i)| r.hypot(*i)).fold(0.0, f64::max);
+    assert!(
+        (rho - fx["dlqr_bebop"]["rho"].as_f64().unwrap()).abs() < 1e-9,
+        "{rho}"
+    );
+    // A diagram that designs from itself is stopped, not recursed into for ever.
+    let dir = std::env::temp_dir().join(format!("cg-self-design-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let me = dir.join("me.ron");
+    std::fs::write(
+        &me,
+        "Diagram(name: \"me\", period: 0.01, blocks: { \"d\": Dlqr(from: \"me.ron\", input: \"d.x\", q: 1.0, \
+         r: 1.0) }, wires: [])",
+    )
+    .unwrap();
+    let e = ctrlgraph::load::load(&me, &[], 0)
+        .err()
+        .unwrap()
+        .render(false);
+    assert!(e.contains("nest more than 8 deep"), "{e}");
+    // A continuous design cannot use a discrete linearisation; a missing port is named.
+    let e = plan(
+        "\"d\": LqrDesign(from: \"graphs/analysis/error_model.ron\", input: \"plant.u\", q: 1.0, r: 1.0)",
+        "",
+        0.01,
+    )
+    .err()
+    .unwrap();
+    assert!(
+        e.contains("a linearised diagram is a discrete model"),
+        "{e}"
+    );
+    let e = ctrlgraph::load::load(
+        &root().join("graphs/analysis/lqr_from_part.ron"),
+        &["design.input=\"plant.w\"".to_string()],
+        0,
+    )
+    .err()
+    .unwrap()
+    .render(false);
+    assert!(
+        e.contains("--input plant.w: `plant` has no port `w`"),
+        "{e}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

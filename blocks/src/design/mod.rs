@@ -12,7 +12,8 @@ use crate::generic::values::Array;
 use crate::ports::ports;
 use crate::quad::model::{a_matrix, b_matrix, discretise, Disc, GAMMA};
 use ctrlgraph_core::{
-    Block, BlockSpec, Inputs, Jacobian, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
+    Block, BlockSpec, BuildCtx, Inputs, Jacobian, Outputs, ParamError, PortSpec, Registry, Shape,
+    Tick,
 };
 use linalg::{col_major, from_rows, M};
 
@@ -277,13 +278,102 @@ ctrlgraph_core::params! {
         r: Array,
         /// Cross weight N (n × m) of 2xᵀN u; `[]` (the default) for none.
         n: Vec<Vec<f64>> = Vec::new(),
+        /// `Dlqr` only: a diagram file (relative to this one, e.g. the part flown as the plant) whose linear
+        /// model is the design model, as `ctrlgraph linearize FILE --input INPUT --open` gives it at t = 0: A over
+        /// its states, B from `input`. Instead of `a`/`b`/`plant`.
+        from: String = String::new(),
+        /// With `from`: the input port (`block.port`) that u drives.
+        input: String = String::new(),
     }
 }
 
+/// (A, B) of `Dlqr(from: FILE, input: PORT)`: the linear model of another diagram, planned and linearised now.
+fn linearised(p: &LqrDesignParams, ctx: &BuildCtx) -> Result<(M, M), ParamError> {
+    let path = ctx.dir.join(&p.from);
+    if p.input.is_empty() {
+        return Err(ParamError::missing("input")
+            .hint("name the port that u drives in that diagram, e.g. input: \"plant.u\""));
+    }
+    if !p.a.is_empty() || !p.b.is_empty() || !p.plant.is_empty() {
+        return Err(ParamError::new(
+            "from",
+            "`from` and `a`/`b`/`plant` both give the model: keep one",
+        ));
+    }
+    // A diagram that designs from itself (directly or through another file) would recurse for ever.
+    thread_local!(static DEPTH: std::cell::Cell<u32> = const { std::cell::Cell::new(0) });
+    if DEPTH.get() >= 8 {
+        return Err(ParamError::new(
+            "from",
+            format!(
+                "`{}`: designs from linearised diagrams nest more than 8 deep: does a diagram design from itself?",
+                p.from
+            ),
+        ));
+    }
+    DEPTH.set(DEPTH.get() + 1);
+    let loaded =
+        ctrlgraph_core::load_plan(&path, &crate::registry(), &Default::default(), ctx.seed);
+    DEPTH.set(DEPTH.get() - 1);
+    let plan = loaded.map_err(|d| {
+        ParamError::new(
+            "from",
+            format!("`{}` did not load:\n{}", path.display(), d.render(false)),
+        )
+    })?;
+    if (plan.period() - ctx.period).abs() > 1e-12 * ctx.period {
+        return Err(ParamError::new(
+            "from",
+            format!(
+                "`{}` runs every {} s but this block every {} s: a discrete design needs the model at its own \
+                 period",
+                p.from,
+                plan.period(),
+                ctx.period
+            ),
+        ));
+    }
+    let lin = ctrlgraph_core::linearize::linearize(
+        &plan,
+        &ctrlgraph_core::linearize::Request {
+            inputs: vec![p.input.clone()],
+            outputs: vec![],
+            open: true,
+        },
+    )
+    .map_err(|e| ParamError::new("input", format!("linearising `{}`: {e}", p.from)))?;
+    let to = |m: &ctrlgraph_core::linearize::Matrix| M::from_fn(m.rows, m.cols, |i, j| m.get(i, j));
+    if lin.a.rows == 0 {
+        return Err(ParamError::new(
+            "from",
+            format!(
+                "`{}` shows no state to linearise: the design needs a model with states",
+                p.from
+            ),
+        ));
+    }
+    Ok((to(&lin.a), to(&lin.b)))
+}
+
 /// Dlqr (discrete, `period` Some) or LqrDesign (continuous).
-fn lqr_design(p: &LqrDesignParams, period: Option<f64>) -> Result<Design, Vec<ParamError>> {
+fn lqr_design(
+    p: &LqrDesignParams,
+    period: Option<f64>,
+    ctx: &BuildCtx,
+) -> Result<Design, Vec<ParamError>> {
     let mut errs = Vec::new();
-    let Some((a, b)) = model(&plant_of!(p), &p.a, &p.b, period, &mut errs) else {
+    let ab = if p.from.is_empty() {
+        model(&plant_of!(p), &p.a, &p.b, period, &mut errs)
+    } else if period.is_none() {
+        errs.push(
+            ParamError::new("from", "a linearised diagram is a discrete model")
+                .hint("use `Dlqr` for a design from `from`"),
+        );
+        None
+    } else {
+        linearised(p, ctx).map_err(|e| errs.push(e)).ok()
+    };
+    let Some((a, b)) = ab else {
         return Err(errs);
     };
     let (n, m) = (a.nrows(), b.ncols());
@@ -546,10 +636,11 @@ pub fn register(r: &mut Registry) {
         "Discrete LQR design at planning time: the gain K of u = −K x minimising Σ xᵀQx + uᵀRu (+ 2xᵀNu) for \
          x⁺ = A x + B u, from the stabilising solution P of the discrete Riccati equation (python-control's \
          `dlqr`). The model is `a`, `b`, or `plant: \"bebop_error\"`, the paper's error model (spec S2.3) discretised \
-         with this block's period. Outputs `k` (m × n) and `p`; wire `k` to an `Lqr` block. An unstabilisable \
-         model is an error at load.",
+         with this block's period, or `from: \"part.ron\", input: \"plant.u\"`, the linear model of another \
+         diagram (`ctrlgraph linearize`). Outputs `k` (m × n) and `p`; wire `k` to an `Lqr` block. An \
+         unstabilisable model is an error at load.",
         "plant: \"bebop_error\", q: [1.2, 1.2, 1, 1, 1, 1, 5, 5], r: 0.15",
-        |p, ctx| lqr_design(&p, Some(ctx.period)),
+        |p, ctx| lqr_design(&p, Some(ctx.period), ctx),
     );
     r.register::<LqrDesignParams, Design, _>(
         "LqrDesign",
@@ -558,7 +649,7 @@ pub fn register(r: &mut Registry) {
          ẋ = A x + B u, from the continuous Riccati equation (python-control's `lqr`). Same parameters and \
          outputs as `Dlqr`; `plant: \"bebop_error\"` gives the continuous error model A(ψ), B.",
         "a: [[0, 1], [0, 0]], b: [[0], [1]], q: [1, 0.1], r: 0.01",
-        |p, _| lqr_design(&p, None),
+        |p, ctx| lqr_design(&p, None, ctx),
     );
     r.register::<KalmanDesignParams, Design, _>(
         "KalmanDesign",

@@ -30,7 +30,8 @@ impl From<String> for AnalysisError {
 }
 
 /// Loads `file` and brings it to time `at`: run tick by tick (against the scenario's simulated Bebop when the
-/// diagram has an `Io` block, which then has sensed the state of the tick at `at`).
+/// diagram has an `Io` block, which then has sensed the state of the tick at `at`). At t = 0 without a scenario,
+/// an `Io` block the Bebop cannot bind (a part's ports) is left as it is: its outputs are zero.
 pub fn operating_point(
     file: &Path,
     sets: &[String],
@@ -57,9 +58,21 @@ pub fn operating_point(
     }
     let sc = scenario::load(scenario_name.unwrap_or(scenario::DEFAULT_SCENARIO), file)
         .map_err(|d| AnalysisError::Load(Diagnostics(vec![d])))?;
-    let mut world = SimBebop::bind(&plan, &sc, seed)
-        .map_err(|d| AnalysisError::Load(Diagnostics(vec![locate_io(&l.flat, d)])))?
-        .ok_or_else(|| "the diagram's `Io` block has nothing to bind".to_string())?;
+    let mut world = match SimBebop::bind(&plan, &sc, seed) {
+        Ok(Some(w)) => w,
+        // An `Io` block that is not a Bebop (a part's ports) at t = 0: nothing to fly, its outputs are zero.
+        Ok(None) | Err(_) if ticks == 0 && scenario_name.is_none() => return Ok(plan),
+        Ok(None) => {
+            return Err("the diagram's `Io` block has nothing to bind"
+                .to_string()
+                .into())
+        }
+        Err(d) => {
+            return Err(AnalysisError::Load(Diagnostics(vec![locate_io(
+                &l.flat, d,
+            )])))
+        }
+    };
     let ran = episode::run(&mut plan, &mut world, ticks, &mut Nothing, Timing::Off);
     check_ran(&ran, at)?;
     world.sense(&mut plan);
