@@ -279,6 +279,58 @@ pub fn linearize(plan: &Plan, req: &Request) -> Result<LinearModel, String> {
     })
 }
 
+/// Sets state elements by their model names (`block.state`, as [`LinearModel::states`] lists them), e.g. the
+/// `states` and `x0` of a model written by `ctrlgraph linearize`, to linearise around another point. Every name must
+/// exist; states not named keep their values.
+pub fn set_states(plan: &mut Plan, names: &[String], values: &[f64]) -> Result<(), String> {
+    if names.len() != values.len() {
+        return Err(format!(
+            "{} state names but {} values: give one value per name",
+            names.len(),
+            values.len()
+        ));
+    }
+    for (name, v) in names.iter().zip(values) {
+        if !v.is_finite() {
+            return Err(format!("state `{name}` = {v}: give a finite value"));
+        }
+        let found = plan.blocks.iter().enumerate().find_map(|(b, blk)| {
+            let local = name.strip_prefix(&format!("{}.", plan.ids[b]))?;
+            blk.state_names()
+                .iter()
+                .position(|s| s == local)
+                .map(|i| (b, i))
+        });
+        let Some((b, i)) = found else {
+            let ids = &plan.ids;
+            let known: Vec<String> = plan
+                .blocks
+                .iter()
+                .zip(ids)
+                .flat_map(|(blk, id)| {
+                    blk.state_names()
+                        .into_iter()
+                        .map(move |s| format!("{id}.{s}"))
+                })
+                .collect();
+            return Err(format!(
+                "no state `{name}` in the diagram; its states: {}",
+                if known.is_empty() {
+                    "none".to_string()
+                } else {
+                    known.join(", ")
+                }
+            ));
+        };
+        let blk = &mut plan.blocks[b];
+        let mut x = vec![0.0; blk.state_len()];
+        blk.read_state(&mut x);
+        x[i] = *v;
+        blk.write_state(&x);
+    }
+    Ok(())
+}
+
 /// The model is of one base tick: a block running every N > 1 ticks would make it periodic, not time-invariant.
 fn check_single_rate(plan: &Plan) -> Result<(), String> {
     match plan.every.iter().position(|&e| e != 1) {

@@ -83,6 +83,38 @@ fn linearize_writes_the_formats() {
         out.contains("states: [") && out.contains("\"omega.x[0]\""),
         "RON: {out}"
     );
+    // --state moves the operating point: the pendulum hanging straight down (θ = 0) has ∂ω⁺/∂θ = −T g cos 0.
+    let f = std::env::temp_dir().join(format!("cg-state-{}.json", std::process::id()));
+    std::fs::write(&f, r#"{"states": ["theta.x[0]"], "x0": [0.0]}"#).unwrap();
+    let (c, out, err) = ctrlgraph(&[
+        "linearize",
+        "graphs/analysis/pendulum.ron",
+        "--state",
+        f.to_str().unwrap(),
+        "--format",
+        "json",
+    ]);
+    assert_eq!(c, 0, "{err}");
+    let m: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let a10 = m["a"][1][0].as_f64().unwrap();
+    assert!((a10 + 0.01 * 9.81).abs() < 1e-10, "{a10}");
+    assert!(
+        err.contains("not an equilibrium"),
+        "the torque no longer balances: {err}"
+    );
+    std::fs::write(&f, r#"{"states": ["theta.x"], "x0": [0.0]}"#).unwrap();
+    let (c, _, err) = ctrlgraph(&[
+        "linearize",
+        "graphs/analysis/pendulum.ron",
+        "--state",
+        f.to_str().unwrap(),
+    ]);
+    assert_eq!(c, 1);
+    assert!(
+        err.contains("no state `theta.x` in the diagram; its states: theta.x[0], omega.x[0]"),
+        "{err}"
+    );
+    let _ = std::fs::remove_file(&f);
     // A diagram with an `Io` block is flown to the operating point against the simulated Bebop.
     let (c, _, err) = ctrlgraph(&[
         "linearize",

@@ -25,6 +25,17 @@ pub struct Point {
     /// Parameter override `block.param=value` or block replacement `ID=Kind(…)`, as for `run` (repeatable).
     #[arg(long = "set", value_name = "BLOCK.PARAM=VALUE")]
     pub sets: Vec<String>,
+    /// Then set these states: a JSON or RON file with `states` (names as a model lists them) and `x0` (values),
+    /// such as a model written by `linearize --format json|ron`.
+    #[arg(long, value_name = "FILE")]
+    pub state: Option<PathBuf>,
+}
+
+/// The part of a model file `--state` reads.
+#[derive(serde::Deserialize)]
+struct StateFile {
+    states: Vec<String>,
+    x0: Vec<f64>,
 }
 
 impl Point {
@@ -38,6 +49,26 @@ impl Point {
             self.seed,
         )
         .map_err(failure)?;
+        let mut plan = plan;
+        if let Some(f) = &self.state {
+            let text = std::fs::read_to_string(f).map_err(|e| {
+                Failure::Error(format!("--state {}: cannot read it: {e}", f.display()))
+            })?;
+            let st: StateFile = serde_json::from_str(&text)
+                .map_err(|e| e.to_string())
+                .or_else(|j| {
+                    ron::from_str(&text).map_err(|r| {
+                        format!(
+                            "--state {}: neither JSON ({j}) nor RON ({r}); write {{\"states\": [...], \"x0\": [...]}} \
+                             as linearize --format json does",
+                            f.display()
+                        )
+                    })
+                })
+                .map_err(Failure::Error)?;
+            ctrlgraph_core::linearize::set_states(&mut plan, &st.states, &st.x0)
+                .map_err(|e| Failure::Error(format!("--state {}: {e}", f.display())))?;
+        }
         linearize(&plan, req).map_err(|e| Failure::Error(format!("{}: {e}", self.file.display())))
     }
 }
