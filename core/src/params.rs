@@ -283,6 +283,9 @@ pub fn describe_type(ty: &str) -> String {
         "Option<f64>" => "number (optional)".into(),
         "Option<Vec<f64>>" => "list of numbers (optional)".into(),
         "Array" => "number, list of numbers, or matrix as a list of rows".into(),
+        "BTreeMap<String,usize>" => "map of names to sizes, e.g. {\"x\": 2}".into(),
+        "BTreeMap<String,String>" => "map of names to strings, e.g. {\"y\": \"2*x\"}".into(),
+        "BTreeMap<String,f64>" => "map of names to numbers, e.g. {\"k\": 1.5}".into(),
         other => format!("`{other}`"),
     }
 }
