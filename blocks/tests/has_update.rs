@@ -16,6 +16,7 @@ const WITHOUT_UPDATE: &[&str] = &[
     "Constant",
     "Dlqr",
     "ErrorState",
+    "Expr",
     "FeedbackLinearization",
     "Gain",
     "InputMap",

@@ -1,7 +1,7 @@
 //! The hot path does not allocate: a counting global allocator sees zero allocations while the executor ticks every
-//! shipped flight diagram (standalone, Arch 1, Arch 2, Arch 1+2) against the simulated Bebop (recording off,
-//! metrics on), and while a recorded log replays into a controller (`--io replay:DIR`, velocity differenced from
-//! the logged pose).
+//! shipped flight diagram (standalone, Arch 1, Arch 2, Arch 1+2) and two examples (one with an `Expr` block)
+//! against the simulated Bebop where there is one (recording off, metrics on), and while a recorded log replays
+//! into a controller (`--io replay:DIR`, velocity differenced from the logged pose).
 
 use ctrlgraph::record::metrics::Metrics;
 use ctrlgraph::world::{Adapter, SimBebop};
@@ -51,6 +51,8 @@ fn ticking_allocates_nothing() {
         .filter(|p| p.extension().is_some_and(|e| e == "ron"))
         .collect();
     files.push(root.join("graphs/examples/mass_spring_pid.ron"));
+    // The `Expr` block runs its compiled expressions on a stack sized at load.
+    files.push(root.join("graphs/examples/expr_pd.ron"));
     files.sort();
     for f in files {
         let loaded = ctrlgraph::load::load(&f, &[], 3).unwrap();

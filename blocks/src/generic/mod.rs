@@ -3,7 +3,8 @@
 //! - sources: [`Constant`](constant::Constant), [`Step`](step::Step), [`Sine`](sine::Sine), [`Clock`](clock::Clock),
 //!   [`TimeSeries`](time_series::TimeSeries);
 //! - math: [`Gain`](gain::Gain), [`Sum`](sum::Sum), [`Product`](product::Product),
-//!   [`Saturation`](saturation::Saturation);
+//!   [`Saturation`](saturation::Saturation), [`MathFunction`](math_function::MathFunction),
+//!   [`Expr`](expr::Expr) (outputs written as expressions);
 //! - routing: [`Concat`](concat::Concat), [`Select`](select::Select), [`Split`](split::Split);
 //! - discrete dynamics: [`UnitDelay`](unit_delay::UnitDelay), [`ZeroOrderHold`](zero_order_hold::ZeroOrderHold),
 //!   [`DiscreteStateSpace`](state_space::DiscreteStateSpace),
@@ -19,6 +20,7 @@
 pub mod clock;
 pub mod concat;
 pub mod constant;
+pub mod expr;
 pub mod gain;
 pub mod gaussian_noise;
 pub mod integrator;
@@ -61,6 +63,7 @@ pub fn register(r: &mut Registry) {
     state_space::register(r);
     integrator::register(r);
     math_function::register(r);
+    expr::register(r);
     probe::register(r);
     gaussian_noise::register(r);
     time_series::register(r);
@@ -75,7 +78,7 @@ mod tests {
     #[test]
     fn every_example_builds_and_resolves() {
         let r = super::testutil::registry();
-        assert_eq!(r.kinds().filter(|k| k.family == "generic").count(), 19);
+        assert_eq!(r.kinds().filter(|k| k.family == "generic").count(), 20);
         for k in r.kinds().filter(|k| k.family == "generic") {
             assert!(
                 !k.doc.is_empty() && (k.params)().iter().all(|p| !p.doc.is_empty()),
