@@ -476,7 +476,7 @@ fn lqr_designed_flies_the_python_control_gain() {
 
 #[test]
 fn dlqr_designs_from_the_linearisation_of_a_part() {
-    // graphs/analysis/lqr_from_part.ron: Dlqr(from: "error_model.ron", input: "plant.u") linearises the part it
+    // graphs/analysis/lqr_from_part.ron: Dlqr(from: "../parts/error_model.ron", input: "plant.u") linearises the part it
     // flies as its plant and gets python-control's gain of the same model.
     let fx = fixture();
     let mut p = load_graph("graphs/analysis/lqr_from_part.ron");
@@ -515,7 +515,7 @@ fn dlqr_designs_from_the_linearisation_of_a_part() {
     assert!(e.contains("nest more than 8 deep"), "{e}");
     // A continuous design cannot use a discrete linearisation; a missing port is named.
     let e = plan(
-        "\"d\": LqrDesign(from: \"graphs/analysis/error_model.ron\", input: \"plant.u\", q: 1.0, r: 1.0)",
+        "\"d\": LqrDesign(from: \"graphs/parts/error_model.ron\", input: \"plant.u\", q: 1.0, r: 1.0)",
         "",
         0.01,
     )
