@@ -177,9 +177,10 @@ pub fn linearize(plan: &Plan, req: &Request) -> Result<LinearModel, String> {
         jac.push(j);
     }
 
-    // Each signal of the buffer as a row over [x; w], filled in the output phase's order.
+    // Each signal of the buffer as a row over [x; w], filled in the output phase's order. With neither states nor
+    // inputs every row is empty and there is nothing to propagate.
     let mut y = vec![0.0; plan.buf.len() * cols];
-    for &b in &plan.order {
+    for &b in plan.order.iter().filter(|_| cols > 0) {
         let u = block_inputs(plan, b, &y, cols, &entries, req.open, n);
         let (o0, o1) = plan.out_region[b];
         let p = o1 - o0;
@@ -209,7 +210,7 @@ pub fn linearize(plan: &Plan, req: &Request) -> Result<LinearModel, String> {
 
     // x⁺ from the complete signal rows (inputs without feedthrough may come from later blocks).
     let mut xp = vec![0.0; n * cols];
-    for b in 0..nb {
+    for b in (0..nb).filter(|_| cols > 0) {
         let nbk = xo[b + 1] - xo[b];
         if nbk == 0 {
             continue;

@@ -54,6 +54,19 @@ fn analyze_reports_the_spectral_radius_and_margins() {
     assert!(out.contains("spectral radius 0.9904752"), "{out}");
     assert!(out.contains("stable (every |λ| < 1)"), "{out}");
     assert!(out.contains("note: not an equilibrium"), "{out}");
+    // A loop closed through the simulated Bebop shows no state: no spectral radius is claimed.
+    let (c, out, _) = ctrlgraph(&["analyze", "graphs/standalone/lqr_designed.ron", "--json"]);
+    assert_eq!(c, 0);
+    let r: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert!(
+        r["spectral_radius"].is_null() && r["stable"].is_null(),
+        "{out}"
+    );
+    let (_, out, _) = ctrlgraph(&["analyze", "graphs/standalone/lqr_designed.ron"]);
+    assert!(
+        out.contains("put the plant in the diagram") && !out.contains("spectral radius"),
+        "{out}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -539,3 +539,19 @@ fn dlqr_designs_from_the_linearisation_of_a_part() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_diagram_without_states_or_inputs_gives_an_empty_model() {
+    // The loop of a flight diagram closes through its `Io` block's world: nothing to linearise, and no panic.
+    let m = model("graphs/standalone/lqr_designed.ron", Request::default());
+    assert!(m.states.is_empty() && m.a.data.is_empty());
+    let m = model(
+        "graphs/standalone/lqr_designed.ron",
+        Request {
+            inputs: vec![],
+            outputs: vec!["ctrl.u".into()],
+            open: false,
+        },
+    );
+    assert_eq!((m.c.rows, m.c.cols, m.d.cols), (4, 0, 0));
+}

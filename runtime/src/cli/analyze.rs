@@ -40,8 +40,9 @@ struct Report {
     states: Vec<String>,
     /// Eigenvalues of the closed loop's A, as [re, im], largest modulus first.
     eigenvalues: Vec<[f64; 2]>,
-    spectral_radius: f64,
-    stable: bool,
+    /// `None` when the diagram shows no state (the loop closes through an `Io` block's world).
+    spectral_radius: Option<f64>,
+    stable: Option<bool>,
     exact: Vec<String>,
     numeric: Vec<String>,
     held: Vec<String>,
@@ -127,8 +128,8 @@ impl Args {
             dt: closed.dt,
             states: closed.states.clone(),
             eigenvalues: poles.iter().map(|&(r, i)| [r, i]).collect(),
-            spectral_radius: rho,
-            stable: rho < 1.0,
+            spectral_radius: (!poles.is_empty()).then_some(rho),
+            stable: (!poles.is_empty()).then_some(rho < 1.0),
             exact: closed.exact.clone(),
             numeric: closed.numeric.clone(),
             held: closed.held.clone(),
@@ -162,7 +163,11 @@ fn print_report(r: &Report) {
         r.dt
     );
     if r.eigenvalues.is_empty() {
-        println!("  none: the diagram shows no state to analysis");
+        println!(
+            "  none: the diagram shows no state. A loop closed through an `Io` block runs through its world, which \
+             analysis cannot see; put the plant in the diagram (BebopPlant, DiscreteStateSpace, a part) to analyse \
+             the loop"
+        );
     }
     for [re, im] in &r.eigenvalues {
         let z = re.hypot(*im);
@@ -174,15 +179,16 @@ fn print_report(r: &Report) {
             im.abs()
         );
     }
-    println!(
-        "spectral radius {:.8}: {}",
-        r.spectral_radius,
-        if r.stable {
-            "stable (every |λ| < 1)"
-        } else {
-            "NOT stable (an eigenvalue on or outside the unit circle)"
-        }
-    );
+    if let Some(rho) = r.spectral_radius {
+        println!(
+            "spectral radius {rho:.8}: {}",
+            if rho < 1.0 {
+                "stable (every |λ| < 1)"
+            } else {
+                "NOT stable (an eigenvalue on or outside the unit circle)"
+            }
+        );
+    }
     if let (Some(at), Some(m)) = (&r.loop_at, &r.margins) {
         match (m.gain_margin, m.gain_margin_db, m.phase_crossover) {
             (Some(g), Some(db), Some(w)) => {
