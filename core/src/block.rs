@@ -273,6 +273,55 @@ pub trait Block: DynClone + Send {
         let _ = (tick, u);
         None
     }
+
+    /// Number of continuous state elements (Drake's continuous state, Simulink's `NumContStates`): values the
+    /// diagram's solver integrates between base ticks from [`Block::derivatives`]. The block keeps them itself;
+    /// the solver reads them with [`Block::read_cont`] and sets them before every stage with
+    /// [`Block::write_cont`], so `output` computes from the state of the stage being evaluated. Asked once, at
+    /// planning time.
+    fn cont_len(&self) -> usize {
+        0
+    }
+
+    /// Names of the continuous state elements (`cont_len` of them); messages name a state `block.name`.
+    fn cont_names(&self) -> Vec<String> {
+        (0..self.cont_len()).map(|i| format!("x[{i}]")).collect()
+    }
+
+    /// Copies the continuous state into `x` (`cont_len` elements). Must not allocate.
+    fn read_cont(&self, x: &mut [f64]) {
+        let _ = x;
+    }
+
+    /// Sets the continuous state from `x` (`cont_len` elements). Must not allocate.
+    fn write_cont(&mut self, x: &[f64]) {
+        let _ = x;
+    }
+
+    /// The time derivative of the continuous state at `tick.t`, from the state last written and the inputs `u`
+    /// (every input may be read here, feedthrough or not). Must not allocate.
+    fn derivatives(&self, tick: &Tick, u: &Inputs, dx: &mut [f64]) {
+        let _ = (tick, u, dx);
+    }
+
+    /// Brings a state the solver has just accepted back into the block's feasible set (an integrator's limits).
+    fn project_cont(&self, x: &mut [f64]) {
+        let _ = x;
+    }
+
+    /// Number of zero-crossing surfaces (Simulink's zero crossings): functions of time, inputs and state whose
+    /// sign change marks a discontinuity in the block's output or derivative (a step edge, a saturation limit, a
+    /// switch threshold). The solver locates each sign change to a tolerance and steps onto it, so the edge is
+    /// not smeared over a step. Asked once, at planning time, after `infer`.
+    fn surfaces(&self) -> usize {
+        0
+    }
+
+    /// Values of the surfaces (`surfaces` of them) at `tick.t` with inputs `u` and the state last written. Must
+    /// not allocate.
+    fn surface(&self, tick: &Tick, u: &Inputs, g: &mut [f64]) {
+        let _ = (tick, u, g);
+    }
 }
 
 /// A block's local linear model around its operating point: x⁺ = A x + B u, y = C x + D u, with x its
