@@ -9,6 +9,7 @@ pub mod code;
 pub mod diag;
 pub mod diagram;
 pub mod exec;
+pub mod expr;
 pub mod files;
 pub mod flatten;
 pub mod linearize;

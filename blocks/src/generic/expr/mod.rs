@@ -3,18 +3,17 @@
 //!
 //! Each output string is parsed and checked when the diagram loads (every name known, every call with the right
 //! number of arguments, every index inside its port) and compiled to postfix code for a stack machine whose stack
-//! is sized at load, so a tick allocates nothing. The language and why it is our own are in [`lang`].
+//! is sized at load, so a tick allocates nothing. The language and why it is our own are in
+//! [`ctrlgraph_core::expr`].
 //!
 //! Ports are listed in the order of their names (the parameters are RON maps, which keep no order); wires name
 //! ports, so the order only shows in the catalog and in `linearize`'s input and output vectors.
 
-pub mod lang;
-
+use ctrlgraph_core::expr::{self as lang, LangError, Program, Scope};
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick, MAX_PORTS,
     MAX_WIDTH,
 };
-use lang::{LangError, Program, Scope};
 use std::collections::BTreeMap;
 
 ctrlgraph_core::params! {
@@ -122,10 +121,7 @@ impl Expr {
             return Err(errs);
         }
         let inputs: Vec<(String, usize)> = p.inputs.into_iter().collect();
-        let scope = Scope {
-            inputs: &inputs,
-            params: &p.params,
-        };
+        let scope = Scope::new(&inputs, &p.params);
         let mut ops = Vec::new();
         let mut outputs = Vec::new();
         for (port, (name, src)) in p.outputs.iter().enumerate() {
@@ -172,7 +168,7 @@ impl Block for Expr {
         }
     }
     fn output(&mut self, tick: &Tick, u: &Inputs, y: &mut Outputs) {
-        self.program.run(tick.t, u, y);
+        self.program.run(tick.t, &[], u, y);
     }
     /// `update` is the default no-op: the executor skips it.
     fn has_update(&self) -> bool {

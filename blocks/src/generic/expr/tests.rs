@@ -1,9 +1,9 @@
 //! `Expr` against Rust's own f64 arithmetic (bit for bit where the same operations are done), its precedence
-//! rules, and every load error with its message and column.
+//! rules, and every load error with its message and column. The language's own tests (fuzzing included) are in
+//! `ctrlgraph_core::expr`.
 
 use super::super::testutil::*;
 use ctrlgraph_core::{ParamError, PortShape, Shape};
-use proptest::prelude::*;
 
 /// Values of a one-output `Expr` of one input `x` of `n` elements at `x = xs`, with parameters `params`.
 fn eval_x(expr: &str, xs: &[f64], params: &str) -> Vec<f64> {
@@ -427,7 +427,7 @@ fn errors_in_expressions_are_located() {
     assert_error("r + \u{3b8}", 5, "unexpected character `\u{3b8}`", ops);
 }
 
-use super::lang;
+use ctrlgraph_core::expr as lang;
 
 #[test]
 fn every_bad_output_is_reported_and_names_are_checked() {
@@ -481,60 +481,4 @@ fn every_bad_output_is_reported_and_names_are_checked() {
         e[0].hint.as_deref(),
         Some("`outputs` must be a map of names to strings, e.g. {\"y\": \"2*x\"}")
     );
-}
-
-proptest! {
-    /// Random text never panics the parser: it compiles or gives an error inside (or one past) the string.
-    #[test]
-    fn random_text_never_panics(src in "\\PC{0,40}") {
-        check_no_panic(&src);
-    }
-
-    /// Random strings of the language's own tokens (the likely mistakes) never panic either, and what compiles
-    /// runs.
-    #[test]
-    fn random_tokens_never_panic(toks in prop::collection::vec(
-        prop::sample::select(vec![
-            "x", "x[0]", "x[1]", "x[9]", "r", "k", "t", "1", "2.5", "1e3", "(", ")", "[", "]", ",", "+", "-", "*",
-            "/", "^", "<", "<=", "==", "!=", "sin(", "atan2(", "min(", "if(", "clamp(", "zz",
-        ]),
-        0..24,
-    )) {
-        check_no_panic(&toks.join(" "));
-    }
-}
-
-fn check_no_panic(src: &str) {
-    let inputs = vec![("r".to_string(), 1), ("x".to_string(), 3)];
-    let params = [("k".to_string(), 2.0)].into_iter().collect();
-    let scope = lang::Scope {
-        inputs: &inputs,
-        params: &params,
-    };
-    match lang::compile(src, &scope, 0) {
-        Ok((ops, width)) => {
-            let mut p = lang::Program::new(ops);
-            let ubuf = [0.5, 1.0, 2.0, 3.0];
-            let in_slots = [
-                ctrlgraph_core::Slot { offset: 0, len: 1 },
-                ctrlgraph_core::Slot { offset: 1, len: 3 },
-            ];
-            let mut ybuf = vec![0.0; width];
-            let out_slots = [ctrlgraph_core::Slot {
-                offset: 0,
-                len: width,
-            }];
-            let zeros = [0.0; 3];
-            p.run(
-                0.1,
-                &ctrlgraph_core::Inputs::new(&ubuf, &in_slots, &zeros),
-                &mut ctrlgraph_core::Outputs::new(&mut ybuf, &out_slots),
-            );
-        }
-        Err(e) => {
-            assert!(e.col >= 1 && e.col <= src.chars().count() + 1, "{e:?}");
-            assert!(!e.message.is_empty() && !e.hint.is_empty());
-            let _ = lang::caret(src, e.col);
-        }
-    }
 }

@@ -1,13 +1,14 @@
-//! The expression language of [`Expr`](super::Expr): a small recursive-descent parser that compiles each output
-//! straight to postfix code, and the stack machine that runs it.
+//! The parser, compiler and stack machine of the expression language: a small recursive-descent parser that
+//! compiles each expression straight to postfix code, and the machine that runs it.
 //!
-//! Why not an expression crate (issue 16 prefers one that meets both needs): the block needs (1) errors located to
+//! Why not an expression crate (issue 16 prefers one that meets both needs): the blocks need (1) errors located to
 //! the column inside the string, phrased with the diagram's own names and "did you mean" hints, and (2) evaluation
-//! that allocates nothing per tick, with every name resolved at load to a constant, the time or an element of an
-//! input port read in place from the executor's buffer. General-purpose crates (evalexpr, meval, fasteval, exmex
-//! and the like) resolve names through a context or callback at evaluation time and report errors in their own
-//! terms; we know of none that gives both, and adapting one would take more code than this grammar. So the parser
-//! is our own, a few hundred lines, and fuzzed (`random_text_never_panics`, `random_tokens_never_panic`).
+//! that allocates nothing per tick, with every name resolved at load to a constant, the time, an element of the
+//! block's state or an element of an input port read in place from the executor's buffer. General-purpose crates
+//! (evalexpr, meval, fasteval, exmex and the like) resolve names through a context or callback at evaluation time
+//! and report errors in their own terms; we know of none that gives both, and adapting one would take more code
+//! than this grammar. So the parser is our own, a few hundred lines, and fuzzed (`random_text_never_panics`,
+//! `random_tokens_never_panic` in this module's tests).
 //!
 //! Grammar (whitespace between tokens is free):
 //!
@@ -19,12 +20,16 @@
 //! unary   := ('-' | '+') unary | power
 //! power   := atom ('^' unary)?                       right-associative, above unary minus: -x^2 = -(x^2)
 //! atom    := number | name | name '[' digits ']' | name '(' expr (',' expr)* ')' | '(' expr ')'
+//! name    := ('$')? (letter | '_') (letter | digit | '_')*
 //! ```
 //!
-//! A name is an input port, a parameter (folded to its value) or `t`, the tick time. Any operand that is NaN makes
-//! the result NaN, comparisons, `if`, `min`, `max`, `sign` and `clamp` included, so a NaN is never hidden.
+//! A name is what the [`Scope`] makes it: an input port, a parameter (folded to its value), the state vector `x`
+//! (where the scope has one) or `t`, the time (where the scope has it). A diagram constant is written `$name`: the
+//! `$` is part of the name, so `$k` and `k` never clash. Any operand that is NaN makes the result NaN,
+//! comparisons, `if`, `min`, `max`, `sign` and `clamp` included, so a NaN is never hidden.
 
-use ctrlgraph_core::{Inputs, Outputs};
+use crate::{Inputs, Outputs};
+use std::cell::RefCell;
 use std::collections::BTreeMap;
 
 /// Deepest nesting of operands accepted (each parenthesis, call argument, unary sign or exponent opens one
@@ -36,8 +41,10 @@ pub const MAX_DEPTH: usize = 64;
 pub enum Op {
     /// Pushes a number (a literal or a parameter's value).
     Const(f64),
-    /// Pushes the tick time.
+    /// Pushes the time.
     Time,
+    /// Pushes element `index` of the state vector `x`.
+    State(usize),
     /// Pushes element `index` of input port `port`.
     Input {
         /// Input port index.
@@ -70,11 +77,35 @@ pub enum Op {
     },
 }
 
+/// Where [`Program::run`] stores values: `Store { port, index }` writes element `index` of output `port`.
+pub trait Sink {
+    /// Stores `v` as element `index` of output `port`.
+    fn store(&mut self, port: usize, index: usize, v: f64);
+}
+
+impl Sink for Outputs<'_> {
+    #[inline]
+    fn store(&mut self, port: usize, index: usize, v: f64) {
+        self.get(port)[index] = v;
+    }
+}
+
+/// A flat vector (the derivatives of a state, a constant's value): element `port + index`, so it serves both n
+/// one-element outputs (ports 0 … n−1) and one output of n elements (port 0).
+impl Sink for [f64] {
+    #[inline]
+    fn store(&mut self, port: usize, index: usize, v: f64) {
+        self[port + index] = v;
+    }
+}
+
 /// A compiled set of outputs: the code and a stack sized for it at load.
 #[derive(Clone, Debug)]
 pub struct Program {
     ops: Vec<Op>,
-    stack: Vec<f64>,
+    /// Interior mutability so that evaluation works through `&self` (a block's `derivatives` has only `&self`);
+    /// never borrowed across calls, so the borrow cannot fail.
+    stack: RefCell<Vec<f64>>,
 }
 
 impl Program {
@@ -83,7 +114,7 @@ impl Program {
         let (mut depth, mut max) = (0usize, 0usize);
         for op in &ops {
             match op {
-                Op::Const(_) | Op::Time | Op::Input { .. } => depth += 1,
+                Op::Const(_) | Op::Time | Op::State(_) | Op::Input { .. } => depth += 1,
                 Op::Neg | Op::F1(_) => {}
                 Op::Add | Op::Sub | Op::Mul | Op::Div | Op::F2(_) | Op::Store { .. } => depth -= 1,
                 Op::F3(_) => depth -= 2,
@@ -92,7 +123,7 @@ impl Program {
         }
         Program {
             ops,
-            stack: vec![0.0; max],
+            stack: RefCell::new(vec![0.0; max]),
         }
     }
 
@@ -106,10 +137,18 @@ impl Program {
         self.ops.is_empty()
     }
 
-    /// Evaluates every output at time `t`. Allocates nothing.
+    /// Whether the program reads input port `port` (which decides a block's direct feedthrough).
+    pub fn reads_input(&self, port: usize) -> bool {
+        self.ops
+            .iter()
+            .any(|op| matches!(op, Op::Input { port: p, .. } if *p == port))
+    }
+
+    /// Evaluates every output at time `t` with state `x` and inputs `u`, storing into `y`. Allocates nothing.
     #[inline]
-    pub fn run(&mut self, t: f64, u: &Inputs, y: &mut Outputs) {
-        let s = &mut self.stack[..];
+    pub fn run<S: Sink + ?Sized>(&self, t: f64, x: &[f64], u: &Inputs, y: &mut S) {
+        let mut stack = self.stack.borrow_mut();
+        let s = &mut stack[..];
         let mut sp = 0;
         for op in &self.ops {
             match *op {
@@ -119,6 +158,10 @@ impl Program {
                 }
                 Op::Time => {
                     s[sp] = t;
+                    sp += 1;
+                }
+                Op::State(i) => {
+                    s[sp] = x[i];
                     sp += 1;
                 }
                 Op::Input { port, index } => {
@@ -153,7 +196,7 @@ impl Program {
                 }
                 Op::Store { port, index } => {
                     sp -= 1;
-                    y.get(port)[index] = s[sp];
+                    y.store(port, index, s[sp]);
                 }
             }
         }
@@ -281,8 +324,24 @@ pub fn is_name(s: &str) -> bool {
 pub struct Scope<'a> {
     /// Input ports with their widths, in port order.
     pub inputs: &'a [(String, usize)],
-    /// Parameters.
+    /// Parameters (names with a leading `$` are diagram constants).
     pub params: &'a BTreeMap<String, f64>,
+    /// Number of elements of the state vector `x` ([`Op::State`]); 0: there is no `x`.
+    pub state: usize,
+    /// Whether `t`, the time, is a name.
+    pub time: bool,
+}
+
+impl<'a> Scope<'a> {
+    /// Inputs, parameters and the time, without a state (the `Expr` block's scope).
+    pub fn new(inputs: &'a [(String, usize)], params: &'a BTreeMap<String, f64>) -> Self {
+        Scope {
+            inputs,
+            params,
+            state: 0,
+            time: true,
+        }
+    }
 }
 
 /// A located error: 1-based column (in characters) inside the string.
@@ -374,8 +433,15 @@ fn lex(src: &str) -> Result<Vec<Token>, LangError> {
                 text,
                 col,
             });
-        } else if c.is_ascii_alphabetic() || c == '_' {
+        } else if c.is_ascii_alphabetic()
+            || c == '_'
+            || (c == '$'
+                && chars
+                    .get(i + 1)
+                    .is_some_and(|c| c.is_ascii_alphabetic() || *c == '_'))
+        {
             let start = i;
+            i += 1;
             while i < chars.len() && (chars[i].is_ascii_alphanumeric() || chars[i] == '_') {
                 i += 1;
             }
@@ -395,6 +461,7 @@ fn lex(src: &str) -> Result<Vec<Token>, LangError> {
                     message: format!("unexpected character `{c}`"),
                     hint: match c {
                         '=' => "compare with `==`; an expression cannot assign".into(),
+                        '$' => "a diagram constant is written `$name`, e.g. `2*$k`".into(),
                         '&' | '|' | '!' => {
                             "there are no logical operators: use a product of comparisons for \"and\", \
                              or if(c, a, b)"
@@ -592,62 +659,80 @@ impl Parser<'_> {
         }
     }
 
-    /// A variable: an input (indexed unless it has one element), a parameter or `t`.
+    /// The element of a vector named `name` of `width` elements written at token `t`: `name[i]` (the `[` next),
+    /// or `name` alone when it has one element. `what` names the vector in messages (`input `x``).
+    fn element(
+        &mut self,
+        t: &Token,
+        name: &str,
+        width: usize,
+        what: &str,
+    ) -> Result<usize, LangError> {
+        if self.is("[") {
+            self.bump();
+            let it = self.bump();
+            let ok = matches!(it.tok, Tok::Num(_)) && it.text.chars().all(|c| c.is_ascii_digit());
+            if !ok {
+                return Err(self.err(
+                    &it,
+                    format!(
+                        "expected an index (a whole number in digits), found {}",
+                        found(&it)
+                    ),
+                    format!("write e.g. {name}[0]; an index cannot be computed"),
+                ));
+            }
+            let i: usize = it.text.parse().unwrap_or(usize::MAX);
+            if i >= width {
+                return Err(self.err(
+                    &it,
+                    format!(
+                        "index {} is past the end of {what}, which has {width} element{}",
+                        it.text,
+                        if width == 1 { "" } else { "s" }
+                    ),
+                    format!("indices of `{name}` run from 0 to {}", width - 1),
+                ));
+            }
+            self.expect(
+                "]",
+                &format!("`]` after the index of `{name}`"),
+                "add the missing `]`",
+            )?;
+            Ok(i)
+        } else if width == 1 {
+            Ok(0)
+        } else {
+            Err(self.err(
+                t,
+                format!("{what} has {width} elements: an expression takes one at a time"),
+                format!("index it: {name}[0] … {name}[{}]", width - 1),
+            ))
+        }
+    }
+
+    /// A variable: an input or the state (indexed unless one element), a parameter, a constant or `t`.
     fn name(&mut self, t: &Token, name: &str) -> Result<(), LangError> {
-        let indexed = self.is("[");
         if let Some(port) = self.scope.inputs.iter().position(|(n, _)| n == name) {
             let width = self.scope.inputs[port].1;
-            let index = if indexed {
-                self.bump();
-                let it = self.bump();
-                let ok =
-                    matches!(it.tok, Tok::Num(_)) && it.text.chars().all(|c| c.is_ascii_digit());
-                if !ok {
-                    return Err(self.err(
-                        &it,
-                        format!(
-                            "expected an index (a whole number in digits), found {}",
-                            found(&it)
-                        ),
-                        format!("write e.g. {name}[0]; an index cannot be computed"),
-                    ));
-                }
-                let i: usize = it.text.parse().unwrap_or(usize::MAX);
-                if i >= width {
-                    return Err(self.err(
-                        &it,
-                        format!(
-                            "index {} is past the end of input `{name}`, which has {width} element{}",
-                            it.text,
-                            if width == 1 { "" } else { "s" }
-                        ),
-                        format!("indices of `{name}` run from 0 to {}", width - 1),
-                    ));
-                }
-                self.expect(
-                    "]",
-                    &format!("`]` after the index of `{name}`"),
-                    "add the missing `]`",
-                )?;
-                i
-            } else if width == 1 {
-                0
-            } else {
-                return Err(self.err(
-                    t,
-                    format!(
-                        "input `{name}` has {width} elements: an expression takes one at a time"
-                    ),
-                    format!("index it: {name}[0] … {name}[{}]", width - 1),
-                ));
-            };
+            let index = self.element(t, name, width, &format!("input `{name}`"))?;
             self.ops.push(Op::Input { port, index });
             return Ok(());
         }
+        if name == "x" && self.scope.state > 0 {
+            let index = self.element(t, name, self.scope.state, "the state `x`")?;
+            self.ops.push(Op::State(index));
+            return Ok(());
+        }
+        let indexed = self.is("[");
         let what = if let Some(v) = self.scope.params.get(name) {
             self.ops.push(Op::Const(*v));
-            "a parameter"
-        } else if name == "t" {
+            if name.starts_with('$') {
+                "a constant"
+            } else {
+                "a parameter"
+            }
+        } else if name == "t" && self.scope.time {
             self.ops.push(Op::Time);
             "the time"
         } else if let Some((_, _, how)) = FUNCTIONS.iter().find(|(n, _, _)| *n == name) {
@@ -659,18 +744,28 @@ impl Parser<'_> {
         } else {
             let known = self.known();
             let names = known.iter().map(|(n, _)| n.as_str());
-            let hint = match ctrlgraph_core::suggest::closest(name, names) {
+            let hint = match crate::suggest::closest(name, names) {
                 Some(s) => format!("did you mean `{s}`? {}", self.listing()),
                 None => self.listing(),
             };
-            return Err(self.err(t, format!("unknown name `{name}`"), hint));
+            let kind = if name.starts_with('$') {
+                "constant"
+            } else {
+                "name"
+            };
+            return Err(self.err(t, format!("unknown {kind} `{name}`"), hint));
         };
         if indexed {
             let b = self.peek().clone();
+            let only = if self.scope.state > 0 {
+                "only input ports and the state `x` are indexed"
+            } else {
+                "only input ports are indexed"
+            };
             return Err(self.err(
                 &b,
                 format!("`{name}` is {what}, a single number: it cannot be indexed"),
-                "only input ports are indexed",
+                only,
             ));
         }
         Ok(())
@@ -684,7 +779,7 @@ impl Parser<'_> {
                 format!("`{name}` is {what}, not a function; write `{name}*(…)` for a product")
             } else {
                 let all: Vec<&str> = function_names().collect();
-                match ctrlgraph_core::suggest::closest(name, all.iter().copied()) {
+                match crate::suggest::closest(name, all.iter().copied()) {
                     Some(s) => format!("did you mean `{s}`? functions: {}", all.join(", ")),
                     None => format!("functions: {}", all.join(", ")),
                 }
@@ -742,8 +837,20 @@ impl Parser<'_> {
             .iter()
             .map(|(n, _)| (n.clone(), "an input"))
             .collect();
-        v.extend(self.scope.params.keys().map(|n| (n.clone(), "a parameter")));
-        v.push(("t".into(), "the time"));
+        if self.scope.state > 0 {
+            v.push(("x".into(), "the state"));
+        }
+        v.extend(self.scope.params.keys().map(|n| {
+            let what = if n.starts_with('$') {
+                "a constant"
+            } else {
+                "a parameter"
+            };
+            (n.clone(), what)
+        }));
+        if self.scope.time {
+            v.push(("t".into(), "the time"));
+        }
         v
     }
 
@@ -761,9 +868,25 @@ impl Parser<'_> {
                 }
             })
             .collect();
-        parts.extend(self.scope.params.keys().map(|n| format!("{n} (parameter)")));
-        parts.push("t (time)".into());
-        format!("names here: {}", parts.join(", "))
+        if self.scope.state > 0 {
+            parts.push(format!("x[0..{}] (state)", self.scope.state));
+        }
+        parts.extend(self.scope.params.keys().map(|n| {
+            let what = if n.starts_with('$') {
+                "constant"
+            } else {
+                "parameter"
+            };
+            format!("{n} ({what})")
+        }));
+        if self.scope.time {
+            parts.push("t (time)".into());
+        }
+        if parts.is_empty() {
+            "there are no names here: only numbers and functions".into()
+        } else {
+            format!("names here: {}", parts.join(", "))
+        }
     }
 }
 
@@ -824,4 +947,37 @@ pub fn caret(src: &str, col: usize) -> String {
         .map(|c| if c.is_control() { ' ' } else { c })
         .collect();
     format!("\n    {line}\n    {}^", " ".repeat(col - 1))
+}
+
+/// The value of `src`, a scalar expression of the constants `consts` (names with their `$`) alone: no inputs,
+/// no state, no time. Evaluated once (a diagram's constants, at load); a list is an error, and so is a result
+/// that is not a finite number, located at column 1.
+pub fn eval_const(src: &str, consts: &BTreeMap<String, f64>) -> Result<f64, LangError> {
+    let scope = Scope {
+        inputs: &[],
+        params: consts,
+        state: 0,
+        time: false,
+    };
+    let (ops, width) = compile(src, &scope, 0)?;
+    if width != 1 || src.trim_start().starts_with('[') {
+        return Err(LangError {
+            col: 1,
+            message: "a constant expression must give one number, not a list".into(),
+            hint: "write a list constant as a RON list, e.g. [1.0, 2.0]".into(),
+        });
+    }
+    let mut out = [0.0];
+    Program::new(ops).run(0.0, &[], &Inputs::new(&[], &[], &[]), &mut out[..]);
+    if out[0].is_finite() {
+        Ok(out[0])
+    } else {
+        Err(LangError {
+            col: 1,
+            message: format!("the expression gives {}", out[0]),
+            hint: "a constant must be a finite number: check the operands (division by zero, sqrt or ln of a \
+                   negative number)"
+                .into(),
+        })
+    }
 }
