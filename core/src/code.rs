@@ -58,6 +58,8 @@ codes! {
     BadParam = "bad-param", tested: "`ill_typed_param.ron`, `io_bad_size.ron`";
     /// NaN or infinity in a parameter
     NonFiniteParam = "non-finite-param", tested: "`nan_param.ron`";
+    /// an expression (a block's or a constant's) that does not parse or check, located to the column inside its string
+    BadExpr = "bad-expr", tested: "`bad_expr_unknown_function.ron`, `bad_const_expr.ron`";
     /// block id declared twice
     DuplicateBlock = "duplicate-block", tested: "`duplicate_block.ron`";
     /// id with `.`, `/`, `:`, `[`, spaces

@@ -529,6 +529,84 @@ fn substitute(
     }
 }
 
+/// Whether string constant `s` is an expression (`"2*sqrt($kp)"`, `"-$m"`): it refers to a constant (`$` then a
+/// letter or `_`) and is not a bare reference `"$name"` (which keeps its value, a list included). Any other string
+/// stays a string: a file path, a trajectory name or a date is never read as arithmetic, and a string that looks
+/// like an expression but is broken is reported rather than kept as text.
+pub fn is_const_expr(s: &str) -> bool {
+    let refers = s.char_indices().any(|(i, c)| {
+        c == '$' && s[i + 1..].starts_with(|c: char| c.is_ascii_alphabetic() || c == '_')
+    });
+    let bare = s.strip_prefix('$').is_some_and(crate::expr::is_name);
+    refers && !bare
+}
+
+/// The value of expression constant `name` = `src` over the numeric constants `before` it, once at load; a
+/// `bad-expr` diagnostic located at the offending character of the string when it does not evaluate (the value
+/// is then NaN, so the load fails whatever uses it).
+fn const_expr(
+    cx: &mut Ctx,
+    d: &Diagram,
+    name: &str,
+    src: &str,
+    before: &[(String, Value)],
+) -> Value {
+    let numbers: std::collections::BTreeMap<String, f64> = before
+        .iter()
+        .filter_map(|(n, v)| match v {
+            Value::Number(x) => Some((format!("${n}"), x.into_f64())),
+            _ => None,
+        })
+        .collect();
+    let e = match crate::expr::eval_const(src, &numbers) {
+        Ok(x) => return Value::Number(ron::Number::F64(x.into())),
+        Err(e) => e,
+    };
+    let mut message = e.message;
+    // A constant that exists but is not a number (a list, a string) is not "unknown".
+    if let Some(n) = message
+        .strip_prefix("unknown constant `$")
+        .and_then(|m| m.strip_suffix('`'))
+    {
+        if before.iter().any(|(k, _)| k == n) {
+            message = format!("constant `${n}` is not a single number");
+        }
+    }
+    let literal = d.locations.konst_string(name, src);
+    // The character itself when the literal is written without escapes (its bytes are the value's), else the string.
+    let span = literal.map(|l| {
+        let text = d.source.text.get(l.offset + 1..l.offset + l.len - 1);
+        if text == Some(src) {
+            let at = src
+                .char_indices()
+                .nth(e.col - 1)
+                .map_or(src.len(), |(i, _)| i);
+            Span {
+                offset: l.offset + 1 + at,
+                len: src[at..].chars().next().map_or(0, char::len_utf8),
+            }
+        } else {
+            l
+        }
+    });
+    cx.diags.push(
+        Diagnostic::new(
+            Code::BadExpr,
+            format!(
+                "constant `{name}`, column {}: {message}{}",
+                e.col,
+                crate::expr::caret(src, e.col)
+            ),
+        )
+        .hint(format!(
+            "{}; an expression constant may use the numeric constants declared before it",
+            e.hint
+        ))
+        .at(&d.source, span.or(d.locations.konst(name))),
+    );
+    Value::Number(ron::Number::F64(f64::NAN.into()))
+}
+
 fn inline(
     cx: &mut Ctx,
     mut d: Diagram,
@@ -554,6 +632,13 @@ fn inline(
     let mut resolved: Vec<(String, Value)> = Vec::new();
     for (name, v) in consts {
         let mut v = v;
+        if let Value::String(src) = &v {
+            if is_const_expr(src) {
+                let v = const_expr(cx, &d, &name, src, &resolved);
+                resolved.push((name, v));
+                continue;
+            }
+        }
         let mut undef = vec![];
         let mut nf = false;
         substitute(&mut v, &resolved, &mut undef, &mut nf);

@@ -28,6 +28,8 @@ pub enum ParamErrorKind {
     Missing,
     /// A parameter of the wrong type or value, or parameters inconsistent with each other.
     Invalid,
+    /// An expression written in a parameter (see [`crate::expr`]) that does not parse or check.
+    Expr,
 }
 
 /// One problem with one parameter.
@@ -78,12 +80,21 @@ impl ParamError {
             ..ParamError::new(param, format!("missing parameter `{param}`"))
         }
     }
+    /// Parameter `param` holds an expression that does not parse or check; `message` locates the problem inside
+    /// the string.
+    pub fn expr(param: &str, message: impl Into<String>) -> Self {
+        ParamError {
+            kind: ParamErrorKind::Expr,
+            ..ParamError::new(param, message)
+        }
+    }
     /// The diagnostic code of this kind of problem.
     pub fn code(&self) -> Code {
         match self.kind {
             ParamErrorKind::Unknown { .. } => Code::UnknownParam,
             ParamErrorKind::Missing => Code::MissingParam,
             ParamErrorKind::Invalid => Code::BadParam,
+            ParamErrorKind::Expr => Code::BadExpr,
         }
     }
     /// Adds a hint.

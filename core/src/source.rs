@@ -304,6 +304,16 @@ impl Locations {
     pub fn konst(&self, name: &str) -> Option<Span> {
         self.consts.iter().find(|(k, _)| k == name).map(|(_, s)| *s)
     }
+
+    /// Span of the first string literal equal to `value` after const `name`'s key (its value, for a string
+    /// constant), quotes included.
+    pub fn konst_string(&self, name: &str, value: &str) -> Option<Span> {
+        let key = self.konst(name)?;
+        self.strings
+            .iter()
+            .find(|(v, s)| v == value && s.offset > key.offset)
+            .map(|(_, s)| *s)
+    }
 }
 
 /// Index one past the end of the value starting at `start` (a bracketed group or a single token).

@@ -112,7 +112,7 @@ fn constant_expression_errors_are_located() {
 
 /// Runs `src` over state `x`, input `u` (two elements) and parameter `k`, into a flat vector of `n` elements.
 fn run_state(src: &str, x: &[f64], u: [f64; 2], n: usize) -> Result<Vec<f64>, LangError> {
-    let inputs = vec![("u".to_string(), 2)];
+    let inputs = [("u".to_string(), 2)];
     let params = consts(&[("k", 4.0)]);
     let scope = Scope {
         inputs: &inputs,
@@ -168,7 +168,7 @@ fn state_vector_reads_in_place() {
 #[test]
 fn outputs_store_into_ports() {
     // Two outputs compiled into one program store into their own ports of an `Outputs`.
-    let inputs = vec![("r".to_string(), 1)];
+    let inputs = [("r".to_string(), 1)];
     let params = BTreeMap::new();
     let scope = Scope::new(&inputs, &params);
     let (mut ops, w0) = compile("[r, 2*r]", &scope, 0).unwrap();
@@ -212,7 +212,7 @@ proptest! {
 /// Compiles `src` over inputs r (1) and x (3) with the time, then over input r and the state `x` (2 elements)
 /// without it, parameters k and $k, and runs what compiles; an error must point inside the string.
 fn check_no_panic(src: &str) {
-    let inputs = vec![("r".to_string(), 1), ("x".to_string(), 3)];
+    let inputs = [("r".to_string(), 1), ("x".to_string(), 3)];
     let params = [("k".to_string(), 2.0), ("$k".to_string(), 3.0)]
         .into_iter()
         .collect();

@@ -61,7 +61,7 @@ fn check_names<'a>(
 
 /// The located message of an error in output `name`'s expression `src`.
 fn located(name: &str, src: &str, e: LangError) -> ParamError {
-    ParamError::new(
+    ParamError::expr(
         "outputs",
         format!(
             "output `{name}`, column {}: {}{}",
