@@ -38,8 +38,8 @@ pub struct Expr {
     program: Program,
 }
 
-/// Checks that every key of a name map is a name an expression can use.
-fn check_names<'a>(
+/// Checks that every key of a name map is a name an expression can use (also used by the `Ode` block).
+pub(crate) fn check_names<'a>(
     param: &str,
     what: &str,
     names: impl Iterator<Item = &'a String>,
@@ -59,12 +59,13 @@ fn check_names<'a>(
     }
 }
 
-/// The located message of an error in output `name`'s expression `src`.
-fn located(name: &str, src: &str, e: LangError) -> ParamError {
+/// The located message of an error in expression `src` of parameter `param`, `what` naming the expression
+/// (`output `u``): the column, the message and the string with a caret under the column (also used by `Ode`).
+pub(crate) fn located(param: &str, what: &str, src: &str, e: LangError) -> ParamError {
     ParamError::expr(
-        "outputs",
+        param,
         format!(
-            "output `{name}`, column {}: {}{}",
+            "{what}, column {}: {}{}",
             e.col,
             e.message,
             lang::caret(src, e.col)
@@ -130,7 +131,7 @@ impl Expr {
                     ops.extend(code);
                     outputs.push((name.clone(), width));
                 }
-                Err(e) => errs.push(located(name, src, e)),
+                Err(e) => errs.push(located("outputs", &format!("output `{name}`"), src, e)),
             }
         }
         if let Some((name, w)) = outputs.iter().find(|(_, w)| *w > MAX_WIDTH) {
