@@ -14,6 +14,7 @@ const WITHOUT_UPDATE: &[&str] = &[
     "Compensator",
     "Concat",
     "Constant",
+    "DeadZone",
     "Dlqr",
     "ErrorState",
     "Expr",
@@ -22,6 +23,7 @@ const WITHOUT_UPDATE: &[&str] = &[
     "InputMap",
     "KalmanDesign",
     "Lissajous",
+    "Lookup1D",
     "Lqr",
     "LqrDesign",
     "MathFunction",
@@ -35,6 +37,7 @@ const WITHOUT_UPDATE: &[&str] = &[
     "Split",
     "Step",
     "Sum",
+    "Switch",
     "TimeSeries",
     "WindGusts",
 ];

@@ -4,11 +4,13 @@
 //!   [`TimeSeries`](time_series::TimeSeries);
 //! - math: [`Gain`](gain::Gain), [`Sum`](sum::Sum), [`Product`](product::Product),
 //!   [`Saturation`](saturation::Saturation), [`MathFunction`](math_function::MathFunction),
-//!   [`Expr`](expr::Expr) (outputs written as expressions);
-//! - routing: [`Concat`](concat::Concat), [`Select`](select::Select), [`Split`](split::Split);
+//!   [`Expr`](expr::Expr) (outputs written as expressions), [`Lookup1D`](lookup1d::Lookup1D),
+//!   [`DeadZone`](dead_zone::DeadZone);
+//! - routing: [`Concat`](concat::Concat), [`Select`](select::Select), [`Split`](split::Split),
+//!   [`Switch`](switch::Switch);
 //! - discrete dynamics: [`UnitDelay`](unit_delay::UnitDelay), [`ZeroOrderHold`](zero_order_hold::ZeroOrderHold),
 //!   [`DiscreteStateSpace`](state_space::DiscreteStateSpace),
-//!   [`DiscreteIntegrator`](integrator::DiscreteIntegrator);
+//!   [`DiscreteIntegrator`](integrator::DiscreteIntegrator), [`RateLimiter`](rate_limiter::RateLimiter);
 //! - sinks: [`Probe`](probe::Probe).
 //!
 //! One file per kind, each with its parameters, its block, its `register` function and its tests. Shapes follow one
@@ -20,14 +22,17 @@
 pub mod clock;
 pub mod concat;
 pub mod constant;
+pub mod dead_zone;
 pub mod expr;
 pub mod gain;
 pub mod gaussian_noise;
 pub mod integrator;
+pub mod lookup1d;
 pub mod math_function;
 mod nary;
 pub mod probe;
 pub mod product;
+pub mod rate_limiter;
 pub mod saturation;
 pub mod select;
 pub mod sine;
@@ -35,6 +40,7 @@ pub mod split;
 pub mod state_space;
 pub mod step;
 pub mod sum;
+pub mod switch;
 pub mod time_series;
 pub mod unit_delay;
 pub mod values;
@@ -67,6 +73,10 @@ pub fn register(r: &mut Registry) {
     probe::register(r);
     gaussian_noise::register(r);
     time_series::register(r);
+    switch::register(r);
+    lookup1d::register(r);
+    rate_limiter::register(r);
+    dead_zone::register(r);
 }
 
 #[cfg(test)]
@@ -78,7 +88,7 @@ mod tests {
     #[test]
     fn every_example_builds_and_resolves() {
         let r = super::testutil::registry();
-        assert_eq!(r.kinds().filter(|k| k.family == "generic").count(), 20);
+        assert_eq!(r.kinds().filter(|k| k.family == "generic").count(), 24);
         for k in r.kinds().filter(|k| k.family == "generic") {
             assert!(
                 !k.doc.is_empty() && (k.params)().iter().all(|p| !p.doc.is_empty()),

@@ -103,6 +103,18 @@ impl Block for Saturation {
     fn has_update(&self) -> bool {
         false
     }
+    /// Two per element, u_i − lower_i and u_i − upper_i, element after element; an open side (infinite limit)
+    /// never switches and reads a constant 1.
+    fn surfaces(&self) -> usize {
+        2 * self.lo.len()
+    }
+    fn surface(&self, _tick: &Tick, u: &Inputs, g: &mut [f64]) {
+        let limits = self.lo.iter().zip(&self.hi);
+        for ((g, x), (lo, hi)) in g.chunks_exact_mut(2).zip(u.get(Self::IN_U)).zip(limits) {
+            g[0] = if lo.is_finite() { x - lo } else { 1.0 };
+            g[1] = if hi.is_finite() { x - hi } else { 1.0 };
+        }
+    }
 }
 
 /// Registers `Saturation`.
@@ -121,6 +133,24 @@ pub fn register(r: &mut Registry) {
 #[cfg(test)]
 mod tests {
     use super::super::testutil::*;
+    use ctrlgraph_core::{Inputs, Slot, Tick};
+
+    #[test]
+    fn surfaces_are_the_distances_to_finite_limits() {
+        let h = Harness::new("Saturation", "lower: [-1, -inf], upper: [2, 0.5]", &[v(2)]);
+        assert_eq!(h.block.surfaces(), 4);
+        let slots = [Slot { offset: 0, len: 2 }];
+        let buf = [0.5, 3.0];
+        let tick = Tick {
+            index: 0,
+            t: 0.0,
+            dt: DT,
+        };
+        let mut g = [0.0; 4];
+        h.block
+            .surface(&tick, &Inputs::new(&buf, &slots, &[0.0; 2]), &mut g);
+        assert_close(&g, &[1.5, -1.5, 1.0, 2.5]);
+    }
 
     #[test]
     fn clamps_each_element() {

@@ -67,6 +67,13 @@ impl Step {
     }
 }
 
+impl Step {
+    /// The switching time as `output` applies it: `time` less a tolerance far below the period.
+    fn edge(&self, tick: &Tick) -> f64 {
+        self.time - 1e-9 * tick.dt.max(f64::MIN_POSITIVE)
+    }
+}
+
 /// Port indices (see [`crate::ports`]).
 impl Step {
     /// Output `y`.
@@ -86,7 +93,7 @@ impl Block for Step {
     fn output(&mut self, tick: &Tick, _u: &Inputs, y: &mut Outputs) {
         // Tick times are index × period, so a step written at 0.3 s may land on 0.30000000000000004 or on
         // 0.29999999999999999; a tolerance far below any period makes it switch on the tick the user meant.
-        let switched = tick.t >= self.time - 1e-9 * tick.dt.max(f64::MIN_POSITIVE);
+        let switched = tick.t >= self.edge(tick);
         y.set(
             Self::OUT_Y,
             if switched { &self.after } else { &self.before },
@@ -95,6 +102,13 @@ impl Block for Step {
     /// `update` is the default no-op: the executor skips it.
     fn has_update(&self) -> bool {
         false
+    }
+    /// The edge, t − `time`: a continuous solver steps onto it instead of smearing the step over a step.
+    fn surfaces(&self) -> usize {
+        1
+    }
+    fn surface(&self, tick: &Tick, _u: &Inputs, g: &mut [f64]) {
+        g[0] = tick.t - self.edge(tick);
     }
 }
 
@@ -144,6 +158,35 @@ mod tests {
             &mut Outputs::new(&mut y, &slots),
         );
         assert_eq!(y, [1.0]);
+    }
+
+    #[test]
+    fn surface_is_time_to_the_edge() {
+        let b = build("Step", "time: 0.25").unwrap();
+        assert_eq!(b.surfaces(), 1);
+        let mut g = [0.0];
+        // Zero where `output` switches: 1e-9 periods before `time`, so at t = `time` it is already positive.
+        let edge = 0.25 - 1e-9 * 0.01;
+        for t in [0.0, 0.25, 1.0] {
+            let tick = Tick {
+                index: 0,
+                t,
+                dt: 0.01,
+            };
+            b.surface(&tick, &Inputs::new(&[], &[], &[]), &mut g);
+            assert_eq!(g, [t - edge]);
+        }
+        assert!(g[0] > 0.0);
+        b.surface(
+            &Tick {
+                index: 0,
+                t: 0.25,
+                dt: 0.01,
+            },
+            &Inputs::new(&[], &[], &[]),
+            &mut g,
+        );
+        assert!(g[0] > 0.0 && g[0] < 1e-10, "{g:?}");
     }
 
     #[test]
