@@ -14,9 +14,25 @@ struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
 static ARMED: AtomicBool = AtomicBool::new(false);
 
+thread_local! {
+    /// Counting is for the test's own thread: the harness allocates on its thread whenever a test starts or ends,
+    /// which may fall inside another test's armed window.
+    static COUNTED: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Arms (or disarms) the counter for allocations made on this thread.
+fn arm(on: bool) {
+    COUNTED.with(|c| c.set(on));
+    ARMED.store(on, Ordering::Relaxed);
+}
+
+fn counted() -> bool {
+    ARMED.load(Ordering::Relaxed) && COUNTED.with(|c| c.get())
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if ARMED.load(Ordering::Relaxed) {
+        if counted() {
             ALLOCS.fetch_add(1, Ordering::Relaxed);
         }
         unsafe { System.alloc(l) }
@@ -25,7 +41,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        if ARMED.load(Ordering::Relaxed) {
+        if counted() {
             ALLOCS.fetch_add(1, Ordering::Relaxed);
         }
         unsafe { System.realloc(p, l, n) }
@@ -62,7 +78,7 @@ fn ticking_allocates_nothing() {
         let ticks = 3000;
         let mut m = Metrics::new(&loaded.flat.metrics, &plan, ticks).unwrap();
         ALLOCS.store(0, Ordering::Relaxed);
-        ARMED.store(true, Ordering::Relaxed);
+        arm(true);
         for _ in 0..ticks {
             if let Some(s) = sim.as_mut() {
                 s.sense(&mut plan);
@@ -76,7 +92,7 @@ fn ticking_allocates_nothing() {
             plan.update_phase();
             assert!(ok);
         }
-        ARMED.store(false, Ordering::Relaxed);
+        arm(false);
         assert_eq!(
             ALLOCS.load(Ordering::Relaxed),
             0,
@@ -110,7 +126,7 @@ fn replaying_a_log_allocates_nothing() {
     std::fs::write(&log, text).unwrap();
     let (mut feed, _) = ctrlgraph::world::replay::LogFeed::bind(&plan, &log).unwrap();
     ALLOCS.store(0, Ordering::Relaxed);
-    ARMED.store(true, Ordering::Relaxed);
+    arm(true);
     for _ in 0..ticks {
         feed.sense(&mut plan);
         plan.output_phase();
@@ -119,11 +135,71 @@ fn replaying_a_log_allocates_nothing() {
         plan.update_phase();
         assert!(ok);
     }
-    ARMED.store(false, Ordering::Relaxed);
+    arm(false);
     std::fs::remove_dir_all(&dir).ok();
     assert_eq!(
         ALLOCS.load(Ordering::Relaxed),
         0,
         "replay allocated on the hot path"
     );
+}
+
+/// A diagram with continuous blocks, run under both solvers with events located: `Integrator` (reaching its
+/// limit), `StateSpace`, `Expr` evaluated at every solver stage and a `Step` edge inside a tick; and the
+/// continuous-plant peer loops of graphs/bench. The solver's state, stage and surface vectors are sized at plan
+/// time, so no tick allocates.
+#[test]
+fn continuous_solvers_allocate_nothing() {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let blocks = r#""s": Step(time: 0.0137, before: 0.0, after: 1.0),
+        "sys": StateSpace(a: [[0.0, 1.0], [-4.0, -0.4]], b: [[0.0], [1.0]], c: [[1.0, 0.0]]),
+        "f": Expr(inputs: {"y": 1, "u": 1}, outputs: {"d": "u - 0.5*sin(y)"}),
+        "i": Integrator(upper: 0.05)"#;
+    let wires = r#"("s.y", "f.u"), ("sys.y", "f.y"), ("f.d", "i.u"), ("i.y", "sys.u")"#;
+    let mut plans = Vec::new();
+    for solver in ["Rk4(step: 0.001)", "Dopri5(rtol: 1e-8, atol: 1e-10)"] {
+        let text = format!(
+            "Diagram(name: \"c\", period: 0.01, blocks: {{ {blocks} }}, wires: [{wires}], solver: {solver})"
+        );
+        let p = ctrlgraph_core::load_plan_str(
+            std::path::Path::new("no-alloc-continuous.ron"),
+            &text,
+            &ctrlgraph_blocks::registry(),
+            &ctrlgraph_core::Overrides::default(),
+            0,
+        )
+        .unwrap_or_else(|d| panic!("{}", d.render(false)));
+        plans.push((solver.to_string(), p, true));
+    }
+    for f in [
+        "graphs/bench/lqr_cont.ron",
+        "graphs/bench/lqr_cont_dopri.ron",
+    ] {
+        let p = ctrlgraph::load::load(&root.join(f), &[], 3).unwrap().plan;
+        plans.push((f.to_string(), p, false));
+    }
+    for (name, mut plan, has_events) in plans {
+        let ticks = 3000;
+        ALLOCS.store(0, Ordering::Relaxed);
+        arm(true);
+        for _ in 0..ticks {
+            plan.output_phase();
+            let ok = plan.check_finite().is_ok();
+            plan.update_phase();
+            assert!(ok);
+        }
+        arm(false);
+        let stats = plan.solver_stats().expect("a continuous plan");
+        assert_eq!(
+            ALLOCS.load(Ordering::Relaxed),
+            0,
+            "{name} allocated on the hot path ({stats:?})"
+        );
+        // The step edge and the integrator's limit were located, so the event path ran too.
+        if has_events {
+            assert!(stats.events >= 2, "{name}: {stats:?}");
+        }
+        assert!(stats.steps >= ticks, "{name}: {stats:?}");
+    }
 }
