@@ -2,11 +2,14 @@
 //!
 //! Families (one folder each in `src/`): `generic` (sources, math, routing, discrete dynamics), `control`
 //! (LQR, RLQR, PID, feedback linearisation, input maps), `design` (LQR, Kalman and pole-placement designs
-//! computed at planning time, and the `Lqr` state feedback), `quad` (Bebop 2 model, plant, wind, trajectory).
+//! computed at planning time, and the `Lqr` state feedback), `quad` (Bebop 2 model, plant, wind, trajectory),
+//! `continuous` (continuous-time blocks integrated by the diagram's solver: transfer functions, filtered
+//! derivatives).
 //! A new block is one file in its family folder plus one `register` line in the family's `mod.rs`; it names its
 //! port indices as constants and builds its spec from them with `ports!` (module `ports`), and checks its
 //! parameters with the shared checks of module `validate`.
 
+pub mod continuous;
 pub mod control;
 pub mod design;
 pub mod estimation;
@@ -27,5 +30,6 @@ pub fn registry() -> Registry {
     quad::register(&mut r);
     design::register(&mut r);
     neural::register(&mut r);
+    continuous::register(&mut r);
     r
 }

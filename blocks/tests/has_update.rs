@@ -15,6 +15,7 @@ const WITHOUT_UPDATE: &[&str] = &[
     "Concat",
     "Constant",
     "DeadZone",
+    "Derivative",
     "Dlqr",
     "ErrorState",
     "Expr",
@@ -27,6 +28,7 @@ const WITHOUT_UPDATE: &[&str] = &[
     "Lqr",
     "LqrDesign",
     "MathFunction",
+    "Ode",
     "Onnx",
     "PolePlacement",
     "Probe",
@@ -35,10 +37,12 @@ const WITHOUT_UPDATE: &[&str] = &[
     "Select",
     "Sine",
     "Split",
+    "StateSpace",
     "Step",
     "Sum",
     "Switch",
     "TimeSeries",
+    "TransferFunction",
     "WindGusts",
 ];
 

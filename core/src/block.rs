@@ -304,8 +304,10 @@ pub trait Block: DynClone + Send {
         let _ = (tick, u, dx);
     }
 
-    /// Brings a state the solver has just accepted back into the block's feasible set (an integrator's limits).
-    fn project_cont(&self, x: &mut [f64]) {
+    /// Called with every state the solver accepts (the end of each step, never a stage): brings it back into
+    /// the block's feasible set (an integrator's limits) and lets the block fix its mode for the next step, so a
+    /// discontinuity in the derivative switches at a step boundary, not between the stages of one step.
+    fn project_cont(&mut self, x: &mut [f64]) {
         let _ = x;
     }
 

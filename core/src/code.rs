@@ -100,6 +100,8 @@ codes! {
     BadEvery = "bad-every", tested: "`every_zero.ron`, `every_fraction.ron`";
     /// `period` not positive
     BadPeriod = "bad-period", tested: "`bad_period_*.ron`";
+    /// bad `solver` setting, a continuous block under `solver: Discrete`, or a part that sets a solver
+    BadSolver = "bad-solver", tested: "`bad_solver_*.ron`";
     /// cycle of feedthrough inputs, with its path
     AlgebraicLoop = "algebraic-loop", tested: "`algebraic_loop_*.ron`, `algebraic_self_loop.ron`";
     /// `--set` target or value invalid

@@ -124,6 +124,8 @@ struct RawDiagram {
     probes: Vec<String>,
     #[serde(default)]
     metrics: Vec<KindDecl>,
+    #[serde(default)]
+    solver: crate::solver::SolverDecl,
 }
 
 /// One block declaration.
@@ -154,6 +156,8 @@ pub struct Diagram {
     pub probes: Vec<String>,
     /// Run metrics (`TrackingError(...)`, `MaxAbs(...)`), computed by the runtime.
     pub metrics: Vec<KindDecl>,
+    /// How continuous states are integrated between ticks (`solver: Rk4(step: 0.001)`); `Auto` when not written.
+    pub solver: crate::solver::SolverDecl,
     /// The text it came from.
     pub source: SourceFile,
     /// Where names appear in the text.
@@ -185,6 +189,7 @@ impl Diagram {
             wires: raw.wires,
             probes: raw.probes,
             metrics: raw.metrics,
+            solver: raw.solver,
             source,
             locations,
         })
@@ -214,7 +219,7 @@ fn syntax_diagnostic(source: &SourceFile, e: &ron::error::SpannedError) -> Diagn
         "a diagram needs at least `name`, `period` and `blocks`; see docs/diagram-language.md"
             .to_string()
     } else if msg.contains("unknown field") || msg.contains("Unexpected field") {
-        "diagram fields are: name, period, description, consts, blocks, wires, probes, metrics"
+        "diagram fields are: name, period, description, consts, blocks, wires, probes, metrics, solver"
             .to_string()
     } else if msg.contains("Unexpected end") || msg.contains("Eof") {
         "the file ends early: check for a missing `)` `]` or `}`".to_string()

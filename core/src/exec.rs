@@ -9,26 +9,54 @@ use crate::block::{Inputs, Outputs, Slot, Tick};
 use crate::plan::{IoBinding, Plan, PlanWire, Probe};
 use crate::BlockSpec;
 
-/// A non-finite value found in the plan's signals.
+/// What went wrong where a run stops early.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum FaultKind {
+    /// A block output became NaN or infinite.
+    #[default]
+    Signal,
+    /// The derivative of a continuous state became NaN or infinite at a solver stage.
+    Derivative,
+    /// The adaptive solver's step fell below 10 ulp of t: the model is too stiff or discontinuous there.
+    StepUnderflow,
+}
+
+/// A non-finite value found in the plan's signals, or a solver failure.
 #[derive(Clone, Debug, PartialEq)]
 pub struct NonFinite {
-    /// `block.port[i]`.
+    /// `block.port[i]`; for a solver fault, the continuous state `block.name`.
     pub signal: String,
-    /// Value found (NaN or ±inf).
+    /// Value found (NaN or ±inf); for a step underflow, the step size.
     pub value: f64,
-    /// Base tick at which it was found.
+    /// Base tick at which it was found (the tick being integrated, for a solver fault).
     pub tick: u64,
-    /// Time of that tick.
+    /// Time of that tick, or of the solver stage.
     pub t: f64,
+    /// Which of the three.
+    pub kind: FaultKind,
 }
 
 impl std::fmt::Display for NonFinite {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "signal `{}` became {} at tick {} (t = {:.4} s)",
-            self.signal, self.value, self.tick, self.t
-        )
+        match self.kind {
+            FaultKind::Signal => write!(
+                f,
+                "signal `{}` became {} at tick {} (t = {:.4} s)",
+                self.signal, self.value, self.tick, self.t
+            ),
+            FaultKind::Derivative => write!(
+                f,
+                "the derivative of continuous state `{}` became {} at t = {:.6} s (solver stage in tick {})",
+                self.signal, self.value, self.t, self.tick
+            ),
+            FaultKind::StepUnderflow => write!(
+                f,
+                "the solver's step size underflowed to {:e} s at t = {:.6} s (tick {}); `{}` has the largest \
+                 error estimate: the model is stiff or discontinuous there; loosen rtol/atol, give the block a \
+                 zero-crossing surface, or use `solver: Rk4(step: …)`",
+                self.value, self.t, self.tick, self.signal
+            ),
+        }
     }
 }
 
@@ -43,16 +71,23 @@ pub(crate) struct Schedule {
     update: Vec<usize>,
 }
 
+impl Schedule {
+    /// The output phase's steps, in order.
+    pub(crate) fn output_steps(&self) -> &[OutputStep] {
+        &self.output
+    }
+}
+
 /// One block of the output phase. Offsets and ranges are stored as `u32` to keep an entry at 48 bytes (the
 /// buffer holds at most `MAX_BUFFER` = 2²⁶ elements; `Schedule::new` checks every value fits).
 #[derive(Clone, Copy, Debug)]
-struct OutputStep {
+pub(crate) struct OutputStep {
     /// The block's `every`.
     every: u64,
     /// Its period, `base_period × every` (the `Tick::dt` it sees).
-    dt: f64,
+    pub(crate) dt: f64,
     /// Index into `Plan::blocks`.
-    block: u32,
+    pub(crate) block: u32,
     /// Its outputs region `[out_start, out_end)` in `Plan::buf`.
     out_start: u32,
     out_end: u32,
@@ -97,6 +132,35 @@ impl Schedule {
     }
 }
 
+/// Runs one block's `output` at `ti`: its inputs read the buffer around its own output region, which it writes.
+/// Shared by the output phase and the solver's minor steps.
+#[inline]
+pub(crate) fn run_output(
+    s: &OutputStep,
+    blocks: &mut [Box<dyn crate::Block>],
+    buf: &mut [f64],
+    in_slots: &[Slot],
+    out_rel: &[Slot],
+    zeros: &[f64],
+    ti: &Tick,
+) {
+    let (start, end) = (s.out_start as usize, s.out_end as usize);
+    let (head, rest) = buf.split_at_mut(start);
+    let (out, tail) = rest.split_at_mut(end - start);
+    let u = Inputs {
+        head,
+        tail,
+        tail_start: end,
+        slots: &in_slots[s.in0 as usize..s.in1 as usize],
+        zeros,
+    };
+    let mut y = Outputs {
+        buf: out,
+        slots: &out_rel[s.o0 as usize..s.o1 as usize],
+    };
+    blocks[s.block as usize].output(ti, &u, &mut y);
+}
+
 impl Plan {
     /// The output phase of the current tick.
     #[inline]
@@ -118,26 +182,12 @@ impl Plan {
             if s.every != 1 && tick % s.every != 0 {
                 continue;
             }
-            let (start, end) = (s.out_start as usize, s.out_end as usize);
-            let (head, rest) = buf.split_at_mut(start);
-            let (out, tail) = rest.split_at_mut(end - start);
-            let u = Inputs {
-                head,
-                tail,
-                tail_start: end,
-                slots: &in_slots[s.in0 as usize..s.in1 as usize],
-                zeros,
-            };
-            let mut y = Outputs {
-                buf: out,
-                slots: &out_rel[s.o0 as usize..s.o1 as usize],
-            };
             let ti = Tick {
                 index: tick,
                 t,
                 dt: s.dt,
             };
-            blocks[s.block as usize].output(&ti, &u, &mut y);
+            run_output(s, blocks, buf, in_slots, out_rel, zeros, &ti);
         }
     }
 
@@ -162,7 +212,70 @@ impl Plan {
             };
             self.blocks[b].update(&ti, &u);
         }
+        if self.cont.is_some() {
+            self.integrate();
+        }
         self.tick += 1;
+    }
+
+    /// Integrates the continuous states over the current tick (see [`crate::solver`]).
+    fn integrate(&mut self) {
+        let Plan {
+            cont,
+            blocks,
+            buf,
+            schedule,
+            in_slots,
+            in_range,
+            out_rel,
+            zeros,
+            every,
+            ids,
+            tick,
+            base_period,
+            ..
+        } = self;
+        if let Some(c) = cont.as_mut() {
+            let mut sys = crate::solver::Sys {
+                blocks,
+                buf,
+                steps: &schedule.output,
+                in_slots,
+                in_range,
+                out_rel,
+                zeros,
+                every,
+                ids,
+                tick: *tick,
+                period: *base_period,
+            };
+            c.advance(&mut sys);
+        }
+    }
+
+    /// The solver's counters, for a diagram with continuous states.
+    pub fn solver_stats(&self) -> Option<crate::solver::SolverStats> {
+        self.cont.as_ref().map(|c| c.stats())
+    }
+
+    /// The solver integrating the continuous states (`rk4`, `dopri5`), for a diagram that has some.
+    pub fn solver_method(&self) -> Option<&'static str> {
+        self.cont.as_ref().map(|c| c.method_name())
+    }
+
+    /// Number of continuous state elements of the whole diagram.
+    pub fn cont_len(&self) -> usize {
+        self.blocks.iter().map(|b| b.cont_len()).sum()
+    }
+
+    /// The blocks the solver re-evaluates at every minor step (indices into `block_ids`), in order.
+    pub fn stage_blocks(&self) -> Vec<usize> {
+        self.cont.as_ref().map_or_else(Vec::new, |c| {
+            c.stage_blocks()
+                .iter()
+                .map(|&i| self.schedule.output[i].block as usize)
+                .collect()
+        })
     }
 
     /// One whole tick (outputs, then updates) for diagrams without an I/O adapter.
@@ -186,10 +299,16 @@ impl Plan {
         }
         self.buf.copy_from_slice(&self.initial_buf);
         self.tick = 0;
+        if let Some(c) = self.cont.as_mut() {
+            c.reset();
+        }
     }
 
     /// The first non-finite value among the block outputs, naming `block.port[i]`.
     pub fn check_finite(&self) -> Result<(), NonFinite> {
+        if let Some(f) = self.cont.as_ref().and_then(|c| c.fault()) {
+            return Err(f.clone());
+        }
         // Fast path: one pass over the whole buffer, without branching on block boundaries.
         if self.buf.iter().all(|v| v.is_finite()) {
             return Ok(());
@@ -208,6 +327,7 @@ impl Plan {
                             value: v,
                             tick: self.tick,
                             t: self.tick as f64 * self.base_period,
+                            kind: FaultKind::Signal,
                         });
                     }
                 }

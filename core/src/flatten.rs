@@ -178,6 +178,10 @@ pub struct Flat {
     pub locations: Vec<crate::source::Locations>,
     /// Subsystem instances.
     pub subsystems: Vec<SubsystemInfo>,
+    /// The top-level diagram's `solver` (parts cannot set one).
+    pub solver: crate::solver::SolverDecl,
+    /// Where `solver` was written (the diagram's name when it was not).
+    pub solver_origin: Origin,
 }
 
 impl Flat {
@@ -288,6 +292,15 @@ pub fn load_str(path: &Path, text: &str, overrides: &Overrides) -> Result<Flat, 
             files: vec![],
             locations: vec![],
             subsystems: vec![],
+            solver: d.solver,
+            solver_origin: Origin {
+                file: 0,
+                span: d
+                    .locations
+                    .field("solver")
+                    .or(d.locations.field("name"))
+                    .unwrap_or_default(),
+            },
         },
         diags: vec![],
         stack: vec![canonical(path)],
@@ -310,6 +323,13 @@ pub fn load_str(path: &Path, text: &str, overrides: &Overrides) -> Result<Flat, 
             )
             .hint("e.g. `period: 0.01` for 100 Hz")
             .at(&d.source, d.locations.field("period")),
+        );
+    }
+    if let Err(m) = d.solver.check() {
+        cx.diags.push(
+            Diagnostic::new(Code::BadSolver, format!("`solver`: {m}"))
+                .hint("e.g. `solver: Rk4(step: 0.001)` or `solver: Dopri5(rtol: 1e-8, atol: 1e-10)`")
+                .at(&d.source, d.locations.field("solver")),
         );
     }
     // Top-level consts with --set overrides of names without a dot.
@@ -1143,6 +1163,16 @@ fn inline_subsystem(
             )
             .hint("give the part the same base period; slow parts down with `every: N`")
             .at(&d.source, span),
+        );
+    }
+    if inner.solver != crate::solver::SolverDecl::Auto {
+        cx.diags.push(
+            Diagnostic::new(
+                Code::BadSolver,
+                format!("part `{local_id}` sets `solver`, but only the top-level diagram chooses the solver"),
+            )
+            .hint("remove `solver` from the part and set it in the diagram that uses it; one solver integrates every continuous state")
+            .at(&inner.source, inner.locations.field("solver")),
         );
     }
     // Subsystem params override the part's consts; they may refer to the outer consts.

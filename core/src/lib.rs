@@ -17,6 +17,7 @@ pub mod params;
 pub mod plan;
 pub mod registry;
 pub mod shape;
+pub mod solver;
 pub mod source;
 pub mod suggest;
 
@@ -26,12 +27,13 @@ pub use block::{
 };
 pub use code::Code;
 pub use diag::{Diagnostic, Diagnostics, SourceFileExt};
-pub use exec::NonFinite;
+pub use exec::{FaultKind, NonFinite};
 pub use flatten::Overrides;
 pub use params::{FromParams, ParamDoc, ParamError, ParamErrorKind, ParamMap};
 pub use plan::Plan;
 pub use registry::{BuildCtx, Registry};
 pub use shape::Shape;
+pub use solver::{SolverDecl, SolverStats};
 
 use std::path::Path;
 

@@ -334,6 +334,16 @@ pub fn set_states(plan: &mut Plan, names: &[String], values: &[f64]) -> Result<(
 
 /// The model is of one base tick: a block running every N > 1 ticks would make it periodic, not time-invariant.
 fn check_single_rate(plan: &Plan) -> Result<(), String> {
+    // A continuous block's state moves between ticks by the solver, not by `update`, so the per-block discrete
+    // models connected here would miss it: refuse rather than return a model without those states.
+    if let Some(b) = plan.blocks.iter().position(|b| b.cont_len() > 0) {
+        return Err(format!(
+            "block `{}` ({}) has continuous state: linearize gives the discrete model of one tick of a \
+             discrete-time diagram; model the plant with DiscreteStateSpace (or its discretisation, \
+             TransferFunction(c2d: \"zoh\")) to linearise this loop",
+            plan.ids[b], plan.kinds[b]
+        ));
+    }
     match plan.every.iter().position(|&e| e != 1) {
         Some(b) => Err(format!(
             "block `{}` runs every {} ticks: linearize handles single-rate diagrams; remove `every` (or give the \

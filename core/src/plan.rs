@@ -90,6 +90,8 @@ pub struct Plan {
     pub(crate) subsystems: Vec<String>,
     /// What the executor loops over, derived from the fields above when the plan is built.
     pub(crate) schedule: crate::exec::Schedule,
+    /// The integrator of the continuous states, for a diagram that has some.
+    pub(crate) cont: Option<Box<crate::solver::Continuous>>,
 }
 
 /// The `Io` block of the top level: the adapter writes its outputs and reads its inputs.
@@ -602,8 +604,27 @@ impl<'a> Builder<'a> {
             name: flat.name.clone(),
             subsystems: flat.subsystems.iter().map(|s| s.prefix.clone()).collect(),
             schedule: Default::default(),
+            cont: None,
         };
         plan.schedule = crate::exec::Schedule::new(&plan);
+        let world_io: Vec<bool> = flat
+            .blocks
+            .iter()
+            .map(|b| b.io.as_ref().is_some_and(|io| !io.boundary))
+            .collect();
+        match crate::solver::Continuous::new(
+            &plan,
+            plan.schedule.output_steps(),
+            flat.solver,
+            &world_io,
+        ) {
+            Ok(c) => plan.cont = c.map(Box::new),
+            Err(e) => {
+                let d = Diagnostic::new(Code::BadSolver, e.message).hint(e.hint);
+                let o = e.block.map_or(flat.solver_origin, |b| flat.blocks[b].origin);
+                return Err(vec![flat.diag_at(d, o)]);
+            }
+        }
         Ok(plan)
     }
 }

@@ -8,7 +8,7 @@
 
 use crate::episode::{self, NoWorld, Observer, Stop, Timing};
 use crate::load::{load, locate_io, Loaded};
-use crate::record::summary::TickTiming;
+use crate::record::summary::{SolverSummary, TickTiming};
 use crate::record::{DiagramSource, McapRecorder, Metrics, Recorder, Summary};
 use crate::scenario::{self, Scenario};
 use crate::stats::LogHistogram;
@@ -180,6 +180,7 @@ pub fn run_with(opts: &RunOptions, mcap: bool) -> Result<RunResult, RunError> {
     let mut failure: Option<String> = None;
     // Ticks per run, as written to the summary: the failing run's count when a signal became non-finite.
     let mut ticks_done = ticks;
+    let mut solver: Option<SolverSummary> = None;
     for r in 0..runs {
         let seed = opts.seed + u64::from(r);
         if r > 0 {
@@ -249,6 +250,16 @@ pub fn run_with(opts: &RunOptions, mcap: bool) -> Result<RunResult, RunError> {
         if let Some(r) = rec {
             r.finish().map_err(RunError::Io)?;
         }
+        if let (Some(st), Some(method)) = (plan.solver_stats(), plan.solver_method()) {
+            let s = solver.get_or_insert_with(|| SolverSummary {
+                method: method.into(),
+                ..Default::default()
+            });
+            s.steps += st.steps;
+            s.rejected += st.rejected;
+            s.evals += st.evals;
+            s.events += st.events;
+        }
         let mut m = metrics.finish_run();
         if let Some(mc) = mc {
             mcaps.push((mc, m.clone()));
@@ -279,6 +290,7 @@ pub fn run_with(opts: &RunOptions, mcap: bool) -> Result<RunResult, RunError> {
         period_s: plan.period(),
         duration_s: ticks_done as f64 * plan.period(),
         sets: opts.sets.clone(),
+        solver,
         wall_s,
         tick_us,
         metrics: agg.clone(),

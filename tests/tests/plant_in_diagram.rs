@@ -54,16 +54,9 @@ fn assert_same(world: (f64, f64, f64), plant: (f64, f64, f64), what: &str) {
     );
 }
 
-/// The acceptance: rlqr_plant.ron against `rlqr.ron --scenario gusts`.
-///
-/// Ignored while it fails: the part's boundary pass-throughs are planned as blocks of kind `Io`, which the solver
-/// (core/src/solver.rs, `inherits`) treats like the world's `Io` and holds at minor steps, so the wind crosses
-/// into the part held at its value of the major step instead of being evaluated at every RK4 stage time. The
-/// measured difference is |ΔMAE| = 4.25e-7 m, |Δpeak| = 2.13e-6 m (max|ν| equal). The test below, the same loop
-/// with the part's blocks written inline, agrees to 1e-16. Run with `-- --ignored` once boundaries pass continuous
-/// time through.
+/// The acceptance: rlqr_plant.ron against `rlqr.ron --scenario gusts`, to 1e-9. The wind crosses the
+/// part's boundary (pass-through blocks) at every RK4 stage, as the world evaluates it.
 #[test]
-#[ignore = "a part boundary holds the wind at minor steps (core/src/solver.rs treats it as the world's Io)"]
 fn rlqr_plant_matches_the_world_under_gusts() {
     let world = metrics(
         &root().join("graphs/standalone/rlqr.ron"),

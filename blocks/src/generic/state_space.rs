@@ -1,4 +1,5 @@
-//! `DiscreteStateSpace`: a linear time-invariant discrete system x⁺ = A x + B u, y = C x + D u.
+//! `DiscreteStateSpace`: a linear time-invariant discrete system x⁺ = A x + B u, y = C x + D u; and [`Lti`], the
+//! checked (A, B, C, D, x0) it shares with the continuous `StateSpace`.
 
 use super::values::{check_numbers, matrix};
 use crate::ports::ports;
@@ -25,7 +26,7 @@ ctrlgraph_core::params! {
 /// A column-major `rows × cols` matrix, with its non-zero entries column by column when at most half are non-zero
 /// (state-space models are mostly structure: identity outputs, integrator chains, diagonal inputs).
 #[derive(Clone, Debug)]
-struct Mat {
+pub(crate) struct Mat {
     rows: usize,
     cols: usize,
     data: Vec<f64>,
@@ -114,43 +115,48 @@ impl Mat {
     }
 }
 
-/// x_{k+1} = A x_k + B u_k, y_k = C x_k + D u_k.
+/// A checked linear model: A (n × n), B (n × m), C (p × n), D (p × m, `None` when zero) and x0.
 #[derive(Clone, Debug)]
-pub struct DiscreteStateSpace {
+pub(crate) struct Lti {
     a: Mat,
     b: Mat,
     c: Mat,
-    /// `None` when D is zero: `output` then does not read `u`, which is declared without feedthrough.
+    /// `None` when D is zero: the output then does not read `u`, which is declared without feedthrough.
     d: Option<Mat>,
-    x0: Vec<f64>,
-    x: Vec<f64>,
-    /// Scratch for A x + B u, so `update` does not allocate.
-    next: Vec<f64>,
+    /// Initial state (n entries).
+    pub(crate) x0: Vec<f64>,
 }
 
-impl DiscreteStateSpace {
-    /// Checks the parameters and their dimensions.
-    pub fn new(p: DiscreteStateSpaceParams) -> Result<Self, Vec<ParamError>> {
+impl Lti {
+    /// Checks the matrices (lists of rows) and their dimensions; `d` and `x0` may be empty (zeros).
+    pub(crate) fn new(
+        a: &[Vec<f64>],
+        b: &[Vec<f64>],
+        c: &[Vec<f64>],
+        d: &[Vec<f64>],
+        x0: &[f64],
+    ) -> Result<Self, Vec<ParamError>> {
         let mut errs = Vec::new();
-        let a = Mat::read("a", &p.a, &mut errs);
-        let b = Mat::read("b", &p.b, &mut errs);
-        let c = Mat::read("c", &p.c, &mut errs);
-        let d = if p.d.is_empty() {
+        let am = Mat::read("a", a, &mut errs);
+        let bm = Mat::read("b", b, &mut errs);
+        let cm = Mat::read("c", c, &mut errs);
+        let dm = if d.is_empty() {
             None
         } else {
-            Mat::read("d", &p.d, &mut errs)
+            Mat::read("d", d, &mut errs)
         };
-        if let Err(e) = check_numbers("x0", &p.x0, false) {
+        if let Err(e) = check_numbers("x0", x0, false) {
             errs.push(e);
         }
-        let (Some(a), Some(b), Some(c)) = (a, b, c) else {
+        let (Some(a), Some(b), Some(c)) = (am, bm, cm) else {
             return Err(errs);
         };
+        let d = dm;
         let n = a.rows;
         if a.cols != n {
             errs.push(
                 ParamError::new("a", format!("`a` must be square (n×n) but is {}", a.dims()))
-                    .hint("A maps the state to the next state: one row and one column per state"),
+                    .hint("A maps the state to its next value or derivative: one row and one column per state"),
             );
         }
         if b.rows != n {
@@ -174,11 +180,11 @@ impl DiscreteStateSpace {
                 );
             }
         }
-        if !p.x0.is_empty() && p.x0.len() != n {
+        if !x0.is_empty() && x0.len() != n {
             errs.push(
                 ParamError::new(
                     "x0",
-                    format!("`x0` has {} entries but there are {n} states", p.x0.len()),
+                    format!("`x0` has {} entries but there are {n} states", x0.len()),
                 )
                 .hint("give one initial value per state, or leave `x0` out for zeros"),
             );
@@ -187,16 +193,92 @@ impl DiscreteStateSpace {
             return Err(errs);
         }
         let d = d.filter(|d| d.data.iter().any(|x| *x != 0.0));
-        let x0 = if p.x0.is_empty() { vec![0.0; n] } else { p.x0 };
+        let x0 = if x0.is_empty() {
+            vec![0.0; n]
+        } else {
+            x0.to_vec()
+        };
+        Ok(Lti { a, b, c, d, x0 })
+    }
+
+    /// Number of states.
+    pub(crate) fn n(&self) -> usize {
+        self.a.rows
+    }
+
+    /// The `u` input port (feedthrough only with a non-zero D).
+    pub(crate) fn input_port(&self) -> PortSpec {
+        let u = PortSpec::input("u", Shape::vector(self.b.cols)).doc("input");
+        if self.d.is_none() {
+            u.no_feedthrough()
+        } else {
+            u
+        }
+    }
+
+    /// Number of outputs.
+    pub(crate) fn outputs(&self) -> usize {
+        self.c.rows
+    }
+
+    /// out = C x + D u.
+    #[inline]
+    pub(crate) fn output(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
+        out.fill(0.0);
+        self.c.mul_add(x, out);
+        if let Some(d) = &self.d {
+            d.mul_add(u, out);
+        }
+    }
+
+    /// out = A x + B u (the next state, or the derivative).
+    #[inline]
+    pub(crate) fn state_eq(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
+        out.fill(0.0);
+        self.a.mul_add(x, out);
+        self.b.mul_add(u, out);
+    }
+
+    /// A, B, C, D as a row-major [`Jacobian`].
+    pub(crate) fn jacobian(&self) -> Jacobian {
+        let (n, m, p) = (self.a.rows, self.b.cols, self.c.rows);
+        let mut j = Jacobian::zeros(n, m, p);
+        let rows = |mat: &Mat, out: &mut [f64]| {
+            for i in 0..mat.rows {
+                for c in 0..mat.cols {
+                    out[i * mat.cols + c] = mat.data[c * mat.rows + i];
+                }
+            }
+        };
+        rows(&self.a, &mut j.a);
+        rows(&self.b, &mut j.b);
+        rows(&self.c, &mut j.c);
+        if let Some(d) = &self.d {
+            rows(d, &mut j.d);
+        }
+        j
+    }
+}
+
+/// x_{k+1} = A x_k + B u_k, y_k = C x_k + D u_k.
+#[derive(Clone, Debug)]
+pub struct DiscreteStateSpace {
+    lti: Lti,
+    x: Vec<f64>,
+    /// Scratch for A x + B u, so `update` does not allocate.
+    next: Vec<f64>,
+}
+
+impl DiscreteStateSpace {
+    /// Checks the parameters and their dimensions.
+    pub fn new(p: DiscreteStateSpaceParams) -> Result<Self, Vec<ParamError>> {
+        let lti = Lti::new(&p.a, &p.b, &p.c, &p.d, &p.x0)?;
+        let n = lti.n();
         let mut b = DiscreteStateSpace {
+            lti,
             // Sized here; the state is set by `reset`.
             x: vec![0.0; n],
             next: vec![0.0; n],
-            x0,
-            a,
-            b,
-            c,
-            d,
         };
         b.reset();
         Ok(b)
@@ -213,33 +295,24 @@ impl DiscreteStateSpace {
 
 impl Block for DiscreteStateSpace {
     fn spec(&self) -> BlockSpec {
-        let mut u = PortSpec::input("u", Shape::vector(self.b.cols)).doc("input");
-        if self.d.is_none() {
-            u = u.no_feedthrough();
-        }
         BlockSpec {
-            inputs: ports![Self::IN_U => u],
+            inputs: ports![Self::IN_U => self.lti.input_port()],
             outputs: ports![
-                Self::OUT_Y => PortSpec::output("y", Shape::vector(self.c.rows)).doc("C x + D u"),
+                Self::OUT_Y => PortSpec::output("y", Shape::vector(self.lti.outputs())).doc("C x + D u"),
             ],
         }
     }
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
-        let out = y.get(Self::OUT_Y);
-        out.fill(0.0);
-        self.c.mul_add(&self.x, out);
-        if let Some(d) = &self.d {
-            d.mul_add(u.get(Self::IN_U), out);
-        }
+        self.lti
+            .output(&self.x, u.get(Self::IN_U), y.get(Self::OUT_Y));
     }
     fn update(&mut self, _tick: &Tick, u: &Inputs) {
-        self.next.fill(0.0);
-        self.a.mul_add(&self.x, &mut self.next);
-        self.b.mul_add(u.get(Self::IN_U), &mut self.next);
+        self.lti
+            .state_eq(&self.x, u.get(Self::IN_U), &mut self.next);
         std::mem::swap(&mut self.x, &mut self.next);
     }
     fn reset(&mut self) {
-        self.x.copy_from_slice(&self.x0);
+        self.x.copy_from_slice(&self.lti.x0);
     }
     fn state_len(&self) -> usize {
         self.x.len()
@@ -252,22 +325,7 @@ impl Block for DiscreteStateSpace {
     }
     /// Its own A, B, C, D.
     fn jacobian(&self, _: &Tick, _: &Inputs) -> Option<Jacobian> {
-        let (n, m, p) = (self.a.rows, self.b.cols, self.c.rows);
-        let mut j = Jacobian::zeros(n, m, p);
-        let rows = |mat: &Mat, out: &mut [f64]| {
-            for i in 0..mat.rows {
-                for c in 0..mat.cols {
-                    out[i * mat.cols + c] = mat.data[c * mat.rows + i];
-                }
-            }
-        };
-        rows(&self.a, &mut j.a);
-        rows(&self.b, &mut j.b);
-        rows(&self.c, &mut j.c);
-        if let Some(d) = &self.d {
-            rows(d, &mut j.d);
-        }
-        Some(j)
+        Some(self.lti.jacobian())
     }
 }
 

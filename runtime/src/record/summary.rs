@@ -23,6 +23,22 @@ pub struct TickTiming {
     pub p99: f64,
 }
 
+/// What the solver of a diagram with continuous states did (docs/diagram-language.md, "Continuous time").
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+#[serde(default)]
+pub struct SolverSummary {
+    /// Derivative evaluations (stages).
+    pub evals: u64,
+    /// Zero crossings located.
+    pub events: u64,
+    /// `rk4` or `dopri5`.
+    pub method: String,
+    /// Rejected (adaptive) steps.
+    pub rejected: u64,
+    /// Accepted steps.
+    pub steps: u64,
+}
+
 /// The content of `summary.json` (docs/quickstart.md lists every key).
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 #[serde(default)]
@@ -55,6 +71,9 @@ pub struct Summary {
     pub seed: u64,
     /// The `--set` overrides, as given.
     pub sets: Vec<String>,
+    /// For a diagram with continuous states: the solver and its counters, summed over the runs.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub solver: Option<SolverSummary>,
     /// Tick timing.
     pub tick_us: TickTiming,
     /// Ticks per run (of the run that stopped, when one stopped early).
