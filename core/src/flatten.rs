@@ -39,7 +39,9 @@ impl Endpoint {
                     })?;
                 let sel = if let Some((a, b)) = inner.split_once("..") {
                     if b.trim().is_empty() || a.trim().is_empty() {
-                        return Err(format!("`{s}`: the range needs a start and an end, e.g. `[0..2]` (end exclusive)"));
+                        return Err(format!(
+                            "`{s}`: the range needs a start and an end, e.g. `[0..2]` (end exclusive)"
+                        ));
                     }
                     let a: usize = a
                         .trim()
@@ -240,7 +242,7 @@ impl Overrides {
                         Code::BadSet,
                         format!("`--set {it}`: the value is not valid RON: {e}"),
                     )
-                    .hint("numbers as `0.3`, lists as `[1, 2]`, strings as `\"eq4\"`"))
+                    .hint("numbers as `0.3`, lists as `[1, 2]`, strings as `\"eq4\"`"));
                 }
             };
             o.entries.push((k.trim().to_string(), value));
@@ -270,7 +272,7 @@ pub fn load(path: &Path, overrides: &Overrides) -> Result<Flat, Vec<Diagnostic>>
             )
             .hint(
                 "check the path; diagrams are `.ron` files, e.g. graphs/standalone/rlqr.ron",
-            )])
+            )]);
         }
     };
     load_str(path, &text, overrides)
@@ -328,7 +330,9 @@ pub fn load_str(path: &Path, text: &str, overrides: &Overrides) -> Result<Flat, 
     if let Err(m) = d.solver.check() {
         cx.diags.push(
             Diagnostic::new(Code::BadSolver, format!("`solver`: {m}"))
-                .hint("e.g. `solver: Rk4(step: 0.001)` or `solver: Dopri5(rtol: 1e-8, atol: 1e-10)`")
+                .hint(
+                    "e.g. `solver: Rk4(step: 0.001)` or `solver: Dopri5(rtol: 1e-8, atol: 1e-10)`",
+                )
                 .at(&d.source, d.locations.field("solver")),
         );
     }
@@ -962,7 +966,7 @@ fn io_decl(p: &ParamMap, top: bool) -> Result<IoDecl, Diagnostic> {
                     Code::UnknownParam,
                     format!("unknown parameter `{other}` of `Io`"),
                 )
-                .hint("`Io` takes `inputs: {\"name\": size}` and `outputs: {\"name\": size}`"))
+                .hint("`Io` takes `inputs: {\"name\": size}` and `outputs: {\"name\": size}`"));
             }
         };
         let Value::Map(m) = v else {

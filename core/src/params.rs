@@ -297,7 +297,9 @@ pub fn describe_type(ty: &str) -> String {
         "BTreeMap<String,usize>" => "map of names to sizes, e.g. {\"x\": 2}".into(),
         "BTreeMap<String,String>" => "map of names to strings, e.g. {\"y\": \"2*x\"}".into(),
         "BTreeMap<String,f64>" => "map of names to numbers, e.g. {\"k\": 1.5}".into(),
-        "Exprs" => "list of expression strings, e.g. [\"x[1]\", \"-x[0]\"], or one string \"[…]\"".into(),
+        "Exprs" => {
+            "list of expression strings, e.g. [\"x[1]\", \"-x[0]\"], or one string \"[…]\"".into()
+        }
         other => format!("`{other}`"),
     }
 }

@@ -621,7 +621,9 @@ impl<'a> Builder<'a> {
             Ok(c) => plan.cont = c.map(Box::new),
             Err(e) => {
                 let d = Diagnostic::new(Code::BadSolver, e.message).hint(e.hint);
-                let o = e.block.map_or(flat.solver_origin, |b| flat.blocks[b].origin);
+                let o = e
+                    .block
+                    .map_or(flat.solver_origin, |b| flat.blocks[b].origin);
                 return Err(vec![flat.diag_at(d, o)]);
             }
         }

@@ -219,7 +219,11 @@ impl Continuous {
         for b in 0..nb {
             let len = p.blocks[b].cont_len();
             if len > 0 {
-                states.push(StateRange { block: b, x0: n, n: len });
+                states.push(StateRange {
+                    block: b,
+                    x0: n,
+                    n: len,
+                });
                 n += len;
             }
         }
@@ -238,7 +242,7 @@ impl Continuous {
                     hint: "remove `solver: Discrete` (RK4 in 1 ms steps is the default) or choose \
                            `solver: Rk4(step: 0.001)` or `solver: Dopri5(rtol: 1e-8, atol: 1e-10)`"
                         .into(),
-                })
+                });
             }
             SolverDecl::Auto => rk4(p.base_period, DEFAULT_RK4_STEP),
             SolverDecl::Rk4 { step, .. } => rk4(p.base_period, step),
@@ -412,12 +416,14 @@ impl Continuous {
             self.surfaces(sys, t, false);
             let (h, last) = match self.method {
                 Method::Rk4 { .. } => (b - t, true),
-                Method::Dopri5 { rtol, atol, max_step } => {
-                    match self.dopri_accept(sys, t, b, rtol, atol, max_step) {
-                        Some(step) => step,
-                        None => return false,
-                    }
-                }
+                Method::Dopri5 {
+                    rtol,
+                    atol,
+                    max_step,
+                } => match self.dopri_accept(sys, t, b, rtol, atol, max_step) {
+                    Some(step) => step,
+                    None => return false,
+                },
             };
             if let Method::Rk4 { .. } = self.method {
                 if !self.trial(sys, t, h) {
@@ -604,8 +610,8 @@ impl Continuous {
                 let k = &self.k;
                 for i in 0..n {
                     // The order of the simulated world's RK4 (`model::rk4_step`), so both agree to rounding.
-                    self.xn[i] = self.x[i]
-                        + (k[0][i] + k[1][i] * 2.0 + k[2][i] * 2.0 + k[3][i]) * (h / 6.0);
+                    self.xn[i] =
+                        self.x[i] + (k[0][i] + k[1][i] * 2.0 + k[2][i] * 2.0 + k[3][i]) * (h / 6.0);
                 }
                 true
             }
@@ -702,7 +708,11 @@ impl Continuous {
 
     /// Evaluates the tracked surfaces at the stage in the buffer, into `g1` (`candidate`) or `g0`.
     fn surfaces(&mut self, sys: &mut Sys, t: f64, candidate: bool) {
-        let g = if candidate { &mut self.g1 } else { &mut self.g0 };
+        let g = if candidate {
+            &mut self.g1
+        } else {
+            &mut self.g0
+        };
         for s in &self.surf {
             let tick = sys.block_tick(s.block, t);
             let u = sys.inputs(s.block);

@@ -57,7 +57,11 @@ fn exponential_decay_under_both_solvers() {
         let y = trace(&mut p, "sys.y", 100);
         for (k, v) in y.iter().enumerate() {
             let exact = (-2.0 * k as f64 * 0.01).exp();
-            assert!((v - exact).abs() < tol, "{solver}: t = {}: {v} vs {exact}", k as f64 * 0.01);
+            assert!(
+                (v - exact).abs() < tol,
+                "{solver}: t = {}: {v} vs {exact}",
+                k as f64 * 0.01
+            );
         }
     }
 }
@@ -71,11 +75,18 @@ fn harmonic_oscillator_through_a_gain_loop() {
         let mut p = plan(blocks, wires, solver, 0.01).unwrap();
         let ids = p.block_ids().to_vec();
         let stage: Vec<&str> = p.stage_blocks().iter().map(|&b| ids[b].as_str()).collect();
-        assert!(stage.contains(&"k"), "the gain runs at every stage: {stage:?}");
+        assert!(
+            stage.contains(&"k"),
+            "the gain runs at every stage: {stage:?}"
+        );
         let x = trace(&mut p, "pos.y", 1000);
         for (k, v) in x.iter().enumerate() {
             let exact = (2.0 * k as f64 * 0.01).cos();
-            assert!((v - exact).abs() < tol, "{solver}: t = {}: {v} vs {exact}", k as f64 * 0.01);
+            assert!(
+                (v - exact).abs() < tol,
+                "{solver}: t = {}: {v} vs {exact}",
+                k as f64 * 0.01
+            );
         }
     }
 }
@@ -139,7 +150,8 @@ fn a_step_edge_lands_exactly_with_events() {
 fn discrete_blocks_are_held_between_ticks() {
     // A sine integrated directly is 1 − cos t; through a zero-order hold (a block with a discrete update) it is
     // the rectangle rule Σ sin(t_k) T, exactly.
-    let direct = r#""s": Sine(amplitude: 1.0, frequency_hz: 0.15915494309189535), "i": Integrator()"#;
+    let direct =
+        r#""s": Sine(amplitude: 1.0, frequency_hz: 0.15915494309189535), "i": Integrator()"#;
     let mut p = plan(direct, r#"("s.y", "i.u")"#, RK4, 0.1).unwrap();
     let x = trace(&mut p, "i.y", 30);
     for (k, v) in x.iter().enumerate() {
@@ -227,7 +239,9 @@ fn bad_solver_settings_are_located_errors() {
     let e = plan_err(ss, r#"("z.y", "sys.u")"#, "solver: Discrete", 0.01);
     assert!(e.contains("bad-solver"), "{e}");
     assert!(
-        e.contains("block `sys` (StateSpace) has continuous state, but the diagram sets `solver: Discrete`"),
+        e.contains(
+            "block `sys` (StateSpace) has continuous state, but the diagram sets `solver: Discrete`"
+        ),
         "{e}"
     );
     let e = plan_err(ss, r#"("z.y", "sys.u")"#, "solver: Rk4(step: 0.0)", 0.01);
@@ -235,7 +249,12 @@ fn bad_solver_settings_are_located_errors() {
         e.contains("`solver`: `step` must be a positive number, got 0"),
         "{e}"
     );
-    let e = plan_err(ss, r#"("z.y", "sys.u")"#, "solver: Dopri5(rtol: 1e-20)", 0.01);
+    let e = plan_err(
+        ss,
+        r#"("z.y", "sys.u")"#,
+        "solver: Dopri5(rtol: 1e-20)",
+        0.01,
+    );
     assert!(e.contains("below 100 ε"), "{e}");
     let e = plan_err(ss, r#"("z.y", "sys.u")"#, "solver: Rk4(stepp: 0.001)", 0.01);
     assert!(e.contains("syntax") && e.contains("stepp"), "{e}");
