@@ -274,3 +274,72 @@ fn continuous_feedthrough_loops_are_algebraic() {
     assert!(e.contains("algebraic-loop"), "{e}");
     assert!(e.contains("sys") && e.contains("k"), "{e}");
 }
+
+#[test]
+fn a_step_size_underflow_names_the_state_and_the_time() {
+    // A jump of 10⁶ in the derivative at t = 0.5 with no switching surface: Dopri5 shrinks its step onto the jump
+    // until it falls below 10 ulp of t, and stops there.
+    let mut p = plan(
+        r#""e": Expr(outputs: {"y": "if(t >= 0.5, 1e6, 0)"}), "i": Integrator()"#,
+        r#"("e.y", "i.u")"#,
+        "solver: Dopri5(rtol: 1e-10, atol: 1e-12)",
+        0.1,
+    )
+    .unwrap();
+    let mut err = None;
+    for _ in 0..10 {
+        p.output_phase();
+        if let Err(e) = p.check_finite() {
+            err = Some(e);
+            break;
+        }
+        p.update_phase();
+    }
+    let e = err.expect("the run stops");
+    assert_eq!(e.kind, FaultKind::StepUnderflow);
+    assert_eq!(e.signal, "i.x[0]");
+    assert!((e.t - 0.5).abs() < 1e-9 && e.tick == 4, "{e:?}");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("step size underflowed")
+            && msg.contains("`i.x[0]` has the largest error estimate"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn a_part_cannot_choose_the_solver() {
+    let dir = std::env::temp_dir().join(format!("ctrlgraph-solver-part-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("lag.ron"),
+        r#"Diagram(name: "lag", period: 0.01,
+    blocks: {
+        "port": Io(outputs: {"u": 1}, inputs: {"y": 1}),
+        "tf": StateSpace(a: [[-1.0]], b: [[1.0]], c: [[1.0]]),
+    },
+    wires: [("port.u", "tf.u"), ("tf.y", "port.y")],
+    solver: Rk4(step: 0.001),
+)"#,
+    )
+    .unwrap();
+    let top = r#"Diagram(name: "top", period: 0.01,
+    blocks: { "c": Constant(value: 1.0), "lag": Subsystem(file: "lag.ron") },
+    wires: [("c.y", "lag.u")],
+)"#;
+    let e = match load_plan_str(
+        &dir.join("top.ron"),
+        top,
+        &ctrlgraph_blocks::registry(),
+        &Overrides::default(),
+        0,
+    ) {
+        Ok(_) => panic!("a part with a solver planned"),
+        Err(d) => d.render(false),
+    };
+    assert!(
+        e.contains("bad-solver") && e.contains("part `lag` sets `solver`"),
+        "{e}"
+    );
+    assert!(e.contains("lag.ron"), "located in the part's file: {e}");
+}
