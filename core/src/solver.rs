@@ -230,6 +230,20 @@ impl Continuous {
         if states.is_empty() {
             return Ok(None);
         }
+        if let Some(s) = states.iter().find(|s| p.every[s.block] != 1) {
+            let b = s.block;
+            return Err(SolverError {
+                block: Some(b),
+                message: format!(
+                    "block `{}` ({}) has continuous state but `every: {}`: its state moves in continuous time, \
+                     not on ticks",
+                    p.ids[b], p.kinds[b], p.every[b]
+                ),
+                hint: "remove `every` from the continuous block (a discrete block reading it may keep its own \
+                       `every`), or use its discrete form (`DiscreteStateSpace`, `TransferFunction(c2d: \"zoh\")`)"
+                    .into(),
+            });
+        }
         let first = states[0].block;
         let method = match decl {
             SolverDecl::Discrete => {

@@ -258,6 +258,16 @@ fn bad_solver_settings_are_located_errors() {
     assert!(e.contains("below 100 ε"), "{e}");
     let e = plan_err(ss, r#"("z.y", "sys.u")"#, "solver: Rk4(stepp: 0.001)", 0.01);
     assert!(e.contains("syntax") && e.contains("stepp"), "{e}");
+    let e = plan_err(
+        r#""sys": StateSpace(a: [[-1.0]], b: [[1.0]], c: [[1.0]], every: 2), "z": Constant(value: 0.0)"#,
+        r#"("z.y", "sys.u")"#,
+        RK4,
+        0.01,
+    );
+    assert!(
+        e.contains("block `sys` (StateSpace) has continuous state but `every: 2`"),
+        "{e}"
+    );
     // A discrete-only diagram may say so.
     plan(r#""z": Constant(value: 0.0)"#, "", "solver: Discrete", 0.01).unwrap();
 }
