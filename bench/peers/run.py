@@ -137,6 +137,35 @@ PEERS = {
 }
 
 
+# The continuous-plant loops (graphs/bench/lqr_cont.ron, RK4 1 ms; lqr_cont_dopri.ron, Dopri5): see
+# continuous_peers.py. The numpy loop integrates as the diagram does (its RK4; for Dopri5 the exact zero-order-hold
+# solution it converges to); bdsim runs in hybrid mode (continuous LTI_SS, clocked ZOH) on solve_ivp RK45 at
+# rtol 1e-8, atol 1e-10. python-control and pycollimator have no peer of this loop here.
+
+
+def _peer_numpy_cont(prob, r):
+    m = importlib.import_module("continuous_peers")
+    f = m.simulate_numpy_rk4 if prob.solver == "rk4" else m.simulate_numpy_exact
+    return f(prob), lambda: f(prob), r, None
+
+
+def _peer_bdsim_cont(prob, r):
+    with contextlib.redirect_stdout(io.StringIO()):
+        m = importlib.import_module("continuous_peers")
+        importlib.import_module("bdsim")
+
+    def run():
+        return m.simulate_bdsim(prob, rtol=1e-8, atol=1e-10)
+
+    return run(), run, max(2, r // 2), None
+
+
+PEERS_CONT = {
+    "numpy": [("numpy loop (RK4 1 ms / exact ZOH)", 20.0, _peer_numpy_cont)],
+    "bdsim": [("bdsim hybrid (LTI_SS + clocked ZOH, RK45 rtol 1e-8)", 100.0, _peer_bdsim_cont)],
+}
+
+
 # ---------------------------------------------------------------------------------------------------------
 # ctrlgraph
 
@@ -285,8 +314,9 @@ def main() -> int:
     ap.add_argument(
         "--diagram",
         default="graphs/bench/lqr_euler.ron",
-        help="ctrlgraph's diagram of the loop (relative to repo root): graphs/bench/lqr_euler.ron or "
-        "graphs/bench/lqr_generic.ron (the same loop from generic blocks)",
+        help="ctrlgraph's diagram of the loop (relative to repo root): graphs/bench/lqr_euler.ron, "
+        "graphs/bench/lqr_generic.ron (the same loop from generic blocks), or the continuous-plant loops "
+        "graphs/bench/lqr_cont.ron (RK4) and lqr_cont_dopri.ron (Dopri5), whose peers are numpy and bdsim's hybrid mode",
     )
     ap.add_argument("--repeats", type=int, default=5, help="timed repeats (slow peers: max(2, R // 2))")
     ap.add_argument("--out", default="runs/peers", help="output folder (relative to repo root)")
@@ -306,8 +336,17 @@ def main() -> int:
     a = ap.parse_args()
     set_diagram(a.diagram)
 
+    import continuous_peers
+
+    continuous = continuous_peers.is_continuous(REPO_ROOT / DIAGRAM_REL)
+    peers = PEERS_CONT if continuous else PEERS
     only = [s.strip() for s in a.only.split(",") if s.strip()]
-    unknown = [s for s in only if s not in PEERS]
+    if continuous:
+        skipped = [s for s in only if s in PEERS and s not in PEERS_CONT]
+        if skipped:
+            print(f"{DIAGRAM_REL} has a continuous plant: no {', '.join(skipped)} peer for it, left out")
+        only = [s for s in only if s not in skipped]
+    unknown = [s for s in only if s not in peers]
     if unknown:
         ap.error(f"unknown peer(s) {unknown}; choose from {list(PEERS)}")
     out = (REPO_ROOT / a.out).resolve()
@@ -316,8 +355,12 @@ def main() -> int:
 
     global COLLIMATOR_PYTHON
     COLLIMATOR_PYTHON = a.collimator_python
-    prob = common.load_problem(REPO_ROOT / DIAGRAM_REL)
-    print(f"diagram {DIAGRAM_REL}: K = scipy DARE gain (≤ 1e-9), Ad/Bd = Euler S1 model: ok")
+    if continuous:
+        prob = continuous_peers.load_problem(REPO_ROOT / DIAGRAM_REL)
+        print(f"diagram {DIAGRAM_REL}: K = scipy DARE gain (≤ 1e-9), A/B = continuous S1 model, {prob.solver}: ok")
+    else:
+        prob = common.load_problem(REPO_ROOT / DIAGRAM_REL)
+        print(f"diagram {DIAGRAM_REL}: K = scipy DARE gain (≤ 1e-9), Ad/Bd = Euler S1 model: ok")
 
     cg = None
     if not a.no_ctrlgraph:
@@ -337,14 +380,14 @@ def main() -> int:
     else:
         import numpy_loop
 
-        ref_mae = numpy_loop.simulate(prob)[0]
+        ref_mae = (peers["numpy"][0][2](prob, 1)[0][0]) if continuous else numpy_loop.simulate(prob)[0]
         ref_label = "the numpy loop (--no-ctrlgraph)"
         print(f"no ctrlgraph: reference MAE {ref_mae:.12g} m from the numpy loop")
 
     rows: list[Row] = []
     failed = False
     for key in only:
-        for label, target, setup in PEERS[key]:
+        for label, target, setup in peers[key]:
             row = Row(peer=label, key=key, target=target)
             rows.append(row)
             print(f"{label}: ", end="", flush=True)
