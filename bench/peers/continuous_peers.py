@@ -10,8 +10,9 @@ of nu over each 10 ms tick. ``load_problem`` reads K, A, B and the solver from t
   an adaptive solver at a tight tolerance converges to; the peer of the Dopri5 diagram.
 * ``simulate_bdsim``: bdsim in hybrid mode: a continuous ``LTI_SS`` plant, the controller as stateless
   ``FUNCTION``/``GAIN`` blocks and a clocked ``ZOH`` (100 Hz) holding nu; bdsim integrates the plant between clock
-  events with scipy's ``solve_ivp`` (RK45) at the rtol/atol given here (1e-10 / 1e-12 by default, so that its
-  MAE agrees with the others to 1e-6 relative; its step is its own, not RK4's). bdsim's clock fires first at
+  events with scipy's ``solve_ivp`` (RK45) at the rtol/atol given (run.py: 1e-8 / 1e-10, the Dopri5 diagram's);
+  its steps are its own, not RK4's, so it agrees with the others to its tolerance, not to rounding (the plant is
+  linear with an input constant over each interval: even at rtol 1e-6 the MAE is within 3e-12). bdsim's clock fires first at
   t = T (see bdsim_peer.py), so as there the reference reads t - T and the run lasts 60 s + T: the plant is at
   rest with nu held at 0 over [0, T], and bdsim's [T, 60 + T] is ctrlgraph's [0, 60]. The plant output is
   recorded on the grid t = k T (``dt=T``); nu is recomputed from it (the same law) for max |nu|.

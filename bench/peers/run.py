@@ -140,7 +140,8 @@ PEERS = {
 # The continuous-plant loops (graphs/bench/lqr_cont.ron, RK4 1 ms; lqr_cont_dopri.ron, Dopri5): see
 # continuous_peers.py. The numpy loop integrates as the diagram does (its RK4; for Dopri5 the exact zero-order-hold
 # solution it converges to); bdsim runs in hybrid mode (continuous LTI_SS, clocked ZOH) on solve_ivp RK45 at
-# rtol 1e-8, atol 1e-10. python-control and pycollimator have no peer of this loop here.
+# rtol 1e-8, atol 1e-10; pycollimator (collimator_cont_peer.py) runs its own solver at rtol 1e-12, which it needs
+# to agree to 1e-6. python-control has no peer of this loop here.
 
 
 def _peer_numpy_cont(prob, r):
@@ -160,9 +161,26 @@ def _peer_bdsim_cont(prob, r):
     return run(), run, max(2, r // 2), None
 
 
+def _peer_collimator_cont(prob, r):
+    """pycollimator (continuous LTISystem + ZeroOrderHold, rtol 1e-12): collimator_cont_peer.py."""
+    if COLLIMATOR_PYTHON:
+        cmd = [COLLIMATOR_PYTHON, str(HERE / "collimator_cont_peer.py"), "--json", str(REPO_ROOT / DIAGRAM_REL), str(r)]
+        p = subprocess.run(cmd, cwd=HERE, capture_output=True, text=True)
+        if p.returncode != 0:
+            raise RuntimeError(f"{' '.join(cmd)} failed:\n{p.stderr[-3000:]}")
+        out = json.loads(p.stdout.strip().splitlines()[-1])
+        _collimator_cache.setdefault("versions", out["versions"])
+        res = out["results"]["in-model"]
+        return tuple(res["first"]), res["samples_s"], len(res["samples_s"]), res["build_s"]
+    m = importlib.import_module("collimator_cont_peer")
+    res = m.measure(prob, r)
+    return tuple(res["first"]), res["samples_s"], len(res["samples_s"]), res["build_s"]
+
+
 PEERS_CONT = {
     "numpy": [("numpy loop (RK4 1 ms / exact ZOH)", 20.0, _peer_numpy_cont)],
     "bdsim": [("bdsim hybrid (LTI_SS + clocked ZOH, RK45 rtol 1e-8)", 100.0, _peer_bdsim_cont)],
+    "collimator": [("pycollimator (JAX, LTISystem + ZeroOrderHold, rtol 1e-12, in-model metric)", None, _peer_collimator_cont)],
 }
 
 
