@@ -1186,6 +1186,24 @@ fn inline_subsystem(
         let mut undef = vec![];
         let mut nf = false;
         substitute(&mut v, &outer, &mut undef, &mut nf);
+        // Inside the part, "2*$ki" would be computed from the part's own `ki`, not this diagram's: refused, not
+        // silently misread.
+        if let Value::String(src) = &v {
+            if is_const_expr(src) {
+                cx.diags.push(
+                    Diagnostic::new(
+                        Code::BadExpr,
+                        format!("subsystem `{local_id}`: parameter `{k}` is an expression, `{src}`"),
+                    )
+                    .hint(format!(
+                        "a part's parameter takes a value: compute it as a constant of this diagram, e.g. \
+                         consts: {{ \"{k}\": \"{src}\" }}, and pass `\"{k}\": \"${k}\"`"
+                    ))
+                    .at(&d.source, d.locations.string_in_block(local_id, src).or(span)),
+                );
+                continue;
+            }
+        }
         for u in undef {
             cx.diags.push(
                 Diagnostic::new(
