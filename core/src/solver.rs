@@ -764,12 +764,24 @@ impl Continuous {
         // Step to the left end (the old mode throughout), then over the crossing (a step of at most `tol`).
         let mut tn = t;
         if lo > 0.0 {
-            if !self.trial(sys, t, lo) {
-                return None;
+            match self.method {
+                // A fixed step is at most a sub-step long: one step of it to the left end.
+                Method::Rk4 { .. } => {
+                    if !self.trial(sys, t, lo) {
+                        return None;
+                    }
+                    self.project(sys);
+                    std::mem::swap(&mut self.x, &mut self.xn);
+                    self.stats.steps += 1;
+                }
+                // The adaptive step that crossed may be long: reach the left end under error control (a crossing
+                // found earlier on the way is located there; each nested interval is shorter).
+                Method::Dopri5 { .. } => {
+                    if !self.span(sys, t, t + lo) {
+                        return None;
+                    }
+                }
             }
-            self.project(sys);
-            std::mem::swap(&mut self.x, &mut self.xn);
-            self.stats.steps += 1;
             tn = t + lo;
             if !self.f(sys, tn, 0, None) {
                 return None;
