@@ -201,11 +201,12 @@ fn dopri5_steps_are_scipys() {
                 "{line}: more than 1.5 × SciPy's"
             );
             // The same controller from the same first step takes the same steps: the final states agree to rounding
-            // grown over the run, far below the global error; rtol bounds it with margin.
+            // grown over the run (≈ 3e-14 measured). A different step sequence would put them about the global error
+            // apart (≫ rtol), so 1e-10 also checks that the steps are SciPy's.
             let fin = nums(&s["final"]);
             let err = max_err(std::slice::from_ref(&got), std::slice::from_ref(&fin));
             assert!(
-                err < rtol,
+                err < 1e-10,
                 "{line}: final {got:?} vs SciPy {fin:?}, {err:.1e} apart"
             );
             eprintln!("  final state {err:.1e} from SciPy's");
