@@ -187,9 +187,15 @@ impl Block for Integrator {
         self.x.copy_from_slice(x);
         self.set_mode();
     }
-    /// x_i − lower_i and x_i − upper_i for finite limits, so the solver lands on the time a limit is reached.
+    /// x_i − lower_i and x_i − upper_i (a constant for an open side), so the solver lands on the time a limit is
+    /// reached.
     fn surfaces(&self) -> usize {
-        2 * self.x.len()
+        // None without a finite limit: each tracked surface costs the solver an evaluation per step.
+        if self.lo.iter().chain(&self.hi).any(|v| v.is_finite()) {
+            2 * self.x.len()
+        } else {
+            0
+        }
     }
     fn surface(&self, _tick: &Tick, _u: &Inputs, g: &mut [f64]) {
         for (i, g) in g.chunks_exact_mut(2).enumerate() {
