@@ -41,6 +41,18 @@ fn trace(p: &mut Plan, signal: &str, n: u64) -> Vec<f64> {
     out
 }
 
+/// Ticks until `check_finite` reports a fault (within `n` ticks, else the test fails).
+fn first_fault(p: &mut Plan, n: u64) -> ctrlgraph_core::NonFinite {
+    for _ in 0..n {
+        p.output_phase();
+        if let Err(e) = p.check_finite() {
+            return e;
+        }
+        p.update_phase();
+    }
+    panic!("no fault in {n} ticks")
+}
+
 const RK4: &str = "solver: Rk4(step: 0.001)";
 const DOPRI: &str = "solver: Dopri5(rtol: 1e-10, atol: 1e-12)";
 
@@ -213,16 +225,7 @@ fn a_nan_derivative_names_the_state_and_the_time() {
         0.01,
     )
     .unwrap();
-    let mut err = None;
-    for _ in 0..5 {
-        p.output_phase();
-        if let Err(e) = p.check_finite() {
-            err = Some(e);
-            break;
-        }
-        p.update_phase();
-    }
-    let e = err.expect("the run stops");
+    let e = first_fault(&mut p, 5);
     assert_eq!(e.kind, FaultKind::Derivative);
     assert_eq!(e.signal, "i.x[0]");
     assert!((e.t - 0.014).abs() < 1e-12, "{}", e.t);
@@ -296,16 +299,7 @@ fn a_step_size_underflow_names_the_state_and_the_time() {
         0.1,
     )
     .unwrap();
-    let mut err = None;
-    for _ in 0..10 {
-        p.output_phase();
-        if let Err(e) = p.check_finite() {
-            err = Some(e);
-            break;
-        }
-        p.update_phase();
-    }
-    let e = err.expect("the run stops");
+    let e = first_fault(&mut p, 10);
     assert_eq!(e.kind, FaultKind::StepUnderflow);
     assert_eq!(e.signal, "i.x[0]");
     assert!((e.t - 0.5).abs() < 1e-9 && e.tick == 4, "{e:?}");

@@ -10,11 +10,10 @@
 //! An input has direct feedthrough only when some output expression reads it: a plant whose outputs are functions
 //! of the state alone (`y = x[0]`) closes a feedback loop without an algebraic loop, however `dx` uses the input.
 
-use crate::generic::expr::{check_names, located};
+use crate::generic::expr::{check_interface, located};
 use ctrlgraph_core::expr::{Program, Scope};
 use ctrlgraph_core::{
-    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick, MAX_PORTS,
-    MAX_WIDTH,
+    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick, MAX_WIDTH,
 };
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -103,9 +102,13 @@ impl Ode {
                 .hint(format!("give {n} names, or [] for x[0], x[1], …")),
             );
         }
-        check_names("inputs", "input", p.inputs.keys(), &mut errs);
-        check_names("outputs", "output", p.outputs.keys(), &mut errs);
-        check_names("params", "parameter", p.params.keys(), &mut errs);
+        check_interface(
+            &p.inputs,
+            p.outputs.keys(),
+            &p.params,
+            "outputs: {\"y\": \"x[0]\"}",
+            &mut errs,
+        );
         for (param, what, names) in [
             ("inputs", "input", p.inputs.keys().collect::<Vec<_>>()),
             ("params", "parameter", p.params.keys().collect()),
@@ -119,43 +122,6 @@ impl Ode {
                     .hint("rename it"),
                 );
             }
-        }
-        for k in p.inputs.keys().filter(|k| p.params.contains_key(*k)) {
-            errs.push(
-                ParamError::new("params", format!("`{k}` is both an input and a parameter"))
-                    .hint("rename one of them"),
-            );
-        }
-        for (k, w) in &p.inputs {
-            if *w == 0 || *w > MAX_WIDTH {
-                errs.push(
-                    ParamError::new(
-                        "inputs",
-                        format!("input `{k}` has {w} elements; an input has 1 to {MAX_WIDTH}"),
-                    )
-                    .hint(format!("write e.g. {{\"{k}\": 1}}")),
-                );
-            }
-        }
-        for (param, len) in [("inputs", p.inputs.len()), ("outputs", p.outputs.len())] {
-            if len > MAX_PORTS {
-                errs.push(ParamError::new(
-                    param,
-                    format!("{len} ports; a block has at most {MAX_PORTS}"),
-                ));
-            }
-        }
-        if p.outputs.is_empty() {
-            errs.push(
-                ParamError::new("outputs", "`outputs` is empty")
-                    .hint("give at least one output, e.g. outputs: {\"y\": \"x[0]\"}"),
-            );
-        }
-        for (k, v) in p.params.iter().filter(|(_, v)| !v.is_finite()) {
-            errs.push(ParamError::new(
-                "params",
-                format!("parameter `{k}` is {v}; it must be a finite number"),
-            ));
         }
         if !errs.is_empty() {
             return Err(errs);
@@ -591,9 +557,9 @@ mod tests {
             got("states: 1, inputs: {\"x\": 1, \"t\": 1}, params: {\"x\": 1.0}, dx: [\"0\"], outputs: {\"y\": \"1\"}"),
             [
                 pair("inputs", "input `t` is the time in expressions"),
+                pair("params", "`x` is both an input and a parameter"),
                 pair("inputs", "input `x` is the state in an Ode's expressions"),
                 pair("params", "parameter `x` is the state in an Ode's expressions"),
-                pair("params", "`x` is both an input and a parameter"),
             ]
         );
         let e = one_error("states: 1, dx: 3, outputs: {\"y\": \"x[0]\"}");

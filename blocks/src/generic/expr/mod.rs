@@ -59,6 +59,58 @@ pub(crate) fn check_names<'a>(
     }
 }
 
+/// The checks `Expr` and `Ode` share on their interface: names (see [`check_names`]), no input also a parameter,
+/// input widths and port counts in range, at least one output (`example` shows one), finite parameters.
+pub(crate) fn check_interface<'a>(
+    inputs: &BTreeMap<String, usize>,
+    outputs: impl ExactSizeIterator<Item = &'a String>,
+    params: &BTreeMap<String, f64>,
+    example: &str,
+    errs: &mut Vec<ParamError>,
+) {
+    let n_outputs = outputs.len();
+    check_names("inputs", "input", inputs.keys(), errs);
+    check_names("outputs", "output", outputs, errs);
+    check_names("params", "parameter", params.keys(), errs);
+    for n in inputs.keys().filter(|n| params.contains_key(*n)) {
+        errs.push(
+            ParamError::new("params", format!("`{n}` is both an input and a parameter"))
+                .hint("rename one of them"),
+        );
+    }
+    for (n, w) in inputs {
+        if *w == 0 || *w > MAX_WIDTH {
+            errs.push(
+                ParamError::new(
+                    "inputs",
+                    format!("input `{n}` has {w} elements; an input has 1 to {MAX_WIDTH}"),
+                )
+                .hint(format!("write e.g. {{\"{n}\": 1}}")),
+            );
+        }
+    }
+    for (param, n) in [("inputs", inputs.len()), ("outputs", n_outputs)] {
+        if n > MAX_PORTS {
+            errs.push(ParamError::new(
+                param,
+                format!("{n} ports; a block has at most {MAX_PORTS}"),
+            ));
+        }
+    }
+    if n_outputs == 0 {
+        errs.push(
+            ParamError::new("outputs", "`outputs` is empty")
+                .hint(format!("give at least one output, e.g. {example}")),
+        );
+    }
+    for (k, v) in params.iter().filter(|(_, v)| !v.is_finite()) {
+        errs.push(ParamError::new(
+            "params",
+            format!("parameter `{k}` is {v}; it must be a finite number"),
+        ));
+    }
+}
+
 /// The located message of an error in expression `src` of parameter `param`, `what` naming the expression
 /// (`output `u``): the column, the message and the string with a caret under the column (also used by `Ode`).
 pub(crate) fn located(param: &str, what: &str, src: &str, e: LangError) -> ParamError {
@@ -78,46 +130,13 @@ impl Expr {
     /// Checks the names and compiles every output, reporting every bad output at once.
     pub fn new(p: ExprParams) -> Result<Self, Vec<ParamError>> {
         let mut errs = Vec::new();
-        check_names("inputs", "input", p.inputs.keys(), &mut errs);
-        check_names("outputs", "output", p.outputs.keys(), &mut errs);
-        check_names("params", "parameter", p.params.keys(), &mut errs);
-        for n in p.inputs.keys().filter(|n| p.params.contains_key(*n)) {
-            errs.push(
-                ParamError::new("params", format!("`{n}` is both an input and a parameter"))
-                    .hint("rename one of them"),
-            );
-        }
-        for (n, w) in &p.inputs {
-            if *w == 0 || *w > MAX_WIDTH {
-                errs.push(
-                    ParamError::new(
-                        "inputs",
-                        format!("input `{n}` has {w} elements; an input has 1 to {MAX_WIDTH}"),
-                    )
-                    .hint(format!("write e.g. {{\"{n}\": 1}}")),
-                );
-            }
-        }
-        for (param, n) in [("inputs", p.inputs.len()), ("outputs", p.outputs.len())] {
-            if n > MAX_PORTS {
-                errs.push(ParamError::new(
-                    param,
-                    format!("{n} ports; a block has at most {MAX_PORTS}"),
-                ));
-            }
-        }
-        if p.outputs.is_empty() {
-            errs.push(
-                ParamError::new("outputs", "`outputs` is empty")
-                    .hint("give at least one output, e.g. outputs: {\"y\": \"2*x\"}"),
-            );
-        }
-        for (k, v) in p.params.iter().filter(|(_, v)| !v.is_finite()) {
-            errs.push(ParamError::new(
-                "params",
-                format!("parameter `{k}` is {v}; it must be a finite number"),
-            ));
-        }
+        check_interface(
+            &p.inputs,
+            p.outputs.keys(),
+            &p.params,
+            "outputs: {\"y\": \"2*x\"}",
+            &mut errs,
+        );
         if !errs.is_empty() {
             return Err(errs);
         }
