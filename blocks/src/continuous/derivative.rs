@@ -1,10 +1,9 @@
 //! `Derivative`: the filtered derivative s/(τs + 1), element-wise, integrated by the diagram's solver.
 
+use crate::generic::values::same_shape_ports;
 use crate::ports::ports;
 use crate::validate::positive;
-use ctrlgraph_core::{
-    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
-};
+use ctrlgraph_core::{Block, BlockSpec, Inputs, Outputs, ParamError, Registry, Shape, Tick};
 
 ctrlgraph_core::params! {
     /// Parameters of [`Derivative`].
@@ -52,13 +51,7 @@ impl Derivative {
 
 impl Block for Derivative {
     fn spec(&self) -> BlockSpec {
-        let (u, y) = match self.shape {
-            Some(s) => (PortSpec::input("u", s), PortSpec::output("y", s)),
-            None => (
-                PortSpec::input("u", Shape::SCALAR).inferred(),
-                PortSpec::output("y", Shape::SCALAR).inferred(),
-            ),
-        };
+        let (u, y) = same_shape_ports(self.shape);
         BlockSpec {
             inputs: ports![Self::IN_U => u.doc("signal to differentiate")],
             outputs: ports![Self::OUT_Y => y.doc("filtered derivative (u − x)/τ")],

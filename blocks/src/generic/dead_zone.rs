@@ -1,9 +1,10 @@
 //! `DeadZone`: zero output inside a band, the input shifted by the band's edge outside it.
 
+use super::values::same_shape_ports;
 use crate::ports::ports;
 use crate::validate::number;
 use ctrlgraph_core::{
-    Block, BlockSpec, Inputs, Jacobian, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
+    Block, BlockSpec, Inputs, Jacobian, Outputs, ParamError, Registry, Shape, Tick,
 };
 
 ctrlgraph_core::params! {
@@ -69,13 +70,7 @@ impl DeadZone {
 
 impl Block for DeadZone {
     fn spec(&self) -> BlockSpec {
-        let (u, y) = match self.shape {
-            Some(s) => (PortSpec::input("u", s), PortSpec::output("y", s)),
-            None => (
-                PortSpec::input("u", Shape::SCALAR).inferred(),
-                PortSpec::output("y", Shape::SCALAR).inferred(),
-            ),
-        };
+        let (u, y) = same_shape_ports(self.shape);
         BlockSpec {
             inputs: ports![Self::IN_U => u.doc("signal")],
             outputs: ports![

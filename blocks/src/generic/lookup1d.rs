@@ -1,9 +1,10 @@
 //! `Lookup1D`: a one-dimensional lookup table, interpolated linearly between breakpoints.
 
 use super::values::check_numbers;
+use super::values::same_shape_ports;
 use crate::ports::ports;
 use ctrlgraph_core::{
-    Block, BlockSpec, Inputs, Jacobian, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
+    Block, BlockSpec, Inputs, Jacobian, Outputs, ParamError, Registry, Shape, Tick,
 };
 
 ctrlgraph_core::params! {
@@ -157,13 +158,7 @@ impl Lookup1D {
 
 impl Block for Lookup1D {
     fn spec(&self) -> BlockSpec {
-        let (u, y) = match self.shape {
-            Some(s) => (PortSpec::input("u", s), PortSpec::output("y", s)),
-            None => (
-                PortSpec::input("u", Shape::SCALAR).inferred(),
-                PortSpec::output("y", Shape::SCALAR).inferred(),
-            ),
-        };
+        let (u, y) = same_shape_ports(self.shape);
         BlockSpec {
             inputs: ports![Self::IN_U => u.doc("values to look up, element-wise")],
             outputs: ports![Self::OUT_Y => y.doc("table interpolated at each element of u")],

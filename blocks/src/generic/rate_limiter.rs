@@ -1,10 +1,11 @@
 //! `RateLimiter`: limits how fast a signal may rise and fall, per tick of the block's period.
 
 use super::values::check_input_shape;
+use super::values::same_shape_ports;
 use crate::ports::ports;
 use crate::validate::{finish, number};
 use ctrlgraph_core::{
-    Block, BlockSpec, Inputs, Jacobian, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
+    Block, BlockSpec, Inputs, Jacobian, Outputs, ParamError, Registry, Shape, Tick,
 };
 
 ctrlgraph_core::params! {
@@ -94,13 +95,7 @@ impl RateLimiter {
 
 impl Block for RateLimiter {
     fn spec(&self) -> BlockSpec {
-        let (u, y) = match self.shape {
-            Some(s) => (PortSpec::input("u", s), PortSpec::output("y", s)),
-            None => (
-                PortSpec::input("u", Shape::SCALAR).inferred(),
-                PortSpec::output("y", Shape::SCALAR).inferred(),
-            ),
-        };
+        let (u, y) = same_shape_ports(self.shape);
         BlockSpec {
             inputs: ports![Self::IN_U => u.doc("signal to rate-limit")],
             outputs: ports![

@@ -6,7 +6,7 @@
 //! input), while **a list or a matrix fixes the shape** of the block's ports. [`Array::dense`] then checks it
 //! (empty lists, ragged rows, NaN) and returns the values column-major, the layout of every signal.
 
-use ctrlgraph_core::{ParamError, Shape};
+use ctrlgraph_core::{ParamError, PortSpec, Shape};
 use serde::de::{self, Deserialize, Deserializer, SeqAccess, Visitor};
 use serde::{Serialize, Serializer};
 use std::fmt;
@@ -233,6 +233,18 @@ impl<'de> Deserialize<'de> for Elem {
             }
         }
         d.deserialize_any(V)
+    }
+}
+
+/// The `u` input and `y` output of an element-wise block: of `shape` when it is known, else inferred from the
+/// wire into `u`.
+pub fn same_shape_ports(shape: Option<Shape>) -> (PortSpec, PortSpec) {
+    match shape {
+        Some(s) => (PortSpec::input("u", s), PortSpec::output("y", s)),
+        None => (
+            PortSpec::input("u", Shape::SCALAR).inferred(),
+            PortSpec::output("y", Shape::SCALAR).inferred(),
+        ),
     }
 }
 
