@@ -12,7 +12,7 @@
 
 use crate::stats::LogHistogram;
 use crate::world::Adapter;
-use ctrlgraph_core::exec::NonFinite;
+use ctrlgraph_core::exec::{FaultKind, NonFinite};
 use ctrlgraph_core::Plan;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -157,7 +157,13 @@ pub fn tick<W: Adapter + ?Sized, O: Observer + ?Sized>(
     plan.output_phase();
     timing.phase_end(p);
     if let Err(error) = plan.check_finite() {
-        return Err(match observer.non_finite(k, plan) {
+        // A solver fault happened while integrating the previous tick: this tick's outputs come from a state the
+        // solver never brought to this tick's time, so they are not recorded (the log ends at the last good tick).
+        let recorded = match error.kind {
+            FaultKind::Signal => observer.non_finite(k, plan),
+            FaultKind::Derivative | FaultKind::StepUnderflow => Ok(()),
+        };
+        return Err(match recorded {
             Ok(()) => Stop::NonFinite { tick: k, error },
             Err(message) => Stop::Observer { tick: k, message },
         });
@@ -192,8 +198,11 @@ pub fn run<W: Adapter + ?Sized, O: Observer + ?Sized>(
             };
         }
         if let Err(stop) = tick(k, plan, world, observer, &mut timing) {
+            // A bad signal's tick ran and is recorded; a solver fault's is not (see `tick`).
+            let solver_fault =
+                matches!(&stop, Stop::NonFinite { error, .. } if error.kind != FaultKind::Signal);
             return Ran {
-                ticks: k + 1,
+                ticks: if solver_fault { k } else { k + 1 },
                 stop: Some(stop),
             };
         }

@@ -183,6 +183,41 @@ fn non_finite_signal_stops_the_run_naming_the_signal_and_keeps_the_log() {
 }
 
 #[test]
+fn a_solver_fault_stops_the_run_and_keeps_the_log_up_to_the_last_good_tick() {
+    let dir = std::env::temp_dir().join(format!("cg-nan-deriv-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("nan_deriv.ron");
+    // ẋ = sqrt(0.0137 − t) is NaN at the first RK4 stage past 0.0137 s (t = 0.014, inside tick 1).
+    std::fs::write(
+        &f,
+        r#"Diagram(name: "nan_deriv", period: 0.01,
+            blocks: { "e": Expr(outputs: {"y": "sqrt(0.0137 - t)"}), "i": Integrator() },
+            wires: [("e.y", "i.u")], probes: ["i.y"])"#,
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let (c, _, err) = ctrlgraph(&["run", f.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(c, 1);
+    assert!(
+        err.contains("error[non-finite]: the derivative of continuous state `i.x[0]` became NaN at t = 0.014000 s"),
+        "{err}"
+    );
+    // Ticks 0 and 1 (t = 0, 0.01) were output from states the solver reached; tick 2's state never got there.
+    let log = std::fs::read_to_string(out.join("log.csv")).unwrap();
+    let t: Vec<&str> = log
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(t, ["0", "0.01"], "{log}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["ticks"], 2, "{s}");
+    assert!(s["error"].as_str().unwrap().contains("i.x[0]"), "{s}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn io_block_the_world_cannot_serve_is_an_error() {
     let dir = std::env::temp_dir().join(format!("cg-io-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
