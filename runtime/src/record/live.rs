@@ -87,7 +87,7 @@ fn scene_schema() -> Value {
             "entities": {"type": "array", "items": {"type": "object", "properties": {
                 "timestamp": time, "frame_id": {"type": "string"}, "id": {"type": "string"},
                 "lifetime": time, "frame_locked": {"type": "boolean"},
-                "cubes": shape, "spheres": shape, "arrows": {"type": "array"},
+                "cubes": shape, "spheres": shape, "arrows": {"type": "array", "items": {"type": "object"}},
             }}},
         },
     })
@@ -462,4 +462,59 @@ fn handle(text: &str, me: &Client) -> Result<(), String> {
         None => return Err("sent a JSON message without `op`".into()),
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{pose_schema, scene_schema};
+    use serde_json::Value;
+    use std::path::Path;
+
+    /// Every field with one `type` (a string) and every array with its `items`: what the JSON-schema readers of
+    /// Foxglove and Lichtblick accept. Lichtblick 1.28 rejected `"type": ["number", "null"]` and an array without
+    /// `items`, and then dropped every message of the channel (docs/monitoring.md).
+    fn check(v: &Value, at: &str, bad: &mut Vec<String>) {
+        let Some(o) = v.as_object() else { return };
+        match o.get("type") {
+            Some(Value::String(t)) if t == "array" && !o.contains_key("items") => {
+                bad.push(format!("{at}: an array without `items`"))
+            }
+            Some(Value::String(_)) | None => {}
+            Some(t) => bad.push(format!("{at}: `type` is {t}, not one type")),
+        }
+        if let Some(Value::Object(props)) = o.get("properties") {
+            for (k, p) in props {
+                check(p, &format!("{at}.{k}"), bad);
+            }
+        }
+        if let Some(items) = o.get("items") {
+            check(items, &format!("{at}[]"), bad);
+        }
+    }
+
+    #[test]
+    fn every_schema_is_one_the_viewers_read() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let plan = crate::load::load(&root.join("graphs/standalone/rlqr.ron"), &[], 0)
+            .unwrap_or_else(|d| panic!("{}", d.render(false)))
+            .plan;
+        let mut bad = Vec::new();
+        for c in crate::record::mcap::channels(&plan, true) {
+            let schema: Value = serde_json::from_str(&c.schema).expect("a JSON schema");
+            check(&schema, &c.topic, &mut bad);
+        }
+        check(&pose_schema(), "/pose", &mut bad);
+        check(&scene_schema(), "/scene", &mut bad);
+        assert!(bad.is_empty(), "schemas Lichtblick rejects: {bad:#?}");
+        // The check itself catches both faults Lichtblick reported.
+        let mut found = Vec::new();
+        check(
+            &serde_json::json!({"type": "object", "properties": {
+                "v": {"type": "array", "items": {"type": ["number", "null"]}},
+                "arrows": {"type": "array"}}}),
+            "x",
+            &mut found,
+        );
+        assert_eq!(found.len(), 2, "{found:?}");
+    }
 }

@@ -128,7 +128,9 @@ pub fn channels(plan: &Plan, flight: bool) -> Vec<ChannelSpec> {
                 "value": {
                     "type": "array",
                     "description": format!("the elements of {}: {}", p.name, names.join(", ")),
-                    "items": {"type": ["number", "null"]},
+                    // One type per field, as Foxglove's and Lichtblick's schema readers require (they reject
+                    // `["number", "null"]`); a non-finite value is still written as null, a gap in a plot.
+                    "items": {"type": "number", "description": "null where log.csv has inf, -inf or NaN"},
                     "prefixItems": names.iter().map(|c| json!({"title": c})).collect::<Vec<_>>(),
                     "minItems": n,
                     "maxItems": n,
@@ -148,7 +150,8 @@ pub fn channels(plan: &Plan, flight: bool) -> Vec<ChannelSpec> {
         });
     }
     if flight {
-        let num = |d: &str| json!({"type": ["number", "null"], "description": d});
+        // "number", not ["number", "null"] (see the probes): a null arrives as a gap.
+        let num = |d: &str| json!({"type": "number", "description": d});
         let schema = json!({
             "title": "ctrlgraph flight state",
             "type": "object",
