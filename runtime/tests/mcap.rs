@@ -64,6 +64,9 @@ fn fields(text: &str) -> BTreeMap<String, Vec<f64>> {
     out
 }
 
+/// The 3-D channels of a diagram with an `Io` pose.
+const SCENE: [&str; 3] = ["/pose", "/reference", "/scene"];
+
 /// (topic, log time ns, sequence, fields, the channel's `columns` metadata).
 type Msg = (String, u64, u32, BTreeMap<String, Vec<f64>>, Vec<String>);
 
@@ -81,7 +84,12 @@ fn read_messages(path: &Path) -> (Vec<Msg>, bool) {
                 m.channel.topic.clone(),
                 m.log_time,
                 m.sequence,
-                fields(std::str::from_utf8(&m.data).unwrap()),
+                // The 3-D channels (`/pose`, `/reference`, `/scene`) are nested: tests/mcap/check.py reads them.
+                if SCENE.contains(&m.channel.topic.as_str()) {
+                    BTreeMap::new()
+                } else {
+                    fields(std::str::from_utf8(&m.data).unwrap())
+                },
                 m.channel
                     .metadata
                     .get("columns")
@@ -261,7 +269,11 @@ fn mcap_only_writes_no_csv_and_the_same_numbers() {
     assert!(!cut);
     // Every CSV cell after `t` is in exactly one probe message of its row.
     let mut seen = 0;
-    for (topic, _, seq, body, columns) in &msgs {
+    // The diagram has an `Io` pose and a trajectory: the 3-D channels, one message per row.
+    for t in SCENE {
+        assert_eq!(msgs.iter().filter(|m| m.0 == t).count(), rows.len(), "{t}");
+    }
+    for (topic, _, seq, body, columns) in msgs.iter().filter(|m| !SCENE.contains(&m.0.as_str())) {
         assert!(topic.starts_with("/probe/"), "{topic}");
         let row = &rows[*seq as usize];
         assert_eq!(body["t"][0], row[0]);

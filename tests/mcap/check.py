@@ -6,6 +6,11 @@ against the same folder's log.csv and summary.json, number for number:
   to the row's `t` and the channel's columns (exact float equality; NaN/inf in the CSV is null in the JSON);
 * a flight's `/flight` channel equals the log's flight columns, and `/timing` has one message per tick whose
   missed count, largest start delay and largest work time equal summary.json's `timing` exactly;
+* a diagram with an `Io` block (every flight; a run whose summary.json `io` is not `none`) has `/pose`, `/scene`
+  and, with a trajectory, `/reference`, one message per row at the probes' log times (the header timestamps too);
+  the positions equal log.csv's columns of the port named by the channel's `source` metadata (`drone.pose`,
+  `traj.qd`) where log.csv has them, and in any case are finite; `/scene`'s drone box and reference sphere sit at
+  `/pose` and `/reference`. A diagram without `Io` has no 3-D channel;
 * the attachments are the diagram's files (equal to the files on disk) and their SHA-256 is summary.json's
   `diagram_sha256`; the `summary` metadata is summary.json, the `metrics` metadata its metrics.
 
@@ -109,6 +114,101 @@ def read_cut(path):
     return schemas, channels, messages, attachments, metadata, stopped
 
 
+SCENE_TOPICS = ["/pose", "/reference", "/scene"]
+
+
+def pose_of(body, what):
+    """position [x, y, z] and orientation [x, y, z, w] of a foxglove.PoseInFrame / SceneUpdate pose."""
+    p, o = body["position"], body["orientation"]
+    pos, ori = [p["x"], p["y"], p["z"]], [o["x"], o["y"], o["z"], o["w"]]
+    for v in pos + ori:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise Mismatch(f"{what}: {v!r} is not a finite number")
+    return pos, ori
+
+
+def check_scene(by_topic, messages, times, rows, col, expected, cut, mcap_path):
+    """The 3-D channels against the probes' log times and log.csv; returns how many numbers equal log.csv."""
+    present = [t for t in SCENE_TOPICS if t in by_topic]
+    if not expected:
+        if present:
+            raise Mismatch(f"{mcap_path}: 3-D channels {present} in a diagram without an Io block")
+        return 0
+    for t in ["/pose", "/scene"]:
+        if t not in by_topic:
+            raise Mismatch(f"{mcap_path}: a diagram with an Io block without {t}")
+    decoded = {}
+    for topic in present:
+        ch = by_topic[topic]
+        msgs = messages.get(ch.id, [])
+        n = min(len(msgs), len(times)) if cut else len(msgs)
+        if cut and n == 0:
+            raise Mismatch(f"{mcap_path}: {topic}: no complete message before the cut")
+        if not cut and n != len(times):
+            raise Mismatch(f"{topic}: {n} messages, the probes {len(times)} (log.csv {len(rows)} rows)")
+        out = []
+        for i in range(n):
+            m = msgs[i]
+            what = f"{topic} message {i}"
+            if m.sequence != i:
+                raise Mismatch(f"{what}: sequence {m.sequence}")
+            if m.log_time != times[i]:
+                raise Mismatch(f"{what}: log time {m.log_time}, the probes' {times[i]}")
+            body = json.loads(m.data)
+            stamp = body["timestamp"] if topic != "/scene" else body["entities"][0]["timestamp"]
+            if stamp["sec"] * 1_000_000_000 + stamp["nsec"] != m.log_time:
+                raise Mismatch(f"{what}: timestamp {stamp}, log time {m.log_time}")
+            out.append(body)
+        decoded[topic] = out
+    checked = 0
+    poses = {}
+    for topic in ["/pose", "/reference"]:
+        if topic not in decoded:
+            continue
+        ch = by_topic[topic]
+        src = ch.metadata.get("source")
+        if not src:
+            raise Mismatch(f"{topic}: no `source` metadata")
+        poses[topic] = []
+        for i, body in enumerate(decoded[topic]):
+            what = f"{topic} message {i}"
+            if body["frame_id"] != "world":
+                raise Mismatch(f"{what}: frame {body['frame_id']!r}")
+            pos, ori = pose_of(body["pose"], what)
+            poses[topic].append(pos)
+            if f"{src}[2]" not in col:
+                continue
+            row = rows[i]
+            for k in range(3):
+                x = float(row[col[f"{src}[{k}]"]])
+                want = x if math.isfinite(x) else 0.0
+                if pos[k] != want:
+                    raise Mismatch(f"{what}: position[{k}] {pos[k]!r}, log.csv {src}[{k}] {row[col[f'{src}[{k}]']]}")
+                checked += 1
+            if topic == "/pose" and f"{src}[3]" in col:
+                psi = float(row[col[f"{src}[3]"]])
+                psi = psi if math.isfinite(psi) else 0.0
+                want = [0.0, 0.0, math.sin(psi / 2), math.cos(psi / 2)]
+                if any(abs(a - b) > 1e-12 for a, b in zip(ori, want)):
+                    raise Mismatch(f"{what}: orientation {ori}, ψ = {src}[3] = {psi!r} gives {want}")
+            elif topic == "/reference" and ori != [0, 0, 0, 1]:
+                raise Mismatch(f"{what}: orientation {ori}, expected none")
+    for i, body in enumerate(decoded["/scene"]):
+        what = f"/scene message {i}"
+        ents = {e["id"]: e for e in body["entities"]}
+        want_ids = ["drone", "reference"] if "/reference" in decoded else ["drone"]
+        if [e["id"] for e in body["entities"]] != want_ids:
+            raise Mismatch(f"{what}: entities {list(ents)}, expected {want_ids}")
+        pos, _ = pose_of(ents["drone"]["cubes"][0]["pose"], what + " drone")
+        if i < len(poses["/pose"]) and pos != poses["/pose"][i]:
+            raise Mismatch(f"{what}: the drone at {pos}, /pose {poses['/pose'][i]}")
+        if "reference" in ents:
+            rpos, _ = pose_of(ents["reference"]["spheres"][0]["pose"], what + " reference")
+            if i < len(poses["/reference"]) and rpos != poses["/reference"][i]:
+                raise Mismatch(f"{what}: the reference at {rpos}, /reference {poses['/reference'][i]}")
+    return checked
+
+
 def check_dir(d, cut):
     csv_path = os.path.join(d, "log.csv")
     mcap_path = os.path.join(d, "log.mcap")
@@ -158,9 +258,21 @@ def check_dir(d, cut):
             for name, v in zip(names, body["value"]):
                 same(v, row[col[name]], f"{ch.topic} message {i} {name} (log.csv row {i + 1})")
                 checked += 1
+    # The probes' log times, row by row (every probe channel has the same ones).
+    first = sorted(probe_channels, key=lambda c: c.topic)[0]
+    times = [m.log_time for m in messages.get(first.id, [])]
+    for ch in probe_channels:
+        other = [m.log_time for m in messages.get(ch.id, [])]
+        k = min(len(other), len(times))
+        if other[:k] != times[:k]:
+            raise Mismatch(f"{ch.topic}: log times differ from {first.topic}'s")
+    if cut:
+        times = times[:len(rows)]
+    flight = "wall_s" in col
+    has_io = flight or (summary is not None and summary.get("io") != "none")
+    checked += check_scene(by_topic, messages, times, rows, col, has_io, cut, mcap_path)
     if sorted(covered) != sorted(probe_cols):
         raise Mismatch(f"{mcap_path}: probe channels cover {covered}, log.csv has {probe_cols}")
-    flight = "wall_s" in col
     if flight:
         ch = by_topic.get("/flight")
         if ch is None:
@@ -224,7 +336,9 @@ def check_dir(d, cut):
                 raise Mismatch(f"{mcap_path}: metrics metadata {got}, summary.json {want}")
     n_msgs = sum(len(v) for v in messages.values())
     tail = f", read up to: {stopped}" if stopped else ""
-    print(f"ok {d}: {len(channels)} channels, {n_msgs} messages, {checked} numbers equal to log.csv, "
+    scene = [t for t in SCENE_TOPICS if t in by_topic]
+    print(f"ok {d}: {len(channels)} channels ({', '.join(scene) or 'no 3-D'}), {n_msgs} messages, {checked} numbers "
+          f"equal to log.csv, "
           f"{len(files)} diagram file(s), sha256 {h.hexdigest()[:12]}{tail}")
 
 

@@ -25,7 +25,7 @@
 //! the very same state machine deterministically and as fast as the CPU allows.
 
 use crate::episode::{self, Stop, Timing};
-use crate::record::live::Live;
+use crate::record::live::{Live, SceneSlots};
 use crate::record::{DiagramSource, Formats, McapRecorder, Metrics, Recorder};
 use crate::scenario::Safety;
 use crate::stats::LogHistogram;
@@ -585,24 +585,14 @@ fn set_fifo(prio: i32) -> Result<(i32, i32), String> {
     }
 }
 
-/// The reference of the live view's 3-D scene: the `qd` output of the diagram's trajectory block, if it has one.
-fn reference_slot(plan: &Plan) -> Option<Slot> {
-    plan.block_ids()
-        .iter()
-        .zip(plan.block_kinds())
-        .filter(|(_, k)| k.contains("Trajectory") || k.as_str() == "Lissajous")
-        .find_map(|(id, _)| plan.probe_slot(&format!("{id}.qd")).ok())
-        .filter(|s| s.len >= 3)
-}
-
 /// The live view's messages of one log row (on the writer thread): every probe, `/flight`, and the 3-D scene from
-/// `scene` (the pose's 4 offsets, then the reference's 3 if any), all at the row's wall time.
+/// `scene` (the pose's and the reference's offsets in `buf`), all at the row's wall time.
 fn publish_row(
     live: &Live,
     channels: &[crate::record::mcap::ChannelSpec],
     head: &[f64],
     buf: &[f64],
-    scene: &[usize],
+    scene: Option<&SceneSlots>,
     json: &mut Vec<u8>,
 ) {
     use crate::record::{live as lv, mcap as mc};
@@ -618,18 +608,16 @@ fn publish_row(
     let own: &[f64; FLIGHT_COLUMNS.len()] = head[1..].try_into().expect("the flight columns");
     mc::encode_flight(json, head[0], own, State::name_of(own[1]));
     live.publish(n_probes as u32, log_ns, json);
-    let q: Vec<f64> = scene[..4].iter().map(|&o| buf[o]).collect();
-    let r: Option<Vec<f64>> =
-        (scene.len() >= 7).then(|| scene[4..7].iter().map(|&o| buf[o]).collect());
+    let Some(scene) = scene else { return };
+    let (q, r) = scene.read(buf);
     let base = live.scene_base();
     lv::encode_pose(json, log_ns, &q);
     live.publish(base + lv::POSE, log_ns, json);
     if let Some(r) = &r {
-        let rq = [r[0], r[1], r[2], 0.0];
-        lv::encode_pose(json, log_ns, &rq);
+        lv::encode_pose(json, log_ns, &[r[0], r[1], r[2], 0.0]);
         live.publish(base + lv::REFERENCE, log_ns, json);
     }
-    lv::encode_scene(json, log_ns, &q, r.as_deref());
+    lv::encode_scene(json, log_ns, &q, r.as_ref().map(|r| &r[..]));
     live.publish(base + lv::SCENE, log_ns, json);
 }
 
@@ -663,7 +651,7 @@ impl LogQueue {
         full: LogFull,
         formats: Formats,
         source: Option<&DiagramSource>,
-        live: Option<(Arc<Live>, Vec<usize>)>,
+        live: Option<Arc<Live>>,
     ) -> Result<LogQueue, String> {
         let mut csv = if formats.csv {
             Some(Recorder::with_columns(
@@ -689,10 +677,15 @@ impl LogQueue {
             .iter()
             .flat_map(|p| p.columns.iter().map(|c| c.offset))
             .collect();
-        // The live view's pose (4) and reference (4, if any) ride along after the probes.
-        let scene_at = offsets.len();
-        if let Some((_, extra)) = &live {
-            offsets.extend(extra);
+        // The 3-D scene's pose (4) and reference (3, if any) ride along after the probes, for log.mcap's and the
+        // live view's `/pose`, `/reference`, `/scene` (read out of the shadow buffer below).
+        let scene = if formats.mcap || live.is_some() {
+            crate::record::live::scene_slots(plan)
+        } else {
+            None
+        };
+        if let Some(sc) = &scene {
+            offsets.extend(sc.offsets());
         }
         let live_channels = crate::record::mcap::channels(plan, true);
         let width = 1 + FLIGHT_COLUMNS.len() + offsets.len();
@@ -749,20 +742,20 @@ impl LogQueue {
                             Ok(()) => written += 1,
                             Err(e) => fail(e, &mut error),
                         }
-                        if let Some((live, _)) = &live {
+                        if let Some(live) = &live {
                             publish_row(
                                 live,
                                 &live_channels,
                                 &row[..1 + own_n],
                                 shadow.buffer(),
-                                &cols[scene_at..],
+                                scene.as_ref(),
                                 &mut json,
                             );
                         }
                     }
                     if let Some(trx) = timing_rx.as_mut() {
                         while trx.pop_entire_slice(&mut trow).is_ok() {
-                            if let Some((live, _)) = &live {
+                            if let Some(live) = &live {
                                 if live.has_clients() {
                                     crate::record::mcap::encode_timing(&mut json, &trow);
                                     let timing = live_channels.len() as u32 - 1;
@@ -949,11 +942,7 @@ pub fn fly_with_options(
                 "live view on ws://{} (Foxglove/Lichtblick: Open connection → Foxglove WebSocket)",
                 l.addr()
             );
-            let mut extra: Vec<usize> = (0..4).map(|i| io.pose.offset + i).collect();
-            if let Some(r) = reference_slot(&plan) {
-                extra.extend((0..3).map(|i| r.offset + i));
-            }
-            Some((l, extra))
+            Some(l)
         }
         None => None,
     };
@@ -979,7 +968,7 @@ pub fn fly_with_options(
     summary["log_rows_dropped"] = json!(dropped);
     summary["log_rows_written"] = json!(written);
     summary["control_thread"] = rt.summary(options);
-    if let Some((l, _)) = &live {
+    if let Some(l) = &live {
         summary["live"] = l.finish();
     }
     for (k, v) in &options.summary_extra {

@@ -2,7 +2,8 @@
 //! (subprotocol `foxglove.websocket.v1`) that Foxglove or Lichtblick connects to, with the channels of log.mcap
 //! (every probe, `/flight` with the safety state, `/timing`) and a 3-D scene: `/pose` and `/reference`
 //! (`foxglove.PoseInFrame`) and `/scene` (`foxglove.SceneUpdate`: the drone and its reference as shapes), in the
-//! frame `world`.
+//! frame `world`. log.mcap has the same 3-D channels ([`scene_slots`], [`scene_channels`], [`encode_pose`],
+//! [`encode_scene`] are shared with [`super::mcap`]).
 //!
 //! Nothing here runs on the control thread: the flight's log writer thread calls [`Live::publish`], which hands
 //! each message to every subscribed client's bounded queue and drops it when that queue is full (counted); each
@@ -11,6 +12,7 @@
 //! mid-frame, is dropped with a line on stderr.
 
 use super::mcap::ChannelSpec;
+use ctrlgraph_core::Plan;
 use serde_json::{json, Value};
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -57,6 +59,72 @@ pub const REFERENCE: u32 = 1;
 /// See [`POSE`].
 pub const SCENE: u32 = 2;
 
+/// Where the 3-D scene's values are in a plan's buffer: the `Io` block's pose [x, y, z, ψ] and, when the diagram
+/// has a trajectory, its `qd` [x, y, z].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct SceneSlots {
+    /// Buffer offsets of the pose's 4 elements.
+    pub pose: [usize; 4],
+    /// The pose's port (`drone.pose`), as log.csv names it.
+    pub pose_name: String,
+    /// Buffer offsets of the reference's position and its port (`traj.qd`), if the diagram has a trajectory.
+    pub reference: Option<([usize; 3], String)>,
+}
+
+impl SceneSlots {
+    /// The offsets, pose first, then the reference's.
+    pub fn offsets(&self) -> impl Iterator<Item = usize> + '_ {
+        self.pose
+            .iter()
+            .chain(self.reference.iter().flat_map(|(r, _)| r.iter()))
+            .copied()
+    }
+
+    /// The pose and the reference's position in `buf` (a plan's buffer).
+    pub fn read(&self, buf: &[f64]) -> ([f64; 4], Option<[f64; 3]>) {
+        (
+            self.pose.map(|o| buf[o]),
+            self.reference.as_ref().map(|(r, _)| r.map(|o| buf[o])),
+        )
+    }
+}
+
+/// The 3-D scene of `plan`: the pose of its (first) `Io` block with an output `pose` [4] and the `qd` output of its
+/// trajectory block (a `…Trajectory` or `Lissajous`), if it has one; `None` without such an `Io` block.
+pub fn scene_slots(plan: &Plan) -> Option<SceneSlots> {
+    let (block, pose) = plan.io().iter().find_map(|io| {
+        io.outputs
+            .iter()
+            .find(|(n, s)| n == "pose" && s.len == 4)
+            .map(|(_, s)| (io.block.clone(), *s))
+    })?;
+    let reference = plan
+        .block_ids()
+        .iter()
+        .zip(plan.block_kinds())
+        .filter(|(_, k)| k.contains("Trajectory") || k.as_str() == "Lissajous")
+        .find_map(|(id, _)| {
+            let name = format!("{id}.qd");
+            plan.probe_slot(&name).ok().map(|s| (s, name))
+        })
+        .filter(|(s, _)| s.len >= 3)
+        .map(|(s, name)| ([s.offset, s.offset + 1, s.offset + 2], name));
+    Some(SceneSlots {
+        pose: [0, 1, 2, 3].map(|i| pose.offset + i),
+        pose_name: format!("{block}.pose"),
+        reference,
+    })
+}
+
+/// The 3-D channels, in the order [`POSE`], [`REFERENCE`], [`SCENE`]: (topic, schema name, JSON schema).
+pub fn scene_channels() -> [(&'static str, &'static str, Value); 3] {
+    [
+        ("/pose", "foxglove.PoseInFrame", pose_schema()),
+        ("/reference", "foxglove.PoseInFrame", pose_schema()),
+        ("/scene", "foxglove.SceneUpdate", scene_schema()),
+    ]
+}
+
 fn pose_schema() -> Value {
     let vec3 = json!({"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}}});
     let quat = json!({"type": "object", "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}, "w": {"type": "number"}}});
@@ -93,11 +161,12 @@ fn scene_schema() -> Value {
     })
 }
 
-/// `/pose` or `/reference`: position and yaw ψ as a `foxglove.PoseInFrame`.
+/// `/pose` or `/reference`: position and yaw ψ as a `foxglove.PoseInFrame` (a non-finite element, which JSON cannot
+/// hold, as 0).
 pub fn encode_pose(b: &mut Vec<u8>, log_ns: u64, q: &[f64]) {
     use std::io::Write;
     b.clear();
-    let (s, c) = (q[3] / 2.0).sin_cos();
+    let (s, c) = (finite(q[3]) / 2.0).sin_cos();
     let _ = write!(
         b,
         "{{\"timestamp\":{{\"sec\":{},\"nsec\":{}}},\"frame_id\":\"world\",\"pose\":{{\"position\":{{\"x\":{},\"y\":{},\"z\":{}}},\"orientation\":{{\"x\":0,\"y\":0,\"z\":{s},\"w\":{c}}}}}}}",
@@ -166,14 +235,7 @@ impl Live {
             }));
         }
         let n = log.len();
-        for (k, (topic, name, schema)) in [
-            ("/pose", "foxglove.PoseInFrame", pose_schema()),
-            ("/reference", "foxglove.PoseInFrame", pose_schema()),
-            ("/scene", "foxglove.SceneUpdate", scene_schema()),
-        ]
-        .into_iter()
-        .enumerate()
-        {
+        for (k, (topic, name, schema)) in scene_channels().into_iter().enumerate() {
             channels.push(json!({
                 "id": n + k, "topic": topic, "encoding": "json", "schemaName": name,
                 "schema": schema.to_string(), "schemaEncoding": "jsonschema",

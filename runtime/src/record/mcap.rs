@@ -6,6 +6,10 @@
 //!   `log.csv`'s column does (`prefixItems[i].title`, and the channel's `columns` metadata);
 //! * a flight also has `/flight` (the log's flight columns: wall time, safety state, pose age, the command sent,
 //!   send errors) and `/timing` (per tick: how late it started, its work time, a missed deadline);
+//! * a diagram with an `Io` pose also has the 3-D channels of the live view ([`super::live`]): `/pose` and, with a
+//!   trajectory, `/reference` (`foxglove.PoseInFrame`: the `Io` block's pose, the trajectory's `qd`) and `/scene`
+//!   (`foxglove.SceneUpdate`: the drone as a box, the reference as a sphere), in the frame `world`, one message per
+//!   row at the probes' log time; the channel metadata `source` names the port (`drone.pose`, `traj.qd`);
 //! * every file the diagram is made of is an attachment (its RON text), with `diagram.sha256` (the summary's
 //!   `diagram_sha256`) beside them, written first, so a cut file has them too;
 //! * at the end, the metadata records `summary` (`summary.json`'s text) and `metrics` (one entry per metric).
@@ -17,6 +21,7 @@
 //! killed process leaves a file readable up to its last complete chunk.
 
 use super::csv::write_number;
+use super::live::{self, SceneSlots};
 use ctrlgraph_core::Plan;
 use mcap::records::MessageHeader;
 use serde_json::{json, Map, Value};
@@ -59,11 +64,20 @@ struct Channel {
     offsets: Vec<usize>,
 }
 
+/// The 3-D channels of a diagram with an `Io` pose.
+struct Scene {
+    slots: SceneSlots,
+    pose: Channel,
+    reference: Option<Channel>,
+    scene: Channel,
+}
+
 /// Writes one `log.mcap`.
 pub struct McapRecorder {
     w: mcap::Writer<mcap::write::NoSeek<BufWriter<std::fs::File>>>,
     path: PathBuf,
     probes: Vec<Channel>,
+    scene: Option<Scene>,
     flight: Option<Channel>,
     timing: Option<Channel>,
     buf: Vec<u8>,
@@ -300,6 +314,41 @@ impl McapRecorder {
                 _ => probes.push(ch),
             }
         }
+        let scene = match live::scene_slots(plan) {
+            Some(slots) => {
+                let [pose, reference, scene] = live::scene_channels();
+                let mut add = |(topic, name, schema): (&str, &str, Value),
+                               src: Option<&str>|
+                 -> Result<Channel, String> {
+                    let sid = w
+                        .add_schema(name, "jsonschema", schema.to_string().as_bytes())
+                        .map_err(&e)?;
+                    let mut metadata = BTreeMap::new();
+                    if let Some(src) = src {
+                        metadata.insert("source".to_string(), src.to_string());
+                    }
+                    let id = w.add_channel(sid, topic, "json", &metadata).map_err(&e)?;
+                    Ok(Channel {
+                        id,
+                        seq: 0,
+                        offsets: vec![],
+                    })
+                };
+                let pose = add(pose, Some(&slots.pose_name))?;
+                let reference = match &slots.reference {
+                    Some((_, name)) => Some(add(reference, Some(name))?),
+                    None => None,
+                };
+                let scene = add(scene, None)?;
+                Some(Scene {
+                    slots,
+                    pose,
+                    reference,
+                    scene,
+                })
+            }
+            None => None,
+        };
         for (name, text) in &source.files {
             w.attach(&mcap::Attachment {
                 log_time: 0,
@@ -323,6 +372,7 @@ impl McapRecorder {
             w,
             path: path.to_path_buf(),
             probes,
+            scene,
             flight: flight_ch,
             timing: timing_ch,
             buf: Vec::with_capacity(256),
@@ -354,12 +404,25 @@ impl McapRecorder {
     }
 
     /// One message per probe: the values at `buf`'s probe offsets (a plan's buffer), at time `t` (the diagram's),
-    /// logged at `log_s` seconds from the start.
+    /// logged at `log_s` seconds from the start; then, for a diagram with an `Io` pose, `/pose`, `/reference` and
+    /// `/scene` from `buf` at the same log time.
     pub fn probes(&mut self, log_s: f64, t: f64, buf: &[f64]) -> Result<(), String> {
         let log_ns = ns(log_s);
         for ch in &mut self.probes {
             encode_probe(&mut self.buf, t, &ch.offsets, buf);
             Self::emit(&mut self.w, ch, log_ns, &self.buf).map_err(io_err(&self.path))?;
+        }
+        if let Some(s) = self.scene.as_mut() {
+            let e = io_err(&self.path);
+            let (q, r) = s.slots.read(buf);
+            live::encode_pose(&mut self.buf, log_ns, &q);
+            Self::emit(&mut self.w, &mut s.pose, log_ns, &self.buf).map_err(&e)?;
+            if let (Some(r), Some(ch)) = (r, s.reference.as_mut()) {
+                live::encode_pose(&mut self.buf, log_ns, &[r[0], r[1], r[2], 0.0]);
+                Self::emit(&mut self.w, ch, log_ns, &self.buf).map_err(&e)?;
+            }
+            live::encode_scene(&mut self.buf, log_ns, &q, r.as_ref().map(|r| &r[..]));
+            Self::emit(&mut self.w, &mut s.scene, log_ns, &self.buf).map_err(&e)?;
         }
         self.maybe_flush()
     }
