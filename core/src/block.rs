@@ -8,6 +8,7 @@
 
 use crate::shape::Shape;
 use dyn_clone::DynClone;
+use std::marker::PhantomData;
 
 /// The shape a port declares: fixed, or inferred from the wire connected to it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -121,23 +122,55 @@ pub struct Slot {
 }
 
 /// Read access to a block's inputs. Each input is a slice of the producer's output: wires copy nothing.
+///
+/// The view is a raw pointer into the plan's buffer because, during `output`, the block's own output region is
+/// borrowed mutably beside it: an input slot never overlaps that region (a slot that would reads zeros), and every
+/// slot lies inside the buffer (checked by [`Inputs::new`], or by the planner for the executor's views), so each
+/// `get` is one comparison and no bounds check (docs/performance.md §1).
 pub struct Inputs<'a> {
-    pub(crate) head: &'a [f64],
-    pub(crate) tail: &'a [f64],
-    pub(crate) tail_start: usize,
-    pub(crate) slots: &'a [Slot],
-    pub(crate) zeros: &'a [f64],
+    buf: *const f64,
+    /// The reading block's own output region `[own.0, own.1)`, empty outside `output`.
+    own: (usize, usize),
+    slots: &'a [Slot],
+    zeros: &'a [f64],
+    _buf: PhantomData<&'a [f64]>,
 }
 
 impl<'a> Inputs<'a> {
     /// Builds a view over a whole buffer (used for the update phase and by tests of single blocks).
+    ///
+    /// # Panics
+    /// When a slot lies outside `buf`.
     pub fn new(buf: &'a [f64], slots: &'a [Slot], zeros: &'a [f64]) -> Self {
+        for s in slots {
+            assert!(
+                s.offset + s.len <= buf.len(),
+                "input slot {s:?} outside a buffer of {}",
+                buf.len()
+            );
+        }
+        // SAFETY: every slot was just checked to lie inside `buf`, which outlives the view.
+        unsafe { Inputs::from_raw(buf.as_ptr(), (0, 0), slots, zeros) }
+    }
+
+    /// A view over the buffer at `buf` for a block whose outputs occupy `own`.
+    ///
+    /// # Safety
+    /// Every slot must lie inside the buffer, and the buffer outside `own` must stay
+    /// unwritten for `'a` (the plan guarantees both for its own views).
+    #[inline]
+    pub(crate) unsafe fn from_raw(
+        buf: *const f64,
+        own: (usize, usize),
+        slots: &'a [Slot],
+        zeros: &'a [f64],
+    ) -> Self {
         Inputs {
-            head: buf,
-            tail: &[],
-            tail_start: buf.len(),
+            buf,
+            own,
             slots,
             zeros,
+            _buf: PhantomData,
         }
     }
 
@@ -146,13 +179,11 @@ impl<'a> Inputs<'a> {
     #[inline]
     pub fn get(&self, i: usize) -> &'a [f64] {
         let s = self.slots[i];
-        let end = s.offset + s.len;
-        if end <= self.head.len() {
-            &self.head[s.offset..end]
-        } else if s.offset >= self.tail_start {
-            &self.tail[s.offset - self.tail_start..end - self.tail_start]
-        } else {
+        if s.offset < self.own.1 && s.offset + s.len > self.own.0 {
             &self.zeros[..s.len]
+        } else {
+            // SAFETY: the slot lies inside the buffer and outside the region borrowed mutably (see `from_raw`).
+            unsafe { std::slice::from_raw_parts(self.buf.add(s.offset), s.len) }
         }
     }
 
@@ -181,15 +212,35 @@ impl<'a> Inputs<'a> {
     }
 }
 
-/// Write access to a block's outputs.
+/// Write access to a block's outputs. Every slot lies inside the buffer (checked by [`Outputs::new`], or by the
+/// planner), so `get` needs no bounds check.
 pub struct Outputs<'a> {
-    pub(crate) buf: &'a mut [f64],
-    pub(crate) slots: &'a [Slot],
+    buf: &'a mut [f64],
+    slots: &'a [Slot],
 }
 
 impl<'a> Outputs<'a> {
     /// A view over `buf` where `slots` are relative to `buf` (used by the executor and by tests of single blocks).
+    ///
+    /// # Panics
+    /// When a slot lies outside `buf`.
     pub fn new(buf: &'a mut [f64], slots: &'a [Slot]) -> Self {
+        for s in slots {
+            assert!(
+                s.offset + s.len <= buf.len(),
+                "output slot {s:?} outside a buffer of {}",
+                buf.len()
+            );
+        }
+        Outputs { buf, slots }
+    }
+
+    /// A view whose slots the planner has checked.
+    ///
+    /// # Safety
+    /// Every slot must lie inside `buf`.
+    #[inline]
+    pub(crate) unsafe fn from_plan(buf: &'a mut [f64], slots: &'a [Slot]) -> Self {
         Outputs { buf, slots }
     }
 
@@ -197,7 +248,8 @@ impl<'a> Outputs<'a> {
     #[inline]
     pub fn get(&mut self, i: usize) -> &mut [f64] {
         let s = self.slots[i];
-        &mut self.buf[s.offset..s.offset + s.len]
+        // SAFETY: every slot lies inside `buf` (see `new` and `from_plan`).
+        unsafe { self.buf.get_unchecked_mut(s.offset..s.offset + s.len) }
     }
 
     /// Writes `v` into output `i`.

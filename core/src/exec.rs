@@ -69,9 +69,36 @@ pub(crate) struct Schedule {
     /// Blocks whose `update` does something (`Block::has_update`), ascending index: the update phase runs these
     /// only, in the order it always ran every block.
     update: Vec<usize>,
+    /// The same blocks with what the update phase reads per block, in one array (as `output`).
+    update_steps: Vec<UpdateStep>,
+}
+
+/// One block of the update phase.
+#[derive(Clone, Copy, Debug)]
+struct UpdateStep {
+    every: u64,
+    dt: f64,
+    block: u32,
+    in0: u32,
+    in1: u32,
 }
 
 impl Schedule {
+    fn with_update_steps(mut self, p: &Plan) -> Schedule {
+        self.update_steps = self
+            .update
+            .iter()
+            .map(|&b| UpdateStep {
+                every: p.every[b],
+                dt: p.base_period * p.every[b] as f64,
+                block: small(b),
+                in0: small(p.in_range[b].0),
+                in1: small(p.in_range[b].1),
+            })
+            .collect();
+        self
+    }
+
     /// The output phase's steps, in order.
     pub(crate) fn output_steps(&self) -> &[OutputStep] {
         &self.output
@@ -128,12 +155,18 @@ impl Schedule {
             update: (0..p.blocks.len())
                 .filter(|&b| p.blocks[b].has_update())
                 .collect(),
+            update_steps: Vec::new(),
         }
+        .with_update_steps(p)
     }
 }
 
 /// Runs one block's `output` at `ti`: its inputs read the buffer around its own output region, which it writes.
 /// Shared by the output phase and the solver's minor steps.
+///
+/// The views are built from raw parts without bounds checks: the planner laid out every slot and region inside
+/// `buf`, `in_slots`, `out_rel` and `blocks` (the `debug_assert`s restate it), and these few instructions are
+/// the executor's whole cost per block (docs/performance.md §1).
 #[inline]
 pub(crate) fn run_output(
     s: &OutputStep,
@@ -145,20 +178,22 @@ pub(crate) fn run_output(
     ti: &Tick,
 ) {
     let (start, end) = (s.out_start as usize, s.out_end as usize);
-    let (head, rest) = buf.split_at_mut(start);
-    let (out, tail) = rest.split_at_mut(end - start);
-    let u = Inputs {
-        head,
-        tail,
-        tail_start: end,
-        slots: &in_slots[s.in0 as usize..s.in1 as usize],
-        zeros,
-    };
-    let mut y = Outputs {
-        buf: out,
-        slots: &out_rel[s.o0 as usize..s.o1 as usize],
-    };
-    blocks[s.block as usize].output(ti, &u, &mut y);
+    let (in0, in1, o0, o1) = (s.in0 as usize, s.in1 as usize, s.o0 as usize, s.o1 as usize);
+    debug_assert!(start <= end && end <= buf.len());
+    debug_assert!(in0 <= in1 && in1 <= in_slots.len() && o0 <= o1 && o1 <= out_rel.len());
+    debug_assert!((s.block as usize) < blocks.len());
+    let p = buf.as_mut_ptr();
+    // SAFETY: the ranges are inside their tables (planner, restated above); the output region and the input
+    // slots are disjoint views of `buf` (an input overlapping the region reads zeros, `Inputs::get`), and the
+    // relative output slots lie inside the region.
+    unsafe {
+        let out = std::slice::from_raw_parts_mut(p.add(start), end - start);
+        let u = Inputs::from_raw(p, (start, end), in_slots.get_unchecked(in0..in1), zeros);
+        let mut y = Outputs::from_plan(out, out_rel.get_unchecked(o0..o1));
+        blocks
+            .get_unchecked_mut(s.block as usize)
+            .output(ti, &u, &mut y);
+    }
 }
 
 impl Plan {
@@ -196,21 +231,37 @@ impl Plan {
     pub fn update_phase(&mut self) {
         let tick = self.tick;
         let t = tick as f64 * self.base_period;
-        for k in 0..self.schedule.update.len() {
-            let b = self.schedule.update[k];
-            let every = self.every[b];
+        let Plan {
+            schedule,
+            blocks,
+            buf,
+            in_slots,
+            zeros,
+            ..
+        } = self;
+        for s in &schedule.update_steps {
             // Most blocks run every tick: skip the 64-bit division for them.
-            if every != 1 && tick % every != 0 {
+            if s.every != 1 && tick % s.every != 0 {
                 continue;
             }
-            let (i0, i1) = self.in_range[b];
-            let u = Inputs::new(&self.buf, &self.in_slots[i0..i1], &self.zeros);
             let ti = Tick {
                 index: tick,
                 t,
-                dt: self.base_period * every as f64,
+                dt: s.dt,
             };
-            self.blocks[b].update(&ti, &u);
+            debug_assert!(s.in0 <= s.in1 && (s.in1 as usize) <= in_slots.len());
+            debug_assert!((s.block as usize) < blocks.len());
+            // SAFETY: the planner laid every input slot inside the buffer, which nothing writes during `update`,
+            // and the ranges inside their tables (restated above).
+            unsafe {
+                let u = Inputs::from_raw(
+                    buf.as_ptr(),
+                    (0, 0),
+                    in_slots.get_unchecked(s.in0 as usize..s.in1 as usize),
+                    zeros,
+                );
+                blocks.get_unchecked_mut(s.block as usize).update(&ti, &u);
+            }
         }
         if self.cont.is_some() {
             self.integrate();

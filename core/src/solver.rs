@@ -194,7 +194,15 @@ impl Sys<'_> {
 
     fn inputs(&self, b: usize) -> Inputs<'_> {
         let (i0, i1) = self.in_range[b];
-        Inputs::new(self.buf, &self.in_slots[i0..i1], self.zeros)
+        // SAFETY: the planner laid every input slot inside the buffer, which is not written while `Inputs` lives.
+        unsafe {
+            Inputs::from_raw(
+                self.buf.as_ptr(),
+                (0, 0),
+                &self.in_slots[i0..i1],
+                self.zeros,
+            )
+        }
     }
 }
 
