@@ -1,5 +1,6 @@
 //! `Gain`: multiplies its input by a scalar, element-wise by a vector, or by a matrix.
 
+use super::mat::Mat;
 use super::values::Array;
 use crate::ports::ports;
 use ctrlgraph_core::{
@@ -22,12 +23,8 @@ enum Mode {
     Scalar(f64),
     /// y_i = k_i u_i.
     Elementwise(Vec<f64>),
-    /// y = K u, K `rows × cols`, column-major.
-    Matrix {
-        rows: usize,
-        cols: usize,
-        k: Vec<f64>,
-    },
+    /// y = K u, K `rows × cols` (its zero entries skipped when mostly zero, as in `DiscreteStateSpace`).
+    Matrix(Mat),
 }
 
 /// y = K u (see [`GainParams::k`] for the three forms).
@@ -48,11 +45,7 @@ impl Gain {
             Array::Number(k) => (Mode::Scalar(*k), None),
             Array::List(_) => (Mode::Elementwise(d.data), Some((s, s))),
             Array::Rows(_) => (
-                Mode::Matrix {
-                    rows: s.rows,
-                    cols: s.cols,
-                    k: d.data,
-                },
+                Mode::Matrix(Mat::new(s.rows, s.cols, d.data)),
                 Some((Shape::vector(s.cols), Shape::vector(s.rows))),
             ),
         };
@@ -111,15 +104,8 @@ impl Block for Gain {
                 .zip(u)
                 .zip(k)
                 .for_each(|((o, u), k)| *o = k * u),
-            Mode::Matrix { rows, cols, k } => {
-                out.fill(0.0);
-                // Column by column: K is stored column-major, so this walks it contiguously.
-                for j in 0..*cols {
-                    let col = &k[j * rows..(j + 1) * rows];
-                    for (o, kij) in out.iter_mut().zip(col) {
-                        *o += kij * u[j];
-                    }
-                }
+            Mode::Matrix(k) => {
+                k.mul_to(u, out);
             }
         }
     }
@@ -133,13 +119,9 @@ impl Block for Gain {
         Some(match &self.mode {
             Mode::Scalar(k) => diagonal(m, |_| *k),
             Mode::Elementwise(k) => diagonal(m, |i| k[i]),
-            Mode::Matrix { rows, cols, k } => {
-                let mut j = Jacobian::zeros(0, *cols, *rows);
-                for i in 0..*rows {
-                    for c in 0..*cols {
-                        j.d[i * cols + c] = k[c * rows + i];
-                    }
-                }
+            Mode::Matrix(k) => {
+                let mut j = Jacobian::zeros(0, k.cols, k.rows);
+                k.write_rows(&mut j.d);
                 j
             }
         })

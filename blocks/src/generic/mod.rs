@@ -28,6 +28,7 @@ pub mod gain;
 pub mod gaussian_noise;
 pub mod integrator;
 pub mod lookup1d;
+mod mat;
 pub mod math_function;
 mod nary;
 pub mod probe;

@@ -1,7 +1,8 @@
 //! `DiscreteStateSpace`: a linear time-invariant discrete system x⁺ = A x + B u, y = C x + D u; and [`Lti`], the
 //! checked (A, B, C, D, x0) it shares with the continuous `StateSpace`.
 
-use super::values::{check_numbers, matrix};
+use super::mat::Mat;
+use super::values::check_numbers;
 use crate::ports::ports;
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Jacobian, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
@@ -20,98 +21,6 @@ ctrlgraph_core::params! {
         d: Vec<Vec<f64>> = Vec::new(),
         /// Initial state x_0 (n entries); `[]` (the default) means zeros.
         x0: Vec<f64> = Vec::new(),
-    }
-}
-
-/// A column-major `rows × cols` matrix, with its non-zero entries column by column when at most half are non-zero
-/// (state-space models are mostly structure: identity outputs, integrator chains, diagonal inputs).
-#[derive(Clone, Debug)]
-pub(crate) struct Mat {
-    rows: usize,
-    cols: usize,
-    data: Vec<f64>,
-    sparse: Option<Sparse>,
-}
-
-/// The non-zero entries of a matrix in column order (compressed sparse columns).
-#[derive(Clone, Debug)]
-struct Sparse {
-    /// Column j's entries are `[col_end[j - 1], col_end[j])` (from 0 for j = 0).
-    col_end: Vec<usize>,
-    row: Vec<usize>,
-    val: Vec<f64>,
-}
-
-impl Mat {
-    fn read(name: &str, rows: &[Vec<f64>], errs: &mut Vec<ParamError>) -> Option<Mat> {
-        match matrix(name, rows) {
-            Ok((rows, cols, data)) => Some(Mat::new(rows, cols, data)),
-            Err(e) => {
-                errs.push(e);
-                None
-            }
-        }
-    }
-
-    fn new(rows: usize, cols: usize, data: Vec<f64>) -> Mat {
-        let nonzero = data.iter().filter(|x| **x != 0.0).count();
-        let sparse = (2 * nonzero <= data.len()).then(|| {
-            let mut s = Sparse {
-                col_end: Vec::with_capacity(cols),
-                row: Vec::with_capacity(nonzero),
-                val: Vec::with_capacity(nonzero),
-            };
-            for j in 0..cols {
-                for i in 0..rows {
-                    let x = data[j * rows + i];
-                    if x != 0.0 {
-                        s.row.push(i);
-                        s.val.push(x);
-                    }
-                }
-                s.col_end.push(s.row.len());
-            }
-            s
-        });
-        Mat {
-            rows,
-            cols,
-            data,
-            sparse,
-        }
-    }
-
-    /// out += self · v.
-    ///
-    /// Skipping the zero entries gives the same bits as the dense loop for finite v: each out[i] receives the same
-    /// non-zero products in the same order, and a zero product (±0) added to an accumulator that starts at +0 never
-    /// changes it (in round-to-nearest, a sum is −0 only when both terms are −0). Only 0 · ±inf or 0 · NaN, which
-    /// the dense loop turns into NaN, is left out.
-    #[inline]
-    fn mul_add(&self, v: &[f64], out: &mut [f64]) {
-        match &self.sparse {
-            Some(s) => {
-                let mut k0 = 0;
-                for (&k1, vj) in s.col_end.iter().zip(v) {
-                    for (&i, m) in s.row[k0..k1].iter().zip(&s.val[k0..k1]) {
-                        out[i] += m * vj;
-                    }
-                    k0 = k1;
-                }
-            }
-            None => {
-                for (j, vj) in v.iter().enumerate() {
-                    let col = &self.data[j * self.rows..(j + 1) * self.rows];
-                    for (o, m) in out.iter_mut().zip(col) {
-                        *o += m * vj;
-                    }
-                }
-            }
-        }
-    }
-
-    fn dims(&self) -> String {
-        format!("{}×{}", self.rows, self.cols)
     }
 }
 
@@ -224,8 +133,7 @@ impl Lti {
     /// out = C x + D u.
     #[inline]
     pub(crate) fn output(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
-        out.fill(0.0);
-        self.c.mul_add(x, out);
+        self.c.mul_to(x, out);
         if let Some(d) = &self.d {
             d.mul_add(u, out);
         }
@@ -234,8 +142,7 @@ impl Lti {
     /// out = A x + B u (the next state, or the derivative).
     #[inline]
     pub(crate) fn state_eq(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
-        out.fill(0.0);
-        self.a.mul_add(x, out);
+        self.a.mul_to(x, out);
         self.b.mul_add(u, out);
     }
 
@@ -243,18 +150,11 @@ impl Lti {
     pub(crate) fn jacobian(&self) -> Jacobian {
         let (n, m, p) = (self.a.rows, self.b.cols, self.c.rows);
         let mut j = Jacobian::zeros(n, m, p);
-        let rows = |mat: &Mat, out: &mut [f64]| {
-            for i in 0..mat.rows {
-                for c in 0..mat.cols {
-                    out[i * mat.cols + c] = mat.data[c * mat.rows + i];
-                }
-            }
-        };
-        rows(&self.a, &mut j.a);
-        rows(&self.b, &mut j.b);
-        rows(&self.c, &mut j.c);
+        self.a.write_rows(&mut j.a);
+        self.b.write_rows(&mut j.b);
+        self.c.write_rows(&mut j.c);
         if let Some(d) = &self.d {
-            rows(d, &mut j.d);
+            d.write_rows(&mut j.d);
         }
         j
     }
@@ -346,44 +246,6 @@ pub fn register(r: &mut Registry) {
 #[cfg(test)]
 mod tests {
     use super::super::testutil::*;
-    use super::Mat;
-
-    /// The sparse product is bit-identical to the dense one, on matrices with zeros of both signs and inputs with
-    /// −0, tiny and huge values.
-    #[test]
-    fn sparse_product_has_the_dense_bits() {
-        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            seed
-        };
-        let values = [0.0, -0.0, 1.5, -2.25, 1e-300, -7e300, 0.1, -0.0];
-        for _ in 0..500 {
-            let (rows, cols) = (1 + (next() % 9) as usize, 1 + (next() % 9) as usize);
-            let data: Vec<f64> = (0..rows * cols)
-                .map(|_| {
-                    if next() % 3 == 0 {
-                        values[(next() % 8) as usize]
-                    } else {
-                        0.0
-                    }
-                })
-                .collect();
-            let v: Vec<f64> = (0..cols).map(|_| values[(next() % 8) as usize]).collect();
-            let m = Mat::new(rows, cols, data.clone());
-            let dense = Mat {
-                sparse: None,
-                ..m.clone()
-            };
-            let (mut a, mut b) = (vec![0.0; rows], vec![0.0; rows]);
-            m.mul_add(&v, &mut a);
-            dense.mul_add(&v, &mut b);
-            let bits = |x: &[f64]| x.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&a), bits(&b), "{rows}×{cols} {data:?} · {v:?}");
-        }
-    }
 
     #[test]
     fn two_state_system_matches_hand_computation() {
