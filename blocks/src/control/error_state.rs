@@ -2,7 +2,7 @@
 //! and passes the measured yaw on to the controllers (S11.0 step 2).
 
 use crate::ports::ports;
-use crate::quad::model::{error_state, v4};
+use crate::quad::model::error_state_into;
 use ctrlgraph_core::{Block, BlockSpec, Inputs, Outputs, PortSpec, Registry, Shape, Tick};
 
 /// The S2 error state.
@@ -54,14 +54,14 @@ impl Block for ErrorState {
     }
 
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
-        let q = v4(u.get(Self::IN_Q));
-        let x = error_state(
-            &q,
-            &v4(u.get(Self::IN_DQ)),
-            &v4(u.get(Self::IN_QD)),
-            &v4(u.get(Self::IN_DQD)),
+        let q = u.get(Self::IN_Q);
+        error_state_into(
+            q,
+            u.get(Self::IN_DQ),
+            u.get(Self::IN_QD),
+            u.get(Self::IN_DQD),
+            y.get(Self::OUT_X),
         );
-        y.set(Self::OUT_X, x.as_slice());
         y.set_scalar(Self::OUT_PSI, q[3]);
     }
     /// `update` is the default no-op: the executor skips it.

@@ -4,7 +4,7 @@
 //!
 //! All functions work on nalgebra fixed-size (stack) matrices and never allocate. Gain sign: `u = K x` (S0.1).
 
-use crate::quad::model::{damping, gamma_inv, wrap_angle, M4, M48, M8, M84, V4, V8};
+use crate::quad::model::{gamma_inv_of_sum, wrap_angle, M4, M48, M8, M84, V4, V8};
 use nalgebra::SMatrix;
 
 /// 12×8 stacked matrices `[F; E_F]`, `[I; 0]` of S3.2.
@@ -62,7 +62,7 @@ pub fn fl_law(
     e[3] = wrap_angle(e[3]);
     let de = dq - dqd;
     let v = ddqd - kp.component_mul(&e) - kd.component_mul(&de) + v_extra;
-    let nu = gamma_inv(q[3], g) * (v + damping(q[3], g) * dq);
+    let nu = gamma_inv_of_sum(q[3], g, &v, dq);
     (nu, v)
 }
 

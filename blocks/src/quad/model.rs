@@ -201,10 +201,28 @@ pub fn wrap_angle(a: f64) -> f64 {
 #[inline]
 pub fn error_state(q: &V4, dq: &V4, qd: &V4, dqd: &V4) -> V8 {
     let mut x = V8::zeros();
-    x.fixed_rows_mut::<4>(0).copy_from(&(dq - dqd));
-    x.fixed_rows_mut::<4>(4).copy_from(&(q - qd));
-    x[7] = wrap_angle(x[7]);
+    error_state_into(
+        q.as_slice(),
+        dq.as_slice(),
+        qd.as_slice(),
+        dqd.as_slice(),
+        x.as_mut_slice(),
+    );
     x
+}
+
+/// [`error_state`] written into `x` (8 entries) from 4-entry slices: the `ErrorState` block's output, without
+/// copies through nalgebra vectors.
+#[inline]
+pub fn error_state_into(q: &[f64], dq: &[f64], qd: &[f64], dqd: &[f64], x: &mut [f64]) {
+    let a4 = |s: &[f64]| -> [f64; 4] { s[..4].try_into().expect("4 entries") };
+    let (q, dq, qd, dqd) = (a4(q), a4(dq), a4(qd), a4(dqd));
+    let x: &mut [f64; 8] = (&mut x[..8]).try_into().expect("8 entries");
+    for i in 0..4 {
+        x[i] = dq[i] - dqd[i];
+        x[4 + i] = q[i] - qd[i];
+    }
+    x[7] = wrap_angle(x[7]);
 }
 
 /// The circle reference of S8 (seed eq 23–24), generalised with a centre and a constant yaw.
@@ -255,7 +273,45 @@ impl Circle {
 /// Eq 4, sign-corrected (S2.1): `ν = Γ(ψ)⁻¹ (u + q̈ᵈ + D(ψ) q̇ᵈ)`.
 #[inline]
 pub fn eq4_nu(u: &V4, ddqd: &V4, dqd: &V4, psi: f64, g: &[f64; 8]) -> V4 {
-    gamma_inv(psi, g) * (u + ddqd + damping(psi, g) * dqd)
+    gamma_inv_of_sum(psi, g, &(u + ddqd), dqd)
+}
+
+/// `Γ(ψ)⁻¹ (a + D(ψ) b)`, the product of eq 4 (S2.1) and of the feedback-linearising law (S6), in closed form with
+/// one `sin_cos`: the bits of `gamma_inv(ψ, g) * (a + damping(ψ, g) * b)` (nalgebra's 4×4 products) for finite
+/// inputs, at a tenth of the work (test `eq4_closed_form_has_the_matrix_bits`).
+///
+/// Why the odd `+ 0.0` and `0.0 * x` terms: nalgebra sums the products of each row in column order, zeros
+/// included. A zero product changes a sum only when the running sum is itself ±0 (it decides the sign of a zero
+/// result), so an entry that is one product plus structural zeros is that product `+ 0.0` (at least one of the
+/// zeros is +0), and the matrix–vector products keep their zero terms where the sum can be zero.
+#[inline]
+pub fn gamma_inv_of_sum(psi: f64, g: &[f64; 8], a: &V4, b: &V4) -> V4 {
+    let (s, c) = psi.sin_cos();
+    let (l0, l1) = (g[1], g[3]);
+    // R Λ (upper 2×2 block), then D = (R Λ) Rᵀ; D₂₂ = λ₃ + 0, D₃₃ = λ₄ + 0.
+    let (rl00, rl01, rl10, rl11) = (c * l0 + 0.0, -s * l1 + 0.0, s * l0 + 0.0, c * l1 + 0.0);
+    let d00 = rl00 * c + rl01 * -s + 0.0;
+    let d01 = rl00 * s + rl01 * c + 0.0;
+    let d10 = rl10 * c + rl11 * -s + 0.0;
+    let d11 = rl10 * s + rl11 * c + 0.0;
+    let (d22, d33) = (g[5] + 0.0, g[7] + 0.0);
+    let db = [
+        d00 * b[0] + d01 * b[1] + 0.0 * b[2] + 0.0 * b[3],
+        d10 * b[0] + d11 * b[1] + 0.0 * b[2] + 0.0 * b[3],
+        0.0 * b[0] + 0.0 * b[1] + d22 * b[2] + 0.0 * b[3],
+        0.0 * b[0] + 0.0 * b[1] + 0.0 * b[2] + d33 * b[3],
+    ];
+    let w = [a[0] + db[0], a[1] + db[1], a[2] + db[2], a[3] + db[3]];
+    // Γ⁻¹ = diag(1/γ₁, 1/γ₃, 1/γ₅, 1/γ₇) Rᵀ.
+    let (i0, i1) = (1.0 / g[0], 1.0 / g[2]);
+    let (gi00, gi01, gi10, gi11) = (i0 * c + 0.0, i0 * s + 0.0, i1 * -s + 0.0, i1 * c + 0.0);
+    let (gi22, gi33) = (1.0 / g[4] + 0.0, 1.0 / g[6] + 0.0);
+    V4::new(
+        gi00 * w[0] + gi01 * w[1] + 0.0 * w[2] + 0.0 * w[3],
+        gi10 * w[0] + gi11 * w[1] + 0.0 * w[2] + 0.0 * w[3],
+        0.0 * w[0] + 0.0 * w[1] + gi22 * w[2] + 0.0 * w[3],
+        0.0 * w[0] + 0.0 * w[1] + 0.0 * w[2] + gi33 * w[3],
+    )
 }
 
 /// Inverse of eq 4 (S2.1): the virtual input actually applied, `u_eq = Γ(ψ) ν − q̈ᵈ − D(ψ) q̇ᵈ`.
@@ -338,6 +394,55 @@ pub fn v8(s: &[f64]) -> V8 {
 
 #[cfg(test)]
 mod tests {
+    /// The closed form of eq 4 gives nalgebra's bits, signed zeros included, for finite inputs: ψ = ±0 (s = ±0),
+    /// |ψ| > π/2 (c < 0), vectors with ±0 entries, the model's γ and random γ of both signs.
+    #[test]
+    fn eq4_closed_form_has_the_matrix_bits() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        let mut pick = |special: &[f64]| {
+            let r = next();
+            if r % 3 == 0 {
+                special[(r >> 8) as usize % special.len()]
+            } else {
+                ((r >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 8.0
+            }
+        };
+        let specials = [0.0, -0.0, 1.0, -1.0, 1e-300, -3.5, std::f64::consts::PI];
+        for n in 0..200_000 {
+            let psi = pick(&specials);
+            let g: [f64; 8] = if n % 2 == 0 {
+                GAMMA
+            } else {
+                std::array::from_fn(|_| {
+                    let x = pick(&[0.5, -2.0, 1e-3]);
+                    if x == 0.0 {
+                        0.7
+                    } else {
+                        x
+                    }
+                })
+            };
+            let a = V4::from_fn(|_, _| pick(&specials));
+            let b = V4::from_fn(|_, _| pick(&specials));
+            let matrix = gamma_inv(psi, &g) * (a + damping(psi, &g) * b);
+            let closed = gamma_inv_of_sum(psi, &g, &a, &b);
+            let bits = |v: &V4| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            if matrix.iter().all(|x| x.is_finite()) {
+                assert_eq!(
+                    bits(&closed),
+                    bits(&matrix),
+                    "ψ {psi:e}, γ {g:?}, a {a:?}, b {b:?}"
+                );
+            }
+        }
+    }
+
     use super::*;
     use std::f64::consts::PI;
 
