@@ -10,10 +10,10 @@
 //! An input has direct feedthrough only when some output expression reads it: a plant whose outputs are functions
 //! of the state alone (`y = x[0]`) closes a feedback loop without an algebraic loop, however `dx` uses the input.
 
-use crate::generic::expr::{check_interface, located};
+use crate::generic::expr::{check_interface, compile_outputs, located};
 use ctrlgraph_core::expr::{Program, Scope};
 use ctrlgraph_core::{
-    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick, MAX_WIDTH,
+    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -175,23 +175,7 @@ impl Ode {
                 .hint(format!("give one derivative per state: {n} expressions")),
             );
         }
-        let mut out_ops = Vec::new();
-        let mut outputs = Vec::new();
-        for (port, (name, src)) in p.outputs.iter().enumerate() {
-            match ctrlgraph_core::expr::compile(src, &scope, port) {
-                Ok((code, width)) => {
-                    out_ops.extend(code);
-                    outputs.push((name.clone(), width));
-                }
-                Err(e) => errs.push(located("outputs", &format!("output `{name}`"), src, e)),
-            }
-        }
-        if let Some((name, w)) = outputs.iter().find(|(_, w)| *w > MAX_WIDTH) {
-            errs.push(ParamError::new(
-                "outputs",
-                format!("output `{name}` has {w} elements; an output has at most {MAX_WIDTH}"),
-            ));
-        }
+        let (out_ops, outputs) = compile_outputs(&p.outputs, &scope, &mut errs);
         if !errs.is_empty() {
             return Err(errs);
         }

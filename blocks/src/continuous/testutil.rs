@@ -17,21 +17,7 @@ pub fn build_at(kind: &str, params: &str, period: f64) -> Result<Box<dyn Block>,
 
 /// The errors of a build at period 0.01 s that must fail, as `param: message (hint)` lines.
 pub fn build_err(kind: &str, params: &str) -> String {
-    match build_at(kind, params, 0.01) {
-        Ok(_) => panic!("{kind}({params}) built but should have failed"),
-        Err(errs) => errs
-            .iter()
-            .map(|e| {
-                format!(
-                    "{}: {} ({})",
-                    e.param.as_deref().unwrap_or("-"),
-                    e.message,
-                    e.hint.as_deref().unwrap_or("")
-                )
-            })
-            .collect::<Vec<_>>()
-            .join("\n"),
-    }
+    crate::generic::testutil::errors_of(kind, params, build_at(kind, params, 0.01))
 }
 
 /// Integrates a block with one input and one output (shapes already resolved, state as last written) from

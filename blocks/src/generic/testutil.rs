@@ -35,7 +35,17 @@ pub fn build(kind: &str, params: &str) -> Result<Box<dyn Block>, Vec<ParamError>
 
 /// The errors of a build that must fail, rendered as `param: message (hint)` lines.
 pub fn build_err(kind: &str, params: &str) -> String {
-    match build(kind, params) {
+    errors_of(kind, params, build(kind, params))
+}
+
+/// The errors of the failed build of `kind(params)` as `param: message (hint)` lines (shared with the other
+/// families' test helpers).
+pub fn errors_of(
+    kind: &str,
+    params: &str,
+    built: Result<Box<dyn Block>, Vec<ParamError>>,
+) -> String {
+    match built {
         Ok(_) => panic!("{kind}({params}) built but should have failed"),
         Err(errs) => errs
             .iter()

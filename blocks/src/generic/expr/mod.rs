@@ -126,6 +126,33 @@ pub(crate) fn located(param: &str, what: &str, src: &str, e: LangError) -> Param
     .hint(e.hint)
 }
 
+/// Compiles the `outputs` parameter (port name → expression, port k writing output k) of `Expr` and `Ode`: the
+/// program's ops and each port's (name, width); a bad or too wide output is pushed to `errs`.
+pub(crate) fn compile_outputs(
+    outputs: &BTreeMap<String, String>,
+    scope: &Scope,
+    errs: &mut Vec<ParamError>,
+) -> (Vec<lang::Op>, Vec<(String, usize)>) {
+    let mut ops = Vec::new();
+    let mut ports = Vec::new();
+    for (port, (name, src)) in outputs.iter().enumerate() {
+        match lang::compile(src, scope, port) {
+            Ok((code, width)) => {
+                ops.extend(code);
+                ports.push((name.clone(), width));
+            }
+            Err(e) => errs.push(located("outputs", &format!("output `{name}`"), src, e)),
+        }
+    }
+    if let Some((name, w)) = ports.iter().find(|(_, w)| *w > MAX_WIDTH) {
+        errs.push(ParamError::new(
+            "outputs",
+            format!("output `{name}` has {w} elements; an output has at most {MAX_WIDTH}"),
+        ));
+    }
+    (ops, ports)
+}
+
 impl Expr {
     /// Checks the names and compiles every output, reporting every bad output at once.
     pub fn new(p: ExprParams) -> Result<Self, Vec<ParamError>> {
@@ -142,23 +169,7 @@ impl Expr {
         }
         let inputs: Vec<(String, usize)> = p.inputs.into_iter().collect();
         let scope = Scope::new(&inputs, &p.params);
-        let mut ops = Vec::new();
-        let mut outputs = Vec::new();
-        for (port, (name, src)) in p.outputs.iter().enumerate() {
-            match lang::compile(src, &scope, port) {
-                Ok((code, width)) => {
-                    ops.extend(code);
-                    outputs.push((name.clone(), width));
-                }
-                Err(e) => errs.push(located("outputs", &format!("output `{name}`"), src, e)),
-            }
-        }
-        if let Some((name, w)) = outputs.iter().find(|(_, w)| *w > MAX_WIDTH) {
-            errs.push(ParamError::new(
-                "outputs",
-                format!("output `{name}` has {w} elements; an output has at most {MAX_WIDTH}"),
-            ));
-        }
+        let (ops, outputs) = compile_outputs(&p.outputs, &scope, &mut errs);
         if !errs.is_empty() {
             return Err(errs);
         }
