@@ -65,50 +65,26 @@ impl std::fmt::Display for NonFinite {
 pub(crate) struct Schedule {
     /// The output phase: one entry per block, in topological order, holding everything it reads per block (one
     /// contiguous array instead of an index into five per-block vectors).
-    output: Vec<OutputStep>,
+    output: Vec<Step>,
     /// Blocks whose `update` does something (`Block::has_update`), ascending index: the update phase runs these
     /// only, in the order it always ran every block.
     update: Vec<usize>,
-    /// The same blocks with what the update phase reads per block, in one array (as `output`).
-    update_steps: Vec<UpdateStep>,
-}
-
-/// One block of the update phase.
-#[derive(Clone, Copy, Debug)]
-struct UpdateStep {
-    every: u64,
-    dt: f64,
-    block: u32,
-    in0: u32,
-    in1: u32,
+    /// The same blocks as [`Step`]s (their output fields unused), so the update phase too reads one entry per
+    /// block.
+    update_steps: Vec<Step>,
 }
 
 impl Schedule {
-    fn with_update_steps(mut self, p: &Plan) -> Schedule {
-        self.update_steps = self
-            .update
-            .iter()
-            .map(|&b| UpdateStep {
-                every: p.every[b],
-                dt: p.base_period * p.every[b] as f64,
-                block: small(b),
-                in0: small(p.in_range[b].0),
-                in1: small(p.in_range[b].1),
-            })
-            .collect();
-        self
-    }
-
     /// The output phase's steps, in order.
-    pub(crate) fn output_steps(&self) -> &[OutputStep] {
+    pub(crate) fn output_steps(&self) -> &[Step] {
         &self.output
     }
 }
 
-/// One block of the output phase. Offsets and ranges are stored as `u32` to keep an entry at 48 bytes (the
-/// buffer holds at most `MAX_BUFFER` = 2²⁶ elements; `Schedule::new` checks every value fits).
+/// One block of a phase. Offsets and ranges are stored as `u32` to keep an entry at 48 bytes (the buffer holds at
+/// most `MAX_BUFFER` = 2²⁶ elements; `Step::of` checks every value fits).
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct OutputStep {
+pub(crate) struct Step {
     /// The block's `every`.
     every: u64,
     /// Its period, `base_period × every` (the `Tick::dt` it sees).
@@ -126,38 +102,41 @@ pub(crate) struct OutputStep {
     o1: u32,
 }
 
-const _: () = assert!(std::mem::size_of::<OutputStep>() == 48);
+const _: () = assert!(std::mem::size_of::<Step>() == 48);
 
-/// `x` as a `u32` for an [`OutputStep`] (plans are far below the limit; see `MAX_BUFFER`).
+/// `x` as a `u32` for a [`Step`] (plans are far below the limit; see `MAX_BUFFER`).
 fn small(x: usize) -> u32 {
     u32::try_from(x).expect("plan offsets fit in u32")
+}
+
+impl Step {
+    /// Block `b`'s entry.
+    fn of(p: &Plan, b: usize) -> Step {
+        Step {
+            every: p.every[b],
+            dt: p.base_period * p.every[b] as f64,
+            block: small(b),
+            out_start: small(p.out_region[b].0),
+            out_end: small(p.out_region[b].1),
+            in0: small(p.in_range[b].0),
+            in1: small(p.in_range[b].1),
+            o0: small(p.out_range[b].0),
+            o1: small(p.out_range[b].1),
+        }
+    }
 }
 
 impl Schedule {
     /// The schedule of a plan whose blocks, order and layout are final.
     pub(crate) fn new(p: &Plan) -> Schedule {
+        let update: Vec<usize> = (0..p.blocks.len())
+            .filter(|&b| p.blocks[b].has_update())
+            .collect();
         Schedule {
-            output: p
-                .order
-                .iter()
-                .map(|&b| OutputStep {
-                    every: p.every[b],
-                    dt: p.base_period * p.every[b] as f64,
-                    block: small(b),
-                    out_start: small(p.out_region[b].0),
-                    out_end: small(p.out_region[b].1),
-                    in0: small(p.in_range[b].0),
-                    in1: small(p.in_range[b].1),
-                    o0: small(p.out_range[b].0),
-                    o1: small(p.out_range[b].1),
-                })
-                .collect(),
-            update: (0..p.blocks.len())
-                .filter(|&b| p.blocks[b].has_update())
-                .collect(),
-            update_steps: Vec::new(),
+            output: p.order.iter().map(|&b| Step::of(p, b)).collect(),
+            update_steps: update.iter().map(|&b| Step::of(p, b)).collect(),
+            update,
         }
-        .with_update_steps(p)
     }
 }
 
@@ -169,7 +148,7 @@ impl Schedule {
 /// the executor's whole cost per block (docs/performance.md §1).
 #[inline]
 pub(crate) fn run_output(
-    s: &OutputStep,
+    s: &Step,
     blocks: &mut [Box<dyn crate::Block>],
     buf: &mut [f64],
     in_slots: &[Slot],

@@ -16,7 +16,7 @@
 //! Nothing here allocates per tick.
 
 use crate::block::{Inputs, Slot, Tick};
-use crate::exec::{run_output, FaultKind, NonFinite, OutputStep};
+use crate::exec::{run_output, FaultKind, NonFinite, Step};
 use crate::Block;
 use serde::Deserialize;
 
@@ -172,7 +172,7 @@ pub(crate) struct Continuous {
 pub(crate) struct Sys<'a> {
     pub blocks: &'a mut [Box<dyn Block>],
     pub buf: &'a mut [f64],
-    pub steps: &'a [OutputStep],
+    pub steps: &'a [Step],
     pub in_slots: &'a [Slot],
     pub in_range: &'a [(usize, usize)],
     pub out_rel: &'a [Slot],
@@ -217,7 +217,7 @@ impl Continuous {
     /// The integrator of a plan (its schedule built), or `None` when it has no continuous state.
     pub(crate) fn new(
         p: &crate::Plan,
-        steps: &[OutputStep],
+        steps: &[Step],
         decl: SolverDecl,
         world_io: &[bool],
     ) -> Result<Option<Continuous>, SolverError> {
