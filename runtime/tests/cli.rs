@@ -141,8 +141,7 @@ fn blocks_and_dot() {
 
 #[test]
 fn non_finite_signal_stops_the_run_naming_the_signal_and_keeps_the_log() {
-    let dir = std::env::temp_dir().join(format!("cg-nan-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("nan");
     let f = dir.join("unstable.ron");
     // x⁺ = 2x from x0 = 1 overflows to +inf after 1024 ticks.
     std::fs::write(
@@ -184,8 +183,7 @@ fn non_finite_signal_stops_the_run_naming_the_signal_and_keeps_the_log() {
 
 #[test]
 fn a_solver_fault_stops_the_run_and_keeps_the_log_up_to_the_last_good_tick() {
-    let dir = std::env::temp_dir().join(format!("cg-nan-deriv-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("nan-deriv");
     let f = dir.join("nan_deriv.ron");
     // ẋ = sqrt(0.0137 − t) is NaN at the first RK4 stage past 0.0137 s (t = 0.014, inside tick 1).
     std::fs::write(
@@ -219,8 +217,7 @@ fn a_solver_fault_stops_the_run_and_keeps_the_log_up_to_the_last_good_tick() {
 
 #[test]
 fn io_block_the_world_cannot_serve_is_an_error() {
-    let dir = std::env::temp_dir().join(format!("cg-io-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("io");
     let f = dir.join("io.ron");
     std::fs::write(
         &f,

@@ -143,13 +143,10 @@ mod tests {
     /// −0, tiny and huge values.
     #[test]
     fn sparse_product_has_the_dense_bits() {
-        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            seed
-        };
+        // The crate's own seeded stream (as the noise blocks use), not a hand-written generator.
+        let mut rng =
+            <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0x9e37_79b9_7f4a_7c15);
+        let mut next = || rand::RngCore::next_u64(&mut rng);
         let values = [0.0, -0.0, 1.5, -2.25, 1e-300, -7e300, 0.1, -0.0];
         for _ in 0..500 {
             let (rows, cols) = (1 + (next() % 9) as usize, 1 + (next() % 9) as usize);

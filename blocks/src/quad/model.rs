@@ -398,13 +398,10 @@ mod tests {
     /// |ψ| > π/2 (c < 0), vectors with ±0 entries, the model's γ and random γ of both signs.
     #[test]
     fn eq4_closed_form_has_the_matrix_bits() {
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            seed
-        };
+        // The crate's own seeded stream (as the noise blocks use), not a hand-written generator.
+        let mut rng =
+            <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0x2545_f491_4f6c_dd1d);
+        let mut next = || rand::RngCore::next_u64(&mut rng);
         let mut pick = |special: &[f64]| {
             let r = next();
             if r % 3 == 0 {
