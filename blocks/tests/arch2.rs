@@ -101,11 +101,10 @@ impl Drive {
         for (s, v) in self.ins.iter().zip(inputs) {
             self.ubuf[s.offset..s.offset + s.len].copy_from_slice(v);
         }
-        let zeros = [0.0; 16];
         let tick = self.tick();
         self.b.output(
             &tick,
-            &Inputs::new(&self.ubuf, &self.ins, &zeros),
+            &Inputs::new(&self.ubuf, &self.ins),
             &mut Outputs::new(&mut self.ybuf, &self.outs),
         );
     }
@@ -116,10 +115,8 @@ impl Drive {
     }
 
     fn update(&mut self) {
-        let zeros = [0.0; 16];
         let tick = self.tick();
-        self.b
-            .update(&tick, &Inputs::new(&self.ubuf, &self.ins, &zeros));
+        self.b.update(&tick, &Inputs::new(&self.ubuf, &self.ins));
         self.index += 1;
     }
 }
@@ -323,10 +320,10 @@ fn kalman_five_updates_match_independent_computation() {
         };
         kf_direct.output(
             &tick,
-            &Inputs::new(&buf, &ins, &[0.0; 8]),
+            &Inputs::new(&buf, &ins),
             &mut Outputs::new(&mut y, &outs),
         );
-        kf_direct.update(&tick, &Inputs::new(&buf, &ins, &[0.0; 8]));
+        kf_direct.update(&tick, &Inputs::new(&buf, &ins));
     }
     let p = kf_direct.covariance();
     let p_err = (0..16)

@@ -118,7 +118,7 @@ fn wind_gusts_block() {
             };
             b.output(
                 &tick,
-                &Inputs::new(&[], &[], &[0.0; 4]),
+                &Inputs::new(&[], &[]),
                 &mut Outputs::new(&mut buf, &slots),
             );
             out.push(buf);
@@ -173,7 +173,6 @@ fn trace(mut b: Box<dyn ctrlgraph_core::Block>) -> Vec<u64> {
     let n_in: usize = ins.iter().map(|s| s.len).sum();
     let n_out: usize = outs.iter().map(|s| s.len).sum();
     let u: Vec<f64> = (0..n_in).map(|i| 0.1 * (i + 1) as f64).collect();
-    let zeros = vec![0.0; n_in.max(n_out)];
     let mut y = vec![0.0; n_out];
     let mut bits = Vec::new();
     for i in 0..20u64 {
@@ -182,7 +181,7 @@ fn trace(mut b: Box<dyn ctrlgraph_core::Block>) -> Vec<u64> {
             t: i as f64 * 0.01,
             dt: 0.01,
         };
-        let inputs = Inputs::new(&u, &ins, &zeros);
+        let inputs = Inputs::new(&u, &ins);
         b.output(&tick, &inputs, &mut Outputs::new(&mut y, &outs));
         b.update(&tick, &inputs);
         bits.extend(y.iter().map(|v| v.to_bits()));

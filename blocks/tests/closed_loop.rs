@@ -267,7 +267,6 @@ impl Net {
     }
     fn output(&mut self, k: usize, tick: &Tick) {
         let node = &mut self.nodes[k];
-        let zeros = [0.0; 8];
         // Outputs get their own scratch buffer (the executor's buffer would alias the inputs' borrow).
         let lo = node.outs.iter().map(|s| s.offset).min().unwrap();
         let hi = node.outs.iter().map(|s| s.offset + s.len).max().unwrap();
@@ -282,16 +281,14 @@ impl Net {
         let mut out = vec![0.0; hi - lo];
         node.b.output(
             tick,
-            &Inputs::new(&self.sig, &node.ins, &zeros),
+            &Inputs::new(&self.sig, &node.ins),
             &mut Outputs::new(&mut out, &rel),
         );
         self.sig[lo..hi].copy_from_slice(&out);
     }
     fn update(&mut self, k: usize, tick: &Tick) {
         let node = &mut self.nodes[k];
-        let zeros = [0.0; 8];
-        node.b
-            .update(tick, &Inputs::new(&self.sig, &node.ins, &zeros));
+        node.b.update(tick, &Inputs::new(&self.sig, &node.ins));
     }
     fn get(&self, s: Slot) -> &[f64] {
         &self.sig[s.offset..s.offset + s.len]

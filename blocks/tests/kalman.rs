@@ -46,14 +46,9 @@ fn tick(b: &mut AugmentedKalman, i: u64, u: &[f64; 17]) -> [f64; 16] {
         t: i as f64 * T,
         dt: T,
     };
-    let zeros = [0.0; 8];
     let mut y = [0.0; 16];
-    b.output(
-        &t,
-        &Inputs::new(u, &IN, &zeros),
-        &mut Outputs::new(&mut y, &OUT),
-    );
-    b.update(&t, &Inputs::new(u, &IN, &zeros));
+    b.output(&t, &Inputs::new(u, &IN), &mut Outputs::new(&mut y, &OUT));
+    b.update(&t, &Inputs::new(u, &IN));
     y
 }
 

@@ -229,8 +229,7 @@ fn tick(b: &mut dyn ctrlgraph_core::Block, u: &[f64], n_out: usize) -> Vec<f64> 
         offset: 0,
         len: u.len(),
     }];
-    let zeros = vec![0.0; u.len()];
-    let inputs = Inputs::new(u, &slots_in, &zeros);
+    let inputs = Inputs::new(u, &slots_in);
     let mut buf = vec![0.0; n_out];
     let slots_out = [Slot {
         offset: 0,
@@ -551,8 +550,7 @@ fn allocations_per_tick_are_counted() {
         }
         // `tick` itself allocates its buffers: count the block's output() alone.
         let slots_in = [Slot { offset: 0, len: 8 }];
-        let zeros = [0.0; 8];
-        let inputs = Inputs::new(&u, &slots_in, &zeros);
+        let inputs = Inputs::new(&u, &slots_in);
         let mut buf = [0.0; 4];
         let slots_out = [Slot { offset: 0, len: 4 }];
         let t = Tick {

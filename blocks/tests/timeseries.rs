@@ -56,7 +56,7 @@ fn outputs(b: &mut dyn Block, width: usize, ticks: &[u64]) -> Vec<Vec<f64>> {
             };
             b.output(
                 &tick,
-                &Inputs::new(&[], &[], &[]),
+                &Inputs::new(&[], &[]),
                 &mut Outputs::new(&mut y, &slots),
             );
             y

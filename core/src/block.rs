@@ -124,15 +124,13 @@ pub struct Slot {
 /// Read access to a block's inputs. Each input is a slice of the producer's output: wires copy nothing.
 ///
 /// The view is a raw pointer into the plan's buffer because, during `output`, the block's own output region is
-/// borrowed mutably beside it: an input slot never overlaps that region (a slot that would reads zeros), and every
-/// slot lies inside the buffer (checked by [`Inputs::new`], or by the planner for the executor's views), so each
-/// `get` is one comparison and no bounds check (docs/performance.md §1).
+/// borrowed mutably beside it. The planner makes that sound and cheap: every slot lies inside the buffer (checked
+/// by [`Inputs::new`] for views built by hand), and the output phase's slot table points an input wired from the
+/// block's own outputs at the buffer's zero region instead, so no slot it hands out overlaps the region being
+/// written and each `get` is two loads, with no comparison or bounds check on the buffer (docs/performance.md §1).
 pub struct Inputs<'a> {
     buf: *const f64,
-    /// The reading block's own output region `[own.0, own.1)`, empty outside `output`.
-    own: (usize, usize),
     slots: &'a [Slot],
-    zeros: &'a [f64],
     _buf: PhantomData<&'a [f64]>,
 }
 
@@ -141,7 +139,7 @@ impl<'a> Inputs<'a> {
     ///
     /// # Panics
     /// When a slot lies outside `buf`.
-    pub fn new(buf: &'a [f64], slots: &'a [Slot], zeros: &'a [f64]) -> Self {
+    pub fn new(buf: &'a [f64], slots: &'a [Slot]) -> Self {
         for s in slots {
             assert!(
                 s.offset + s.len <= buf.len(),
@@ -149,42 +147,31 @@ impl<'a> Inputs<'a> {
                 buf.len()
             );
         }
-        // SAFETY: every slot was just checked to lie inside `buf`, which outlives the view.
-        unsafe { Inputs::from_raw(buf.as_ptr(), (0, 0), slots, zeros) }
+        // SAFETY: every slot was just checked to lie inside `buf`, which outlives the view and is borrowed shared.
+        unsafe { Inputs::from_raw(buf.as_ptr(), slots) }
     }
 
-    /// A view over the buffer at `buf` for a block whose outputs occupy `own`.
+    /// A view over the buffer at `buf`.
     ///
     /// # Safety
-    /// Every slot must lie inside the buffer, and the buffer outside `own` must stay
-    /// unwritten for `'a` (the plan guarantees both for its own views).
+    /// Every slot must lie inside the buffer, and no element a slot covers may be written for `'a` (the plan
+    /// guarantees both for its own views: see the type's description).
     #[inline]
-    pub(crate) unsafe fn from_raw(
-        buf: *const f64,
-        own: (usize, usize),
-        slots: &'a [Slot],
-        zeros: &'a [f64],
-    ) -> Self {
+    pub(crate) unsafe fn from_raw(buf: *const f64, slots: &'a [Slot]) -> Self {
         Inputs {
             buf,
-            own,
             slots,
-            zeros,
             _buf: PhantomData,
         }
     }
 
-    /// Input `i` as a slice. A port wired from the block's own output reads zeros during `output` (only legal for
+    /// Input `i` as a slice. During `output`, a port wired from the block's own output reads zeros (only legal for
     /// inputs without feedthrough, which `output` does not read).
     #[inline]
     pub fn get(&self, i: usize) -> &'a [f64] {
         let s = self.slots[i];
-        if s.offset < self.own.1 && s.offset + s.len > self.own.0 {
-            &self.zeros[..s.len]
-        } else {
-            // SAFETY: the slot lies inside the buffer and outside the region borrowed mutably (see `from_raw`).
-            unsafe { std::slice::from_raw_parts(self.buf.add(s.offset), s.len) }
-        }
+        // SAFETY: the slot lies inside the buffer and nothing writes it while the view lives (see `from_raw`).
+        unsafe { std::slice::from_raw_parts(self.buf.add(s.offset), s.len) }
     }
 
     /// Input `i` as a scalar (its first element).
@@ -212,15 +199,16 @@ impl<'a> Inputs<'a> {
     }
 }
 
-/// Write access to a block's outputs. Every slot lies inside the buffer (checked by [`Outputs::new`], or by the
-/// planner), so `get` needs no bounds check.
+/// Write access to a block's outputs. Every slot lies inside the block's output region (checked by
+/// [`Outputs::new`], or by the planner), so `get` needs no bounds check, and the view is two words and a pointer.
 pub struct Outputs<'a> {
-    buf: &'a mut [f64],
+    buf: *mut f64,
     slots: &'a [Slot],
+    _buf: PhantomData<&'a mut [f64]>,
 }
 
 impl<'a> Outputs<'a> {
-    /// A view over `buf` where `slots` are relative to `buf` (used by the executor and by tests of single blocks).
+    /// A view over `buf` where `slots` are relative to `buf` (used by tests of single blocks).
     ///
     /// # Panics
     /// When a slot lies outside `buf`.
@@ -232,24 +220,30 @@ impl<'a> Outputs<'a> {
                 buf.len()
             );
         }
-        Outputs { buf, slots }
+        // SAFETY: every slot was just checked to lie inside `buf`, which the view borrows mutably.
+        unsafe { Outputs::from_raw(buf.as_mut_ptr(), slots) }
     }
 
-    /// A view whose slots the planner has checked.
+    /// A view of the region starting at `buf`, which `slots` are relative to.
     ///
     /// # Safety
-    /// Every slot must lie inside `buf`.
+    /// Every slot must lie inside the region, and nothing else may read or write the region for `'a`.
     #[inline]
-    pub(crate) unsafe fn from_plan(buf: &'a mut [f64], slots: &'a [Slot]) -> Self {
-        Outputs { buf, slots }
+    pub(crate) unsafe fn from_raw(buf: *mut f64, slots: &'a [Slot]) -> Self {
+        Outputs {
+            buf,
+            slots,
+            _buf: PhantomData,
+        }
     }
 
     /// Output `i` as a mutable slice.
     #[inline]
     pub fn get(&mut self, i: usize) -> &mut [f64] {
         let s = self.slots[i];
-        // SAFETY: every slot lies inside `buf` (see `new` and `from_plan`).
-        unsafe { self.buf.get_unchecked_mut(s.offset..s.offset + s.len) }
+        // SAFETY: every slot lies inside the region the view owns (see `new` and `from_raw`); `&mut self` keeps
+        // two slices of it from living at once.
+        unsafe { std::slice::from_raw_parts_mut(self.buf.add(s.offset), s.len) }
     }
 
     /// Writes `v` into output `i`.

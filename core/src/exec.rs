@@ -140,8 +140,9 @@ impl Schedule {
     }
 }
 
-/// Runs one block's `output` at `ti`: its inputs read the buffer around its own output region, which it writes.
-/// Shared by the output phase and the solver's minor steps.
+/// Runs one block's `output` at `ti`: its inputs read the buffer through the output phase's slot table
+/// (`Plan::in_slots_out`), its outputs are its own region, which it writes. Shared by the output phase and the
+/// solver's minor steps.
 ///
 /// The views are built from raw parts without bounds checks: the planner laid out every slot and region inside
 /// `buf`, `in_slots`, `out_rel` and `blocks` (the `debug_assert`s restate it), and these few instructions are
@@ -153,94 +154,99 @@ pub(crate) fn run_output(
     buf: &mut [f64],
     in_slots: &[Slot],
     out_rel: &[Slot],
-    zeros: &[f64],
     ti: &Tick,
 ) {
-    let (start, end) = (s.out_start as usize, s.out_end as usize);
     let (in0, in1, o0, o1) = (s.in0 as usize, s.in1 as usize, s.o0 as usize, s.o1 as usize);
-    debug_assert!(start <= end && end <= buf.len());
+    debug_assert!(s.out_start <= s.out_end && s.out_end as usize <= buf.len());
     debug_assert!(in0 <= in1 && in1 <= in_slots.len() && o0 <= o1 && o1 <= out_rel.len());
     debug_assert!((s.block as usize) < blocks.len());
     let p = buf.as_mut_ptr();
-    // SAFETY: the ranges are inside their tables (planner, restated above); the output region and the input
-    // slots are disjoint views of `buf` (an input overlapping the region reads zeros, `Inputs::get`), and the
-    // relative output slots lie inside the region.
+    // SAFETY: the ranges are inside their tables (planner, restated above); no slot of the output phase's table
+    // overlaps the block's own output region (the planner points such an input at the zero region), so the input
+    // view and the output view never alias, and the relative output slots lie inside the region.
     unsafe {
-        let out = std::slice::from_raw_parts_mut(p.add(start), end - start);
-        let u = Inputs::from_raw(p, (start, end), in_slots.get_unchecked(in0..in1), zeros);
-        let mut y = Outputs::from_plan(out, out_rel.get_unchecked(o0..o1));
+        let u = Inputs::from_raw(p, in_slots.get_unchecked(in0..in1));
+        let mut y = Outputs::from_raw(p.add(s.out_start as usize), out_rel.get_unchecked(o0..o1));
         blocks
             .get_unchecked_mut(s.block as usize)
             .output(ti, &u, &mut y);
     }
 }
 
+impl Step {
+    /// Calls `f` with the [`Tick`] the step sees at base tick `base.index`, if it runs then: `base` itself for a
+    /// block that runs every tick (its period is the base period, and `base_period × 1` is `base_period` bit for
+    /// bit), else its own tick on the ticks divisible by its `every` (a zero-order hold in between). One home for
+    /// the skip of both phases; only blocks with `every` > 1 pay the 64-bit division.
+    #[inline(always)]
+    fn at(&self, base: &Tick, f: impl FnOnce(&Tick)) {
+        if self.every == 1 {
+            f(base);
+        } else if base.index % self.every == 0 {
+            f(&Tick {
+                dt: self.dt,
+                ..*base
+            });
+        }
+    }
+}
+
 impl Plan {
+    /// The tick every block with `every: 1` sees now.
+    #[inline]
+    fn base_tick(&self) -> Tick {
+        Tick {
+            index: self.tick,
+            t: self.tick as f64 * self.base_period,
+            dt: self.base_period,
+        }
+    }
+
     /// The output phase of the current tick.
     #[inline]
     pub fn output_phase(&mut self) {
-        let tick = self.tick;
-        let t = tick as f64 * self.base_period;
+        let base = self.base_tick();
         // Borrow the fields apart: the loop reads the schedule and slot tables while blocks write the buffer.
         let Plan {
             schedule,
             blocks,
             buf,
-            in_slots,
+            in_slots_out,
             out_rel,
-            zeros,
             ..
         } = self;
         for s in &schedule.output {
-            // Most blocks run every tick: skip the 64-bit division for them.
-            if s.every != 1 && tick % s.every != 0 {
-                continue;
-            }
-            let ti = Tick {
-                index: tick,
-                t,
-                dt: s.dt,
-            };
-            run_output(s, blocks, buf, in_slots, out_rel, zeros, &ti);
+            s.at(&base, |ti| {
+                run_output(s, blocks, buf, in_slots_out, out_rel, ti)
+            });
         }
     }
 
     /// The update phase of the current tick; advances the tick counter.
     #[inline]
     pub fn update_phase(&mut self) {
-        let tick = self.tick;
-        let t = tick as f64 * self.base_period;
+        let base = self.base_tick();
         let Plan {
             schedule,
             blocks,
             buf,
             in_slots,
-            zeros,
             ..
         } = self;
         for s in &schedule.update_steps {
-            // Most blocks run every tick: skip the 64-bit division for them.
-            if s.every != 1 && tick % s.every != 0 {
-                continue;
-            }
-            let ti = Tick {
-                index: tick,
-                t,
-                dt: s.dt,
-            };
-            debug_assert!(s.in0 <= s.in1 && (s.in1 as usize) <= in_slots.len());
-            debug_assert!((s.block as usize) < blocks.len());
-            // SAFETY: the planner laid every input slot inside the buffer, which nothing writes during `update`,
-            // and the ranges inside their tables (restated above).
-            unsafe {
-                let u = Inputs::from_raw(
-                    buf.as_ptr(),
-                    (0, 0),
-                    in_slots.get_unchecked(s.in0 as usize..s.in1 as usize),
-                    zeros,
-                );
-                blocks.get_unchecked_mut(s.block as usize).update(&ti, &u);
-            }
+            s.at(&base, |ti| {
+                debug_assert!(s.in0 <= s.in1 && (s.in1 as usize) <= in_slots.len());
+                debug_assert!((s.block as usize) < blocks.len());
+                // SAFETY: the planner laid every input slot inside the buffer, which nothing writes during
+                // `update`, and the ranges inside their tables (restated above).
+                unsafe {
+                    let u = Inputs::from_raw(
+                        buf.as_ptr(),
+                        in_slots.get_unchecked(s.in0 as usize..s.in1 as usize),
+                    );
+                    blocks.get_unchecked_mut(s.block as usize).update(ti, &u);
+                }
+            });
         }
         if self.cont.is_some() {
             self.integrate();
@@ -256,9 +262,9 @@ impl Plan {
             buf,
             schedule,
             in_slots,
+            in_slots_out,
             in_range,
             out_rel,
-            zeros,
             every,
             ids,
             tick,
@@ -271,9 +277,9 @@ impl Plan {
                 buf,
                 steps: &schedule.output,
                 in_slots,
+                in_slots_out,
                 in_range,
                 out_rel,
-                zeros,
                 every,
                 ids,
                 tick: *tick,

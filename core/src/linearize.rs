@@ -155,7 +155,7 @@ pub fn linearize(plan: &Plan, req: &Request) -> Result<LinearModel, String> {
             dt: plan.base_period,
         };
         let (i0, i1) = plan.in_range[b];
-        let u = Inputs::new(&op.buf, &plan.in_slots[i0..i1], &plan.zeros);
+        let u = Inputs::new(&op.buf, &plan.in_slots[i0..i1]);
         let j = match plan.blocks[b].jacobian(&ti, &u) {
             Some(j) => {
                 exact.push(plan.ids[b].clone());
@@ -384,10 +384,7 @@ fn states_at(plan: &Plan, op: &Plan, xo: &[usize]) -> Result<StatesAt, String> {
         blk.read_state(&mut x0[xo[b]..xo[b + 1]]);
         let mut c = dyn_clone::clone_box(&**blk);
         let (i0, i1) = plan.in_range[b];
-        c.update(
-            &ti,
-            &Inputs::new(&op.buf, &plan.in_slots[i0..i1], &plan.zeros),
-        );
+        c.update(&ti, &Inputs::new(&op.buf, &plan.in_slots[i0..i1]));
         c.read_state(&mut residual[xo[b]..xo[b + 1]]);
         for i in xo[b]..xo[b + 1] {
             residual[i] -= x0[i];
@@ -463,7 +460,7 @@ fn finite_differences(plan: &Plan, buf: &[f64], b: usize, ti: &Tick) -> Jacobian
             c.write_state(x);
         }
         let mut y = buf[o0..o1].to_vec();
-        let inputs = Inputs::new(u, &local, &plan.zeros);
+        let inputs = Inputs::new(u, &local);
         c.output(ti, &inputs, &mut Outputs::new(&mut y, out_rel));
         c.update(ti, &inputs);
         let mut xp = vec![0.0; nbk];

@@ -69,9 +69,14 @@ pub struct Plan {
     pub(crate) specs: Vec<BlockSpec>,
     pub(crate) every: Vec<u64>,
     pub(crate) order: Vec<usize>,
-    /// Per block: range into `in_slots`.
+    /// Per block: range into `in_slots` and `in_slots_out`.
     pub(crate) in_range: Vec<(usize, usize)>,
+    /// Each input's slot in `buf`: its driver's output (or a selection of it), or the zero region when unwired.
     pub(crate) in_slots: Vec<Slot>,
+    /// The same slots as the output phase reads them: an input wired from its own block's outputs (legal only
+    /// without feedthrough, so `output` does not read it) points at the zero region, so no input view of `output`
+    /// overlaps the region the block is writing.
+    pub(crate) in_slots_out: Vec<Slot>,
     /// Per block: outputs region `[start, end)` in `buf`.
     pub(crate) out_region: Vec<(usize, usize)>,
     /// Per block: range into `out_rel` / `out_abs`.
@@ -80,7 +85,6 @@ pub struct Plan {
     pub(crate) out_abs: Vec<Slot>,
     pub(crate) buf: Vec<f64>,
     pub(crate) initial_buf: Vec<f64>,
-    pub(crate) zeros: Vec<f64>,
     pub(crate) base_period: f64,
     pub(crate) tick: u64,
     pub(crate) probes: Vec<Probe>,
@@ -580,13 +584,13 @@ impl<'a> Builder<'a> {
             order,
             in_range: layout.in_range,
             in_slots: layout.in_slots,
+            in_slots_out: layout.in_slots_out,
             out_region: layout.out_region,
             out_range: layout.out_range,
             out_rel: layout.out_rel,
             out_abs: layout.out_abs,
             initial_buf: buf.clone(),
             buf,
-            zeros: vec![0.0; layout.zeros_len],
             base_period: flat.period,
             tick: 0,
             probes: vec![],
@@ -631,10 +635,10 @@ impl<'a> Builder<'a> {
     }
 }
 
-/// Where every signal lives in the plan's buffer: zeros first (read by unconnected optional inputs), then each
-/// block's outputs contiguously, in block order; an input reads its driver's slot, or a selection of it.
+/// Where every signal lives in the plan's buffer: zeros first (read by unconnected optional inputs, and by the
+/// output phase for an input wired from its own block), as wide as the widest input, then each block's outputs
+/// contiguously, in block order; an input reads its driver's slot, or a selection of it.
 struct Layout {
-    zeros_len: usize,
     /// Length of the whole buffer.
     len: usize,
     out_region: Vec<(usize, usize)>,
@@ -643,6 +647,7 @@ struct Layout {
     out_abs: Vec<Slot>,
     in_range: Vec<(usize, usize)>,
     in_slots: Vec<Slot>,
+    in_slots_out: Vec<Slot>,
 }
 
 impl Layout {
@@ -658,7 +663,6 @@ impl Layout {
             .unwrap_or(0)
             .max(1);
         let mut l = Layout {
-            zeros_len,
             len: zeros_len,
             out_region: vec![],
             out_range: vec![],
@@ -666,6 +670,7 @@ impl Layout {
             out_abs: vec![],
             in_range: vec![],
             in_slots: vec![],
+            in_slots_out: vec![],
         };
         l.lay_out_outputs(specs);
         l.lay_out_inputs(specs, wires, driver);
@@ -720,6 +725,16 @@ impl Layout {
                     },
                 };
                 self.in_slots.push(slot);
+                let (o0, o1) = self.out_region[b];
+                let own = slot.offset < o1 && slot.offset + slot.len > o0;
+                self.in_slots_out.push(if own {
+                    Slot {
+                        offset: 0,
+                        len: slot.len,
+                    }
+                } else {
+                    slot
+                });
             }
             self.in_range.push((r0, self.in_slots.len()));
         }

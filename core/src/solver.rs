@@ -174,9 +174,10 @@ pub(crate) struct Sys<'a> {
     pub buf: &'a mut [f64],
     pub steps: &'a [Step],
     pub in_slots: &'a [Slot],
+    /// The output phase's view of the input slots (`Plan::in_slots_out`).
+    pub in_slots_out: &'a [Slot],
     pub in_range: &'a [(usize, usize)],
     pub out_rel: &'a [Slot],
-    pub zeros: &'a [f64],
     pub every: &'a [u64],
     pub ids: &'a [String],
     pub tick: u64,
@@ -195,14 +196,7 @@ impl Sys<'_> {
     fn inputs(&self, b: usize) -> Inputs<'_> {
         let (i0, i1) = self.in_range[b];
         // SAFETY: the planner laid every input slot inside the buffer, which is not written while `Inputs` lives.
-        unsafe {
-            Inputs::from_raw(
-                self.buf.as_ptr(),
-                (0, 0),
-                &self.in_slots[i0..i1],
-                self.zeros,
-            )
-        }
+        unsafe { Inputs::from_raw(self.buf.as_ptr(), &self.in_slots[i0..i1]) }
     }
 }
 
@@ -875,15 +869,7 @@ fn stage(states: &[StateRange], eval: &[usize], sys: &mut Sys, t: f64, x: &[f64]
             t,
             dt: s.dt,
         };
-        run_output(
-            s,
-            sys.blocks,
-            sys.buf,
-            sys.in_slots,
-            sys.out_rel,
-            sys.zeros,
-            &tick,
-        );
+        run_output(s, sys.blocks, sys.buf, sys.in_slots_out, sys.out_rel, &tick);
     }
 }
 

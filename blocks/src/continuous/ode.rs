@@ -311,11 +311,10 @@ mod tests {
             offset: 0,
             len: u.len(),
         }];
-        let zeros = vec![0.0; u.len()];
         let mut dx = vec![f64::NAN; x.len()];
         b.derivatives(
             &tick(t),
-            &Inputs::new(u, &slots[..usize::from(!u.is_empty())], &zeros),
+            &Inputs::new(u, &slots[..usize::from(!u.is_empty())]),
             &mut dx,
         );
         dx
@@ -327,7 +326,6 @@ mod tests {
             offset: 0,
             len: u.len(),
         }];
-        let zeros = vec![0.0; u.len()];
         let mut off = 0;
         let out_slots: Vec<Slot> = widths
             .iter()
@@ -342,7 +340,7 @@ mod tests {
         let mut y = vec![f64::NAN; off];
         b.output(
             &tick(t),
-            &Inputs::new(u, &slots[..usize::from(!u.is_empty())], &zeros),
+            &Inputs::new(u, &slots[..usize::from(!u.is_empty())]),
             &mut Outputs::new(&mut y, &out_slots),
         );
         y
@@ -401,16 +399,16 @@ mod tests {
         assert_eq!(b.cont_names(), ["x[0]"]);
         // Both inputs are read by derivatives and outputs through their own ports: a = 2, b = [0, 3].
         let slots = [Slot { offset: 0, len: 1 }, Slot { offset: 1, len: 2 }];
-        let (ubuf, zeros) = ([2.0, 0.0, 3.0], [0.0; 2]);
+        let ubuf = [2.0, 0.0, 3.0];
         b.write_cont(&[0.5]);
         let mut dx = [0.0];
-        b.derivatives(&tick(0.0), &Inputs::new(&ubuf, &slots, &zeros), &mut dx);
+        b.derivatives(&tick(0.0), &Inputs::new(&ubuf, &slots), &mut dx);
         assert_eq!(dx, [1.5]);
         let mut y = [0.0];
         let out_slots = [Slot { offset: 0, len: 1 }];
         b.output(
             &tick(0.25),
-            &Inputs::new(&ubuf, &slots, &zeros),
+            &Inputs::new(&ubuf, &slots),
             &mut Outputs::new(&mut y, &out_slots),
         );
         assert_eq!(y, [0.5 + 3.0 * 0.25]);

@@ -40,7 +40,6 @@ pub fn simulate(
         offset: 0,
         len: out_len,
     }];
-    let zeros = vec![0.0; in_len];
     let mut x = vec![0.0; n];
     b.read_cont(&mut x);
     let tick = |t: f64| Tick { index: 0, t, dt: h };
@@ -52,7 +51,7 @@ pub fn simulate(
         let mut y = vec![0.0; out_len];
         b.output(
             &tick(t),
-            &Inputs::new(&ut, &in_slots, &zeros),
+            &Inputs::new(&ut, &in_slots),
             &mut Outputs::new(&mut y, &out_slots),
         );
         ys.push(y);
@@ -64,7 +63,7 @@ pub fn simulate(
             b.write_cont(xs);
             let ut = u(ts);
             let mut dx = vec![0.0; n];
-            b.derivatives(&tick(ts), &Inputs::new(&ut, &in_slots, &zeros), &mut dx);
+            b.derivatives(&tick(ts), &Inputs::new(&ut, &in_slots), &mut dx);
             dx
         };
         let axpy =

@@ -462,10 +462,7 @@ mod tests {
         assert_eq!((b.state_len(), b.cont_len()), (1, 0));
         let mut h = Harness::from_block(b, &[v(1)]).unwrap();
         assert!(!h.feedthrough(0));
-        let j = h
-            .block
-            .jacobian(&TICK, &Inputs::new(&[], &[], &[]))
-            .unwrap();
+        let j = h.block.jacobian(&TICK, &Inputs::new(&[], &[])).unwrap();
         assert_close(&j.a, &[(-a * t).exp()]);
         assert_close(&j.b, &[(1.0 - (-a * t).exp()) / a]);
         assert_close(&[j.c[0], j.d[0]], &[1.0, 0.0]);
@@ -520,10 +517,7 @@ mod tests {
             "Tustin makes a strictly proper TF biproper"
         );
         let (g, p) = (t / (2.0 + t), (2.0 - t) / (2.0 + t));
-        let j = h
-            .block
-            .jacobian(&TICK, &Inputs::new(&[], &[], &[]))
-            .unwrap();
+        let j = h.block.jacobian(&TICK, &Inputs::new(&[], &[])).unwrap();
         assert_close(&j.a, &[p]);
         assert_close(&[j.d[0]], &[g]);
         let mut u = vec![0.0; 6];

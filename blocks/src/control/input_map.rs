@@ -154,7 +154,7 @@ mod tests {
         };
         b.output(
             &tick,
-            &Inputs::new(&buf, &slots, &[0.0; 4]),
+            &Inputs::new(&buf, &slots),
             &mut Outputs::new(&mut y, &out),
         );
         y

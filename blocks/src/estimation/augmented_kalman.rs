@@ -392,7 +392,6 @@ mod tests {
             Slot { offset: 4, len: 4 },
             Slot { offset: 8, len: 8 },
         ];
-        let zeros = [0.0; 8];
         let mut out = [0.0; 16];
         let tick = Tick {
             index: 0,
@@ -404,10 +403,10 @@ mod tests {
         masked[16] = f64::NAN;
         b.output(
             &tick,
-            &Inputs::new(&masked, &slots, &zeros),
+            &Inputs::new(&masked, &slots),
             &mut Outputs::new(&mut out, &oslots),
         );
-        b.update(&tick, &Inputs::new(&buf, &slots, &zeros));
+        b.update(&tick, &Inputs::new(&buf, &slots));
         out
     }
 

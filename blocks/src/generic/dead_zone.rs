@@ -148,7 +148,7 @@ mod tests {
         assert_eq!(h.block.surfaces(), 4);
         let slots = [Slot { offset: 0, len: 2 }];
         let buf = [0.5, 3.0];
-        let u = Inputs::new(&buf, &slots, &[0.0; 2]);
+        let u = Inputs::new(&buf, &slots);
         let tick = Tick {
             index: 0,
             t: 0.0,

@@ -238,7 +238,7 @@ mod tests {
     fn jacobian_is_the_segment_slope() {
         let slots = [Slot { offset: 0, len: 3 }];
         let buf = [-0.5, 1.0, 3.0];
-        let u = Inputs::new(&buf, &slots, &[0.0; 3]);
+        let u = Inputs::new(&buf, &slots);
         let tick = Tick {
             index: 0,
             t: 0.0,

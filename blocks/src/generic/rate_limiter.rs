@@ -216,7 +216,7 @@ mod tests {
         let slots = [Slot { offset: 0, len: 2 }];
         // From y_(-1) = 0: 0.005 is within 0.01 of it, 1.0 is not.
         let buf = [0.005, 1.0];
-        let u = Inputs::new(&buf, &slots, &[0.0; 2]);
+        let u = Inputs::new(&buf, &slots);
         let tick = Tick {
             index: 0,
             t: 0.0,

@@ -147,8 +147,7 @@ mod tests {
             dt: DT,
         };
         let mut g = [0.0; 4];
-        h.block
-            .surface(&tick, &Inputs::new(&buf, &slots, &[0.0; 2]), &mut g);
+        h.block.surface(&tick, &Inputs::new(&buf, &slots), &mut g);
         assert_close(&g, &[1.5, -1.5, 1.0, 2.5]);
     }
 

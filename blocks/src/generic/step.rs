@@ -154,7 +154,7 @@ mod tests {
         assert!(tick.t < 0.9);
         b.output(
             &tick,
-            &Inputs::new(&[], &[], &[]),
+            &Inputs::new(&[], &[]),
             &mut Outputs::new(&mut y, &slots),
         );
         assert_eq!(y, [1.0]);
@@ -173,7 +173,7 @@ mod tests {
                 t,
                 dt: 0.01,
             };
-            b.surface(&tick, &Inputs::new(&[], &[], &[]), &mut g);
+            b.surface(&tick, &Inputs::new(&[], &[]), &mut g);
             assert_eq!(g, [t - edge]);
         }
         assert!(g[0] > 0.0);
@@ -183,7 +183,7 @@ mod tests {
                 t: 0.25,
                 dt: 0.01,
             },
-            &Inputs::new(&[], &[], &[]),
+            &Inputs::new(&[], &[]),
             &mut g,
         );
         assert!(g[0] > 0.0 && g[0] < 1e-10, "{g:?}");

@@ -219,7 +219,7 @@ mod tests {
             Slot { offset: 3, len: 2 },
         ];
         let buf = [1.0, 2.0, 0.25, -1.0, -2.0];
-        let u = Inputs::new(&buf, &slots, &[0.0; 5]);
+        let u = Inputs::new(&buf, &slots);
         let mut g = [0.0];
         let h = Harness::new("Switch", "threshold: 0.75", &[v(2), v(1), v(2)]);
         assert_eq!(h.block.surfaces(), 1);

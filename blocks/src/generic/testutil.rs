@@ -153,7 +153,6 @@ impl Harness {
         assert_eq!(inputs.len(), self.in_slots.len(), "one sequence per input");
         let in_len: usize = self.in_slots.iter().map(|s| s.len).sum();
         let out_len: usize = self.out_slots.iter().map(|s| s.len).sum();
-        let zeros = vec![0.0; in_len.max(1)];
         let mut ubuf = vec![0.0; in_len];
         let mut masked = vec![0.0; in_len];
         let mut ybuf = vec![0.0; out_len];
@@ -177,11 +176,11 @@ impl Harness {
                 dt: DT,
             };
             {
-                let u = Inputs::new(&masked, &self.in_slots, &zeros);
+                let u = Inputs::new(&masked, &self.in_slots);
                 let mut y = Outputs::new(&mut ybuf, &self.out_slots);
                 self.block.output(&tick, &u, &mut y);
             }
-            let u = Inputs::new(&ubuf, &self.in_slots, &zeros);
+            let u = Inputs::new(&ubuf, &self.in_slots);
             self.block.update(&tick, &u);
             for (i, s) in self.out_slots.iter().enumerate() {
                 seqs[i].extend_from_slice(&ybuf[s.offset..s.offset + s.len]);

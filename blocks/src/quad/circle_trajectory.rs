@@ -106,7 +106,6 @@ mod tests {
             })
             .collect();
         let mut buf = [0.0; 16];
-        let zeros = [0.0; 4];
         let tick = Tick {
             index: 3,
             t: 0.03,
@@ -114,7 +113,7 @@ mod tests {
         };
         b.output(
             &tick,
-            &Inputs::new(&[], &[], &zeros),
+            &Inputs::new(&[], &[]),
             &mut Outputs::new(&mut buf, &slots),
         );
         let (q2, _, _) = Circle::default().eval(0.02);

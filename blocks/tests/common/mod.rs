@@ -77,7 +77,6 @@ pub fn run(b: &mut dyn Block, in_shapes: &[Shape], out_shapes: &[Shape], update:
     let (ins, outs) = (layout(in_shapes), layout(out_shapes));
     let n_in: usize = in_shapes.iter().map(|s| s.len()).sum();
     let n_out: usize = out_shapes.iter().map(|s| s.len()).sum();
-    let zeros = vec![0.0; in_shapes.iter().map(|s| s.len()).max().unwrap_or(0)];
     let mut u = vec![0.0; n_in];
     let mut y = vec![0.0; n_out];
     let mut bits = Vec::new();
@@ -92,11 +91,11 @@ pub fn run(b: &mut dyn Block, in_shapes: &[Shape], out_shapes: &[Shape], update:
         };
         b.output(
             &tick,
-            &Inputs::new(&u, &ins, &zeros),
+            &Inputs::new(&u, &ins),
             &mut Outputs::new(&mut y, &outs),
         );
         if update {
-            b.update(&tick, &Inputs::new(&u, &ins, &zeros));
+            b.update(&tick, &Inputs::new(&u, &ins));
         }
         bits.extend(y.iter().map(|v| v.to_bits()));
     }

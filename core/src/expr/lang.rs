@@ -968,7 +968,7 @@ pub fn eval_const(src: &str, consts: &BTreeMap<String, f64>) -> Result<f64, Lang
         });
     }
     let mut out = [0.0];
-    Program::new(ops).run(0.0, &[], &Inputs::new(&[], &[], &[]), &mut out[..]);
+    Program::new(ops).run(0.0, &[], &Inputs::new(&[], &[]), &mut out[..]);
     if out[0].is_finite() {
         Ok(out[0])
     } else {

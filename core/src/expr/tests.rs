@@ -125,9 +125,8 @@ fn run_state(src: &str, x: &[f64], u: [f64; 2], n: usize) -> Result<Vec<f64>, La
     let p = Program::new(ops);
     assert!(p.reads_input(0) == src.contains('u'), "{src}");
     let slots = [Slot { offset: 0, len: 2 }];
-    let zeros = [0.0; 2];
     let mut out = vec![f64::NAN; n];
-    p.run(0.5, x, &Inputs::new(&u, &slots, &zeros), &mut out[..]);
+    p.run(0.5, x, &Inputs::new(&u, &slots), &mut out[..]);
     Ok(out)
 }
 
@@ -176,13 +175,13 @@ fn outputs_store_into_ports() {
     ops.extend(more);
     assert_eq!((w0, w1), (2, 1));
     let p = Program::new(ops);
-    let (ubuf, uslots, zeros) = ([3.0], [Slot { offset: 0, len: 1 }], [0.0]);
+    let (ubuf, uslots) = ([3.0], [Slot { offset: 0, len: 1 }]);
     let mut ybuf = [0.0; 3];
     let yslots = [Slot { offset: 0, len: 2 }, Slot { offset: 2, len: 1 }];
     p.run(
         0.25,
         &[],
-        &Inputs::new(&ubuf, &uslots, &zeros),
+        &Inputs::new(&ubuf, &uslots),
         &mut Outputs::new(&mut ybuf, &yslots),
     );
     assert_eq!(ybuf, [3.0, 6.0, 0.25]);
@@ -240,11 +239,10 @@ fn check_no_panic(src: &str) {
                     offset: 0,
                     len: width,
                 }];
-                let zeros = [0.0; 3];
                 p.run(
                     0.1,
                     &[0.0; 2][..state],
-                    &Inputs::new(ubuf, &in_slots[..ins.len()], &zeros),
+                    &Inputs::new(ubuf, &in_slots[..ins.len()]),
                     &mut Outputs::new(&mut ybuf, &out_slots),
                 );
             }
