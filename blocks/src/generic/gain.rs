@@ -16,8 +16,10 @@ ctrlgraph_core::params! {
     }
 }
 
-/// How the gain applies, decided by how `k` was written.
+/// How the gain applies, decided by how `k` was written. An explicit tag (`repr(u8)`): `output` tests one byte
+/// instead of decoding the niche of the vectors inside.
 #[derive(Clone, Debug)]
+#[repr(u8)]
 enum Mode {
     /// y = k u for an input of any shape (inferred).
     Scalar(f64),
@@ -94,19 +96,14 @@ impl Block for Gain {
         let u = u.get(Self::IN_U);
         let out = y.get(Self::OUT_Y);
         match &self.mode {
-            // A scalar signal is the common case (PID gains, chains): one multiply, without the loop's set-up.
+            // A scalar signal is the common case (PID gains, chains): one multiply, inline; the loops live in
+            // functions of their own (tail calls), so the scalar path saves no registers it does not use.
             Mode::Scalar(k) => match (out, u) {
                 ([o], [x]) => *o = k * x,
-                (out, u) => out.iter_mut().zip(u).for_each(|(o, u)| *o = k * u),
+                (out, u) => scale(*k, u, out),
             },
-            Mode::Elementwise(k) => out
-                .iter_mut()
-                .zip(u)
-                .zip(k)
-                .for_each(|((o, u), k)| *o = k * u),
-            Mode::Matrix(k) => {
-                k.mul_to(u, out);
-            }
+            Mode::Elementwise(k) => elementwise(k, u, out),
+            Mode::Matrix(k) => matrix(k, u, out),
         }
     }
     /// `update` is the default no-op: the executor skips it.
@@ -126,6 +123,27 @@ impl Block for Gain {
             }
         })
     }
+}
+
+/// out = k u.
+#[inline(never)]
+fn scale(k: f64, u: &[f64], out: &mut [f64]) {
+    out.iter_mut().zip(u).for_each(|(o, u)| *o = k * u);
+}
+
+/// out = K u.
+#[inline(never)]
+fn matrix(k: &Mat, u: &[f64], out: &mut [f64]) {
+    k.mul_to(u, out);
+}
+
+/// out_i = k_i u_i.
+#[inline(never)]
+fn elementwise(k: &[f64], u: &[f64], out: &mut [f64]) {
+    out.iter_mut()
+        .zip(u)
+        .zip(k)
+        .for_each(|((o, u), k)| *o = k * u);
 }
 
 /// A stateless block's Jacobian with D = diag(d(0), …, d(m − 1)).
