@@ -94,7 +94,7 @@ pub(crate) struct Step {
     /// Its outputs region `[out_start, out_end)` in `Plan::buf`.
     out_start: u32,
     out_end: u32,
-    /// Its range `[in0, in1)` of `Plan::in_slots`.
+    /// Its range `[in0, in1)` of `Plan::in_slots` (the update phase) and of `Plan::in_slots_out` (the output phase).
     in0: u32,
     in1: u32,
     /// Its range `[o0, o1)` of `Plan::out_rel`.
