@@ -66,12 +66,10 @@ pub(crate) struct Schedule {
     /// The output phase: one entry per block, in topological order, holding everything it reads per block (one
     /// contiguous array instead of an index into five per-block vectors).
     output: Vec<Step>,
-    /// Blocks whose `update` does something (`Block::has_update`), ascending index: the update phase runs these
-    /// only, in the order it always ran every block.
-    update: Vec<usize>,
-    /// The same blocks as [`Step`]s (their output fields unused), so the update phase too reads one entry per
-    /// block.
-    update_steps: Vec<Step>,
+    /// The blocks whose `update` does something (`Block::has_update`), ascending index: the update phase runs
+    /// these only, in the order it always ran every block. [`Step`]s as well (their output fields unused), so the
+    /// update phase too reads one entry per block.
+    update: Vec<Step>,
 }
 
 impl Schedule {
@@ -129,13 +127,12 @@ impl Step {
 impl Schedule {
     /// The schedule of a plan whose blocks, order and layout are final.
     pub(crate) fn new(p: &Plan) -> Schedule {
-        let update: Vec<usize> = (0..p.blocks.len())
-            .filter(|&b| p.blocks[b].has_update())
-            .collect();
         Schedule {
             output: p.order.iter().map(|&b| Step::of(p, b)).collect(),
-            update_steps: update.iter().map(|&b| Step::of(p, b)).collect(),
-            update,
+            update: (0..p.blocks.len())
+                .filter(|&b| p.blocks[b].has_update())
+                .map(|b| Step::of(p, b))
+                .collect(),
         }
     }
 }
@@ -233,7 +230,7 @@ impl Plan {
             in_slots,
             ..
         } = self;
-        for s in &schedule.update_steps {
+        for s in &schedule.update {
             s.at(&base, |ti| {
                 debug_assert!(s.in0 <= s.in1 && (s.in1 as usize) <= in_slots.len());
                 debug_assert!((s.block as usize) < blocks.len());
@@ -525,8 +522,12 @@ impl Plan {
     }
 
     /// The blocks the update phase runs, ascending (indices into `block_ids`): those whose `update` does something.
-    pub fn update_blocks(&self) -> &[usize] {
-        &self.schedule.update
+    pub fn update_blocks(&self) -> Vec<usize> {
+        self.schedule
+            .update
+            .iter()
+            .map(|s| s.block as usize)
+            .collect()
     }
 
     /// Resolved wires.

@@ -276,13 +276,12 @@ mod tests {
             m.mul_add(&v, &mut a);
             dense.mul_add(&v, &mut b);
             assert_eq!(bits(&a), bits(&b), "{rows}×{cols} {data:?} · {v:?}");
-            // Runs against the entry list, from any start.
-            if 2 * data.iter().filter(|x| **x != 0.0).count() <= data.len() {
+            // The chosen walk (runs, where the test means them) against the entry list, from any start.
+            if !matches!(m.product, Product::Dense) {
                 let start: Vec<f64> = (0..rows).map(|_| VALUES[(next() % 8) as usize]).collect();
-                let runs = walked(&m, Product::of(rows, cols, &data));
                 let entries = walked(&m, Product::entries(rows, &data));
                 let (mut a, mut b) = (start.clone(), start);
-                runs.mul_add(&v, &mut a);
+                m.mul_add(&v, &mut a);
                 entries.mul_add(&v, &mut b);
                 assert_eq!(
                     bits(&a),
