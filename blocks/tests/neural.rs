@@ -2,6 +2,9 @@
 //! computes; normalisation round-trips through the metadata; the `Onnx` block runs in a diagram, with f32 and f64
 //! models; bad models give ParamErrors naming the file; and what a tick allocates is counted.
 
+// A counting global allocator is unsafe to implement.
+#![allow(unsafe_code)]
+
 use ctrlgraph_blocks::neural::export::{mlp_model, mlp_to_onnx, Dense, Normalization};
 use ctrlgraph_blocks::neural::onnx::{Dtype, OnnxModel};
 use ctrlgraph_core::registry::parse_param_text;
@@ -24,20 +27,24 @@ fn armed() -> bool {
     ARMED.try_with(|a| a.get()).unwrap_or(false)
 }
 
+// SAFETY: every call is forwarded unchanged to the system allocator, which upholds GlobalAlloc's contract.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
         if armed() {
             ALLOCS.fetch_add(1, Ordering::Relaxed);
         }
+        // SAFETY: the caller's layout and pointer are passed through as GlobalAlloc received them.
         unsafe { System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        // SAFETY: the caller's layout and pointer are passed through as GlobalAlloc received them.
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
         if armed() {
             ALLOCS.fetch_add(1, Ordering::Relaxed);
         }
+        // SAFETY: the caller's layout and pointer are passed through as GlobalAlloc received them.
         unsafe { System.realloc(p, l, n) }
     }
 }

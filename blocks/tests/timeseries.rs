@@ -122,7 +122,7 @@ fn malformed_files_name_the_file_and_line() {
     let e = error(&d, "c.csv", "dx,dy\n0,1\n2,abc\n", "");
     assert!(
         e.contains(&format!(
-            "{}:3: column `dy`: `abc` is not a finite number",
+            "{}:3: column `dy`: field 2 is not a number",
             at("c.csv")
         )),
         "{e}"
@@ -148,7 +148,10 @@ fn malformed_files_name_the_file_and_line() {
     assert!(e.contains("is empty"), "{e}");
     // A column the selection skips is still checked: a bad number anywhere is a bad file.
     let e = error(&d, "i.csv", "dx,dy\n0,x\n", "\"dx\"");
-    assert!(e.contains(":2: column `dy`: `x`"), "{e}");
+    assert!(
+        e.contains(":2: column `dy`: field 2 is not a number"),
+        "{e}"
+    );
     let e = build(&d, "file: \"missing.csv\"", 1.0).err().unwrap();
     assert!(
         e[0].message

@@ -6,6 +6,8 @@
 //! inputs. Feedback through a block without feedthrough (a plant, a unit delay) is therefore legal, and a cycle of
 //! feedthrough ports is an algebraic loop.
 
+#![allow(unsafe_code)]
+
 use crate::shape::Shape;
 use dyn_clone::DynClone;
 use std::marker::PhantomData;

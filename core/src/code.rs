@@ -116,7 +116,7 @@ codes! {
     UnknownScenario = "unknown-scenario", tested: "(CLI test)";
     /// a diagram, scenario, sweep or experiment file that cannot be read
     FileUnreadable = "file-unreadable", tested: "(CLI test)";
-    /// a sweep without scenarios or seeds, or a grid parameter without values (a parameter the diagram lacks is `unknown-param`)
+    /// a sweep without scenarios or seeds, a grid parameter without values, a range that is not finite or too wide to sample, seeds past 2⁶⁴, or more than 10⁶ jobs (a parameter the diagram lacks is `unknown-param`)
     BadSweep = "bad-sweep", tested: "`runtime/tests/codes.rs` on `tests/fixtures/codes/sweep_*.ron`";
     /// an experiment file without configurations, scenarios or seeds, or with a configuration twice
     BadExperiment = "bad-experiment", tested: "`runtime/tests/codes.rs` on `tests/fixtures/codes/experiment_*.ron`";

@@ -61,7 +61,7 @@ impl Diagnostic {
         let mut out = String::new();
         let named = self.at.as_ref().and_then(|(f, span)| {
             snippet_text(&f.text, span.offset)
-                .map(|t| miette::NamedSource::new(f.path.display().to_string(), t))
+                .map(|t| miette::NamedSource::new(printable(&f.path.display().to_string()), t))
         });
         if handler
             .render_report(&mut out, &Miette(self, named))
@@ -77,14 +77,34 @@ impl Diagnostic {
 impl fmt::Display for Diagnostic {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         if let Some(loc) = self.location() {
-            write!(f, "{loc}: ")?;
+            write!(f, "{}: ", printable(&loc))?;
         }
-        write!(f, "error[{}]: {}", self.code, self.message)?;
+        write!(f, "error[{}]: {}", self.code, printable(&self.message))?;
         if let Some(h) = &self.hint {
-            write!(f, "\n  hint: {h}")?;
+            write!(f, "\n  hint: {}", printable(h))?;
         }
         Ok(())
     }
+}
+
+/// `s` as it may reach a terminal: every control character but newline and tab written as its escape
+/// (`\u{1b}`), so no name, string or path from a file or the command line (a block id, an `Expr` string, a `--set`
+/// key, a CSV header) can send an escape sequence through a message, a hint or a result line. The one sanitiser
+/// of everything ctrlgraph renders; snippets are cleaned byte for byte by `snippet_text`.
+pub fn printable(s: &str) -> std::borrow::Cow<'_, str> {
+    let odd = |c: char| c.is_control() && !matches!(c, '\n' | '\t');
+    if !s.chars().any(odd) {
+        return std::borrow::Cow::Borrowed(s);
+    }
+    let mut out = String::with_capacity(s.len() + 8);
+    for c in s.chars() {
+        if odd(c) {
+            out.extend(c.escape_unicode());
+        } else {
+            out.push(c);
+        }
+    }
+    std::borrow::Cow::Owned(out)
 }
 
 /// Longest line shown in a snippet (bytes): a longer one (minified or generated text, or a file that is not a
@@ -132,9 +152,10 @@ impl fmt::Debug for Miette<'_> {
 }
 impl fmt::Display for Miette<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let message = printable(&self.0.message);
         match self.0.location() {
-            Some(loc) => write!(f, "{} ({loc})", self.0.message),
-            None => write!(f, "{}", self.0.message),
+            Some(loc) => write!(f, "{message} ({})", printable(&loc)),
+            None => write!(f, "{message}"),
         }
     }
 }
@@ -148,7 +169,7 @@ impl miette::Diagnostic for Miette<'_> {
         self.0
             .hint
             .as_ref()
-            .map(|h| Box::new(h) as Box<dyn fmt::Display>)
+            .map(|h| Box::new(printable(h).into_owned()) as Box<dyn fmt::Display>)
     }
     fn source_code(&self) -> Option<&dyn miette::SourceCode> {
         self.1.as_ref().map(|n| n as &dyn miette::SourceCode)
@@ -274,7 +295,7 @@ mod snippet_tests {
 
     fn render_of(text: &str, offset: usize) -> String {
         let f = SourceFile::new("t.ron", text);
-        Diagnostic::new(crate::Code::UnknownKind, "unknown block kind `Gian`")
+        Diagnostic::new(crate::code::Code::UnknownKind, "unknown block kind `Gian`")
             .at(&f, Some(Span { offset, len: 4 }))
             .render(false)
     }
@@ -299,5 +320,40 @@ mod snippet_tests {
             "no 70 000-column snippet: {} bytes",
             r.len()
         );
+    }
+}
+
+#[cfg(test)]
+mod printable_tests {
+    use super::*;
+    use crate::code::Code;
+    use crate::source::{SourceFile, Span};
+
+    #[test]
+    fn escape_sequences_in_names_never_reach_the_terminal() {
+        // A block id, a path and a hint carrying ESC, BEL and a C1 control (issue 33 item 6).
+        let f = SourceFile::new("evil\u{1b}[2J.ron", "Diagram(blocks: {\"x\": Gain()})");
+        let d = Diagnostic::new(
+            Code::UnknownKind,
+            "block `a\u{1b}]0;pwned\u{7}` is bad\nsecond line",
+        )
+        .hint("rename `a\u{9b}31m`")
+        .at(&f, Some(Span { offset: 9, len: 3 }));
+        for shown in [d.render(false), d.render(true), d.to_string()] {
+            let raw: Vec<char> = shown
+                .chars()
+                .filter(|c| c.is_control() && !matches!(c, '\n' | '\t') && *c != '\u{1b}')
+                .collect();
+            assert!(raw.is_empty(), "{raw:?} in {shown:?}");
+            assert!(shown.contains("a\\u{1b}]0;pwned\\u{7}"), "{shown}");
+            assert!(shown.contains("a\\u{9b}31m"), "{shown}");
+            assert!(shown.contains("second line"), "{shown}");
+            // The only ESC left are the renderer's own colours (none without colour).
+            assert!(
+                !shown.contains("\u{1b}]") && !shown.contains("\u{1b}[2J"),
+                "{shown:?}"
+            );
+        }
+        assert_eq!(printable("plain"), "plain");
     }
 }

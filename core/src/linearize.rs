@@ -68,6 +68,9 @@ pub struct Request {
     pub outputs: Vec<String>,
     /// Cut the wire into every input port of `inputs` (open loop) instead of adding to it.
     pub open: bool,
+    /// How messages name `inputs` (`--loop` for `analyze --loop`, `input` for a design block's parameter);
+    /// empty: `--input`.
+    pub label: &'static str,
 }
 
 /// The linear model of one base tick around the operating point.
@@ -119,14 +122,14 @@ enum Entry {
 /// A named port resolved to a block and a direction: input (block, port) or an output.
 enum PortRef {
     Input(usize, usize),
-    Output,
+    Output(usize, usize),
 }
 
 /// Linearises `plan` at its current tick. The `Io` blocks' outputs are taken as they are in the buffer (an adapter
 /// has sensed them, or they are zero) and are constant in the model unless named in `inputs`.
 pub fn linearize(plan: &Plan, req: &Request) -> Result<LinearModel, String> {
     check_single_rate(plan)?;
-    let (entries, input_names) = resolve_inputs(plan, &req.inputs)?;
+    let (entries, input_names) = resolve_inputs(plan, &req.inputs, req.open, req.label)?;
     let (out_offsets, output_names) = resolve_outputs(plan, &req.outputs)?;
 
     // The operating point: the signals of this tick's output phase, computed on a copy so the plan is untouched.
@@ -546,28 +549,44 @@ type Resolved = (PortRef, Option<(usize, usize)>, String);
 
 /// Resolves `block.port` (with an optional selection) to a block and a port.
 fn resolve(plan: &Plan, name: &str) -> Result<Resolved, String> {
-    let e = crate::flatten::Endpoint::parse(name)?;
+    let e = crate::diagram::Endpoint::parse(name)?;
     let b = plan.block_of(&e)?;
     let spec = &plan.specs[b];
-    let pref = if spec.outputs.iter().any(|p| p.name == e.port) {
-        PortRef::Output
+    let pref = if let Some(k) = spec.outputs.iter().position(|p| p.name == e.port) {
+        PortRef::Output(b, k)
     } else if let Some(k) = spec.inputs.iter().position(|p| p.name == e.port) {
         PortRef::Input(b, k)
     } else {
         // The same message as a probe of a missing port.
-        return Err(plan.probe_slot(name).err().unwrap_or_default());
+        return Err(plan
+            .probe_slot(name)
+            .err()
+            .map(String::from)
+            .unwrap_or_default());
     };
     Ok((pref, e.sel, format!("{}.{}", e.block, e.port)))
 }
 
-fn resolve_inputs(plan: &Plan, names: &[String]) -> Result<(Vec<Entry>, Vec<String>), String> {
+/// The perturbation entries of `names`; `open` (a loop broken there, `--loop`) needs input ports: the wire into
+/// an input is what gets cut, while a perturbation added at an output would leave the loop closed and give the
+/// margins of another transfer function.
+fn resolve_inputs(
+    plan: &Plan,
+    names: &[String],
+    open: bool,
+    label: &str,
+) -> Result<(Vec<Entry>, Vec<String>), String> {
+    let flag = if label.is_empty() { "--input" } else { label };
     let mut entries = Vec::new();
     let mut labels = Vec::new();
     for name in names {
-        let (pref, sel, base) = resolve(plan, name).map_err(|e| format!("--input {name}: {e}"))?;
+        let (pref, sel, base) = resolve(plan, name).map_err(|e| format!("{flag} {name}: {e}"))?;
+        if let (true, PortRef::Output(b, k)) = (open, &pref) {
+            return Err(output_loop_error(plan, flag, name, *b, *k, sel));
+        }
         let slot = plan
             .probe_slot(name)
-            .map_err(|e| format!("--input {name}: {e}"))?;
+            .map_err(|e| format!("{flag} {name}: {e}"))?;
         let first = sel.map_or(0, |s| s.0);
         for i in 0..slot.len {
             labels.push(format!("{base}[{}]", first + i));
@@ -577,7 +596,7 @@ fn resolve_inputs(plan: &Plan, names: &[String]) -> Result<(Vec<Entry>, Vec<Stri
                     port,
                     e: first + i,
                 },
-                PortRef::Output => Entry::Output {
+                PortRef::Output(..) => Entry::Output {
                     offset: slot.offset + i,
                 },
             });
@@ -590,6 +609,43 @@ fn resolve_inputs(plan: &Plan, names: &[String]) -> Result<(Vec<Entry>, Vec<Stri
         ));
     }
     Ok((entries, labels))
+}
+
+/// An open loop (`--loop`, `--open`) at output port `k` of block `b`: refused, naming the inputs that port drives.
+fn output_loop_error(
+    plan: &Plan,
+    flag: &str,
+    name: &str,
+    b: usize,
+    k: usize,
+    sel: Option<(usize, usize)>,
+) -> String {
+    // Each reader named as a wire end, with the same selection (Endpoint's own `[i]`/`[a..b]` form).
+    let readers: Vec<String> = plan
+        .wires
+        .iter()
+        .filter(|w| w.src == b && w.src_port == k)
+        .map(|w| {
+            let end = crate::diagram::Endpoint {
+                block: plan.ids[w.dst].clone(),
+                port: plan.specs[w.dst].inputs[w.dst_port].name.clone(),
+                sel,
+            };
+            format!("{flag} {end}")
+        })
+        .collect();
+    let hint = if readers.is_empty() {
+        "no input reads it".to_string()
+    } else {
+        format!(
+            "break it where this signal enters a block: {}",
+            readers.join(" or ")
+        )
+    };
+    format!(
+        "{flag} {name}: `{name}` is an output port, and a loop is broken at an input port (the wire into it is \
+         cut); {hint}"
+    )
 }
 
 fn resolve_outputs(plan: &Plan, names: &[String]) -> Result<(Vec<usize>, Vec<String>), String> {

@@ -1,9 +1,14 @@
 //! "Did you mean" suggestions for misspelt names (block kinds, ports, parameters, constants).
 
-/// Levenshtein distance between two strings (by chars, case-insensitive).
+/// Longest prefix of a name compared: a "did you mean" for a 2 000-character name would cost 4·10⁶ steps per
+/// candidate and help nobody, so longer names are compared by their first 64 characters.
+pub const MAX_COMPARED: usize = 64;
+
+/// Levenshtein distance between two strings (by chars, case-insensitive), over their first [`MAX_COMPARED`]
+/// characters.
 pub fn distance(a: &str, b: &str) -> usize {
-    let a: Vec<char> = a.to_lowercase().chars().collect();
-    let b: Vec<char> = b.to_lowercase().chars().collect();
+    let a: Vec<char> = a.to_lowercase().chars().take(MAX_COMPARED).collect();
+    let b: Vec<char> = b.to_lowercase().chars().take(MAX_COMPARED).collect();
     let mut prev: Vec<usize> = (0..=b.len()).collect();
     let mut cur = vec![0; b.len() + 1];
     for i in 1..=a.len() {
@@ -19,11 +24,12 @@ pub fn distance(a: &str, b: &str) -> usize {
 
 /// The candidate closest to `name`, if it is close enough to be a plausible typo.
 pub fn closest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
-    let limit = (name.chars().count() / 3).max(2);
+    let limit = (name.chars().count().min(MAX_COMPARED) / 3).max(2);
+    let lower = name.to_lowercase();
     candidates
         .into_iter()
         .map(|c| (distance(name, c), c))
-        .filter(|(d, c)| *d <= limit || c.to_lowercase().contains(&name.to_lowercase()))
+        .filter(|(d, c)| *d <= limit || c.to_lowercase().contains(&lower))
         .min_by_key(|(d, _)| *d)
         .map(|(_, c)| c)
 }

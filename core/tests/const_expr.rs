@@ -140,3 +140,46 @@ fn bad_expression_constants_are_located_inside_the_string() {
         &format!("there are no names here: only numbers and functions{tail}"),
     );
 }
+
+#[test]
+fn twenty_thousand_chained_constants_resolve() {
+    // Each an expression of the one before it, and every tenth a plain reference: linear work (issue 33 item 12:
+    // the table of numbers was rebuilt per expression, and references searched from the front).
+    let mut consts = vec![r#""c0": 1.0"#.to_string()];
+    for k in 1..20_000 {
+        consts.push(if k % 10 == 0 {
+            format!(r#""c{k}": "$c{}""#, k - 1)
+        } else {
+            format!(r#""c{k}": "$c{} + 1""#, k - 1)
+        });
+    }
+    let p = params(&consts.join(", "), r#"k: "$c19999""#);
+    // 19 999 steps, one in ten a copy: 1 + 19 999 − 1 999.
+    assert_eq!(num(&p[0].1), 18_001.0);
+}
+
+#[test]
+fn a_two_thousand_character_unknown_name_gets_its_error_without_a_long_search() {
+    let long = "k".repeat(2000);
+    let consts: Vec<String> = (0..200)
+        .map(|k| format!(r#""{}{k}": 1.0"#, "k".repeat(1990)))
+        .collect();
+    let d = load_str(
+        Path::new("c.ron"),
+        &diagram(&consts.join(", "), &format!(r#"k: "${long}""#)),
+        &Overrides::default(),
+    )
+    .err()
+    .unwrap();
+    assert!(
+        d[0].message.contains("uses undefined constant"),
+        "{}",
+        d[0].message
+    );
+    // Compared by their first 64 characters, every candidate is as close: one is suggested, cheaply.
+    assert_eq!(
+        ctrlgraph_core::suggest::distance(&long, &"k".repeat(1990)),
+        0,
+        "long names are compared by a bounded prefix"
+    );
+}

@@ -129,6 +129,7 @@ proptest! {
             }
         }
         // And the values computed at tick 0 equal the longest feedthrough chain, computed independently.
+        prop_assert_eq!(plan.check_layout(), Ok(()));
         plan.output_phase();
         let mut depth = vec![0.0f64; blocks.len()];
         for i in 0..blocks.len() {

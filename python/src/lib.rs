@@ -436,7 +436,7 @@ impl Sim {
                 .map(|s| {
                     sim.plan
                         .probe_slot(s)
-                        .map_err(|e| unknown_signal(&sim.plan, s, &e))
+                        .map_err(|e| unknown_signal(&sim.plan, s, &e.to_string()))
                 })
                 .collect::<PyResult<Vec<_>>>()?
         };

@@ -12,7 +12,7 @@
 
 use crate::stats::LogHistogram;
 use crate::world::Adapter;
-use ctrlgraph_core::exec::{FaultKind, NonFinite};
+use ctrlgraph_core::fault::{FaultKind, NonFinite};
 use ctrlgraph_core::Plan;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -161,7 +161,10 @@ pub fn tick<W: Adapter + ?Sized, O: Observer + ?Sized>(
         // solver never brought to this tick's time, so they are not recorded (the log ends at the last good tick).
         let recorded = match error.kind {
             FaultKind::Signal => observer.non_finite(k, plan),
-            FaultKind::Derivative | FaultKind::StepUnderflow => Ok(()),
+            FaultKind::Derivative
+            | FaultKind::StepUnderflow
+            | FaultKind::StepBudget
+            | FaultKind::Chattering => Ok(()),
         };
         return Err(match recorded {
             Ok(()) => Stop::NonFinite { tick: k, error },

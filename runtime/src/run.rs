@@ -13,6 +13,8 @@ use crate::record::{DiagramSource, McapRecorder, Metrics, Recorder, Summary};
 use crate::scenario::{self, Scenario};
 use crate::stats::LogHistogram;
 use crate::world::SimBebop;
+use ctrlgraph_core::fault::FaultKind;
+use ctrlgraph_core::flatten::Flat;
 use ctrlgraph_core::Plan;
 use ctrlgraph_core::{Code, Diagnostic, Diagnostics};
 use serde_json::{json, Map, Value};
@@ -57,6 +59,8 @@ pub enum RunError {
     NonFinite {
         /// What happened.
         message: String,
+        /// A signal, a derivative, or the solver (whose message says what to change).
+        kind: FaultKind,
         /// Folder holding the partial log and the summary.
         out_dir: PathBuf,
     },
@@ -67,12 +71,26 @@ impl std::fmt::Display for RunError {
         match self {
             RunError::Load(d) => write!(f, "{}", d.render(false)),
             RunError::Io(e) => write!(f, "{e}"),
-            RunError::NonFinite { message, out_dir } => write!(
-                f,
-                "error[{code}]: {message}\n  hint: the log up to that tick is in {}; look at the blocks feeding that signal (an unstable loop, a division by zero, a bad parameter)",
-                out_dir.display(),
-                code = Code::NonFinite,
-            ),
+            RunError::NonFinite {
+                message,
+                kind,
+                out_dir,
+            } => {
+                write!(
+                    f,
+                    "error[{code}]: {message}\n  hint: the log up to that tick is in {}",
+                    out_dir.display(),
+                    code = Code::NonFinite,
+                )?;
+                match kind {
+                    FaultKind::Signal | FaultKind::Derivative => f.write_str(
+                        "; look at the blocks feeding that signal (an unstable loop, a division by zero, a bad \
+                         parameter)",
+                    ),
+                    // The solver's own message says what to change.
+                    FaultKind::StepUnderflow | FaultKind::StepBudget | FaultKind::Chattering => Ok(()),
+                }
+            }
         }
     }
 }
@@ -101,12 +119,138 @@ pub fn run(opts: &RunOptions) -> Result<RunResult, RunError> {
 /// summary and the run's metrics go in as metadata at the end). `opts.record` still says whether `log.csv` is
 /// written.
 pub fn run_with(opts: &RunOptions, mcap: bool) -> Result<RunResult, RunError> {
-    let loaded = load(&opts.file, &opts.sets, opts.seed).map_err(RunError::Load)?;
+    let Prepared {
+        flat,
+        mut plan,
+        sha256,
+        scenario,
+        ticks,
+        runs,
+        mut metrics,
+    } = prepare(opts)?;
+    let out_dir = opts
+        .out
+        .clone()
+        .unwrap_or_else(|| crate::record::default_out_dir(&flat.name));
+    let _lock = crate::record::lock::lock_out_dir(&out_dir).map_err(RunError::Io)?;
+    let fresh = plan.clone();
+    let source = DiagramSource::of(&flat, &sha256);
+    let mut acc = Runs {
+        mcaps: vec![],
+        per_run: vec![],
+        tick_ns: LogHistogram::new(),
+        failure: None,
+        ticks_done: ticks,
+        solver: None,
+    };
+    let wall = Instant::now();
+    for r in 0..runs {
+        let seed = opts.seed + u64::from(r);
+        if r > 0 {
+            plan = fresh.clone();
+            // Blocks with their own random streams were seeded at load: reload for another seed.
+            if seed != opts.seed {
+                plan = load(&opts.file, &opts.sets, seed)
+                    .map_err(RunError::Load)?
+                    .plan;
+                for p in &opts.probes {
+                    let _ = plan.add_probe(p);
+                }
+            }
+        }
+        let one = One {
+            opts,
+            flat: &flat,
+            scenario: scenario.as_ref(),
+            source: &source,
+            out_dir: &out_dir,
+            seed,
+            runs,
+            ticks,
+            mcap,
+        };
+        one.run(&mut plan, &mut metrics, &mut acc)?;
+        if acc.failure.is_some() {
+            break;
+        }
+    }
+    let wall_s = wall.elapsed().as_secs_f64();
+    let agg = metrics.aggregate();
+    let summary = Summary {
+        diagram: flat.name.clone(),
+        file: opts.file.display().to_string(),
+        diagram_sha256: sha256,
+        scenario: scenario.as_ref().map(|s| s.name.clone()),
+        io: if scenario.is_some() { "sim" } else { "none" }.into(),
+        seed: opts.seed,
+        runs,
+        ticks: acc.ticks_done,
+        period_s: plan.period(),
+        duration_s: acc.ticks_done as f64 * plan.period(),
+        sets: opts.sets.clone(),
+        solver: acc.solver,
+        wall_s,
+        tick_us: TickTiming {
+            mean: acc.tick_ns.mean() / 1e3,
+            p50: acc.tick_ns.quantile(0.5) / 1e3,
+            p99: acc.tick_ns.quantile(0.99) / 1e3,
+            max: acc.tick_ns.max() / 1e3,
+        },
+        metrics: agg.clone(),
+        per_run: (runs > 1).then_some(acc.per_run),
+        error: acc.failure.as_ref().map(|f| f.0.clone()),
+    };
+    summary
+        .write(&out_dir.join("summary.json"))
+        .map_err(RunError::Io)?;
+    let summary_json = serde_json::to_value(&summary).expect("a summary is plain data");
+    for (mc, m) in acc.mcaps {
+        mc.finish(&summary_json, &m).map_err(RunError::Io)?;
+    }
+    if let Some((message, kind)) = acc.failure {
+        return Err(RunError::NonFinite {
+            message,
+            kind,
+            out_dir,
+        });
+    }
+    let line = one_line(
+        &flat.name,
+        scenario.as_ref(),
+        opts.seed,
+        runs,
+        ticks,
+        plan.period(),
+        wall_s,
+        &agg,
+        &out_dir,
+    );
+    Ok(RunResult {
+        summary,
+        out_dir,
+        line,
+    })
+}
+
+/// A run's diagram loaded and checked, with its world, length and metrics, before anything is written.
+struct Prepared {
+    flat: Flat,
+    plan: Plan,
+    sha256: String,
+    scenario: Option<Scenario>,
+    ticks: usize,
+    runs: u32,
+    metrics: Metrics,
+}
+
+/// Loads the diagram, adds the `--probe`s, loads the scenario (only for a diagram with an `Io` block) and checks
+/// the duration and the memory the metrics of `--runs` need.
+fn prepare(opts: &RunOptions) -> Result<Prepared, RunError> {
     let Loaded {
         flat,
         mut plan,
         sha256,
-    } = loaded;
+    } = load(&opts.file, &opts.sets, opts.seed).map_err(RunError::Load)?;
     for p in &opts.probes {
         plan.add_probe(p).map_err(|e| {
             load_err(Diagnostic::new(
@@ -115,8 +259,7 @@ pub fn run_with(opts: &RunOptions, mcap: bool) -> Result<RunResult, RunError> {
             ))
         })?;
     }
-    let uses_world = !plan.io().is_empty();
-    let scenario: Option<Scenario> = if uses_world {
+    let scenario: Option<Scenario> = if !plan.io().is_empty() {
         let name = opts
             .scenario
             .as_deref()
@@ -135,26 +278,7 @@ pub fn run_with(opts: &RunOptions, mcap: bool) -> Result<RunResult, RunError> {
         .duration
         .or(scenario.as_ref().map(|s| s.duration))
         .unwrap_or(10.0);
-    if !(duration.is_finite() && duration > 0.0) {
-        return Err(load_err(
-            Diagnostic::new(
-                Code::BadDuration,
-                format!("--duration must be a positive, finite number of seconds, got {duration}"),
-            )
-            .hint("e.g. --duration 25"),
-        ));
-    }
-    let ticks_f = (duration / plan.period()).round();
-    if ticks_f > MAX_TICKS {
-        return Err(load_err(
-            Diagnostic::new(
-                Code::BadDuration,
-                format!("{duration} s at a period of {} s is {ticks_f:e} ticks, more than the limit of {MAX_TICKS:e}", plan.period()),
-            )
-            .hint("shorten --duration or lengthen the diagram's period"),
-        ));
-    }
-    let ticks = ticks_f as usize;
+    let ticks = ticks_of(duration, plan.period())?;
     let runs = opts.runs.max(1);
     let mut metrics =
         Metrics::streaming(&flat.metrics, &plan).map_err(|d| RunError::Load(Diagnostics(d)))?;
@@ -165,85 +289,110 @@ pub fn run_with(opts: &RunOptions, mcap: bool) -> Result<RunResult, RunError> {
         metrics = Metrics::new(&flat.metrics, &plan, ticks)
             .map_err(|d| RunError::Load(Diagnostics(d)))?;
     }
-    let out_dir = opts
-        .out
-        .clone()
-        .unwrap_or_else(|| crate::record::default_out_dir(&flat.name));
-    let _lock = crate::record::lock::lock_out_dir(&out_dir).map_err(RunError::Io)?;
-    let fresh = plan.clone();
-    let source = DiagramSource::of(&flat, &sha256);
-    // Each run's MCAP file stays open until the summary exists (it goes in as metadata), with its run's metrics.
-    let mut mcaps: Vec<(McapRecorder, Map<String, Value>)> = vec![];
-    let mut per_run = vec![];
-    let mut tick_ns = LogHistogram::new();
-    let wall = Instant::now();
-    let mut failure: Option<String> = None;
-    // Ticks per run, as written to the summary: the failing run's count when a signal became non-finite.
-    let mut ticks_done = ticks;
-    let mut solver: Option<SolverSummary> = None;
-    for r in 0..runs {
-        let seed = opts.seed + u64::from(r);
-        if r > 0 {
-            plan = fresh.clone();
-            // Blocks with their own random streams were seeded at load: reload for another seed.
-            if seed != opts.seed {
-                plan = load(&opts.file, &opts.sets, seed)
-                    .map_err(RunError::Load)?
-                    .plan;
-                for p in &opts.probes {
-                    let _ = plan.add_probe(p);
-                }
+    Ok(Prepared {
+        flat,
+        plan,
+        sha256,
+        scenario,
+        ticks,
+        runs,
+        metrics,
+    })
+}
+
+/// The ticks of `duration` seconds at `period`: positive, finite and within [`MAX_TICKS`].
+fn ticks_of(duration: f64, period: f64) -> Result<usize, RunError> {
+    if !(duration.is_finite() && duration > 0.0) {
+        return Err(load_err(
+            Diagnostic::new(
+                Code::BadDuration,
+                format!("--duration must be a positive, finite number of seconds, got {duration}"),
+            )
+            .hint("e.g. --duration 25"),
+        ));
+    }
+    let ticks_f = (duration / period).round();
+    if ticks_f > MAX_TICKS {
+        return Err(load_err(
+            Diagnostic::new(
+                Code::BadDuration,
+                format!("{duration} s at a period of {period} s is {ticks_f:e} ticks, more than the limit of {MAX_TICKS:e}"),
+            )
+            .hint("shorten --duration or lengthen the diagram's period"),
+        ));
+    }
+    Ok(ticks_f as usize)
+}
+
+/// What the runs of one command gather: MCAP files awaiting the summary, per-run metrics, tick timing, the first
+/// failure, and the solver's counters.
+struct Runs {
+    mcaps: Vec<(McapRecorder, Map<String, Value>)>,
+    per_run: Vec<Map<String, Value>>,
+    tick_ns: LogHistogram,
+    failure: Option<(String, FaultKind)>,
+    /// Ticks per run, as written to the summary: the failing run's count when a signal became non-finite.
+    ticks_done: usize,
+    solver: Option<SolverSummary>,
+}
+
+/// One seed's run.
+struct One<'a> {
+    opts: &'a RunOptions,
+    flat: &'a Flat,
+    scenario: Option<&'a Scenario>,
+    source: &'a DiagramSource,
+    out_dir: &'a Path,
+    seed: u64,
+    runs: u32,
+    ticks: usize,
+    mcap: bool,
+}
+
+impl One<'_> {
+    /// Binds the world, opens the recorders, runs the episode and adds its results to `acc`.
+    fn run(&self, plan: &mut Plan, metrics: &mut Metrics, acc: &mut Runs) -> Result<(), RunError> {
+        let seed = self.seed;
+        let mut world: Option<SimBebop> = match self.scenario {
+            Some(s) => {
+                SimBebop::bind(plan, s, seed).map_err(|d| load_err(locate_io(self.flat, d)))?
             }
-        }
-        let mut world: Option<SimBebop> = match &scenario {
-            Some(s) => SimBebop::bind(&plan, s, seed).map_err(|d| load_err(locate_io(&flat, d)))?,
             None => None,
         };
-        let log_name = if runs == 1 {
+        let log_name = if self.runs == 1 {
             "log.csv".to_string()
         } else {
             format!("log-seed{seed}.csv")
         };
-        let mut rec = if opts.record {
-            Some(Recorder::create(&out_dir.join(&log_name), &plan).map_err(RunError::Io)?)
+        let mut rec = if self.opts.record {
+            Some(Recorder::create(&self.out_dir.join(&log_name), plan).map_err(RunError::Io)?)
         } else {
             None
         };
-        let mut mc = if mcap {
+        let mut mc = if self.mcap {
             let name = log_name.replace(".csv", ".mcap");
             Some(
-                McapRecorder::create(&out_dir.join(name), &plan, &source, false)
+                McapRecorder::create(&self.out_dir.join(name), plan, self.source, false)
                     .map_err(RunError::Io)?,
             )
         } else {
             None
         };
         let mut observer = Record {
-            metrics: &mut metrics,
+            metrics,
             rec: rec.as_mut(),
             mcap: mc.as_mut(),
         };
+        let timing = Timing::Ticks(&mut acc.tick_ns);
         let ran = match world.as_mut() {
-            Some(w) => episode::run(
-                &mut plan,
-                w,
-                ticks,
-                &mut observer,
-                Timing::Ticks(&mut tick_ns),
-            ),
-            None => episode::run(
-                &mut plan,
-                &mut NoWorld,
-                ticks,
-                &mut observer,
-                Timing::Ticks(&mut tick_ns),
-            ),
+            Some(w) => episode::run(plan, w, self.ticks, &mut observer, timing),
+            None => episode::run(plan, &mut NoWorld, self.ticks, &mut observer, timing),
         };
         match ran.stop {
             None => {}
             Some(Stop::NonFinite { error, .. }) => {
-                failure = Some(format!("{error} (seed {seed})"));
-                ticks_done = ran.ticks;
+                acc.failure = Some((format!("{error} (seed {seed})"), error.kind));
+                acc.ticks_done = ran.ticks;
             }
             Some(Stop::Observer { message, .. }) => return Err(RunError::Io(message)),
         }
@@ -251,7 +400,7 @@ pub fn run_with(opts: &RunOptions, mcap: bool) -> Result<RunResult, RunError> {
             r.finish().map_err(RunError::Io)?;
         }
         if let (Some(st), Some(method)) = (plan.solver_stats(), plan.solver_method()) {
-            let s = solver.get_or_insert_with(|| SolverSummary {
+            let s = acc.solver.get_or_insert_with(|| SolverSummary {
                 method: method.into(),
                 ..Default::default()
             });
@@ -262,67 +411,12 @@ pub fn run_with(opts: &RunOptions, mcap: bool) -> Result<RunResult, RunError> {
         }
         let mut m = metrics.finish_run();
         if let Some(mc) = mc {
-            mcaps.push((mc, m.clone()));
+            acc.mcaps.push((mc, m.clone()));
         }
         m.insert("seed".into(), json!(seed));
-        per_run.push(m);
-        if failure.is_some() {
-            break;
-        }
+        acc.per_run.push(m);
+        Ok(())
     }
-    let wall_s = wall.elapsed().as_secs_f64();
-    let agg = metrics.aggregate();
-    let tick_us = TickTiming {
-        mean: tick_ns.mean() / 1e3,
-        p50: tick_ns.quantile(0.5) / 1e3,
-        p99: tick_ns.quantile(0.99) / 1e3,
-        max: tick_ns.max() / 1e3,
-    };
-    let summary = Summary {
-        diagram: flat.name.clone(),
-        file: opts.file.display().to_string(),
-        diagram_sha256: sha256,
-        scenario: scenario.as_ref().map(|s| s.name.clone()),
-        io: if uses_world { "sim" } else { "none" }.into(),
-        seed: opts.seed,
-        runs,
-        ticks: ticks_done,
-        period_s: plan.period(),
-        duration_s: ticks_done as f64 * plan.period(),
-        sets: opts.sets.clone(),
-        solver,
-        wall_s,
-        tick_us,
-        metrics: agg.clone(),
-        per_run: (runs > 1).then_some(per_run),
-        error: failure.clone(),
-    };
-    summary
-        .write(&out_dir.join("summary.json"))
-        .map_err(RunError::Io)?;
-    let summary_json = serde_json::to_value(&summary).expect("a summary is plain data");
-    for (mc, m) in mcaps {
-        mc.finish(&summary_json, &m).map_err(RunError::Io)?;
-    }
-    if let Some(message) = failure {
-        return Err(RunError::NonFinite { message, out_dir });
-    }
-    let line = one_line(
-        &flat.name,
-        scenario.as_ref(),
-        opts.seed,
-        runs,
-        ticks,
-        plan.period(),
-        wall_s,
-        &agg,
-        &out_dir,
-    );
-    Ok(RunResult {
-        summary,
-        out_dir,
-        line,
-    })
 }
 
 /// The memory the system reports available (`MemAvailable` of /proc/meminfo), bytes; `None` where there is no

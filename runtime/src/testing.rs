@@ -105,7 +105,7 @@ impl Sim {
 
     /// Current value of a signal (`block.port`, optionally `[i]`/`[a..b]`), as of the last output phase.
     pub fn signal(&self, name: &str) -> Result<&[f64], String> {
-        self.plan.signal(name)
+        Ok(self.plan.signal(name)?)
     }
 
     /// Simulated time of the next tick.

@@ -157,6 +157,87 @@ fn sweep_without_seeds_scenarios_or_grid_values_is_bad_sweep() {
     }
 }
 
+/// `ctrlgraph ARGS` under a 4 GiB address-space limit: a sweep that allocates without bound fails at once instead
+/// of exhausting the machine.
+fn ctrlgraph_capped(args: &[&str]) -> (i32, String) {
+    let o = Command::new("sh")
+        .arg("-c")
+        .arg("ulimit -v 4194304; exec \"$0\" \"$@\"")
+        .arg(env!("CARGO_BIN_EXE_ctrlgraph"))
+        .args(args)
+        .current_dir(root())
+        .env("NO_COLOR", "1")
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    (o.status.code().unwrap_or(-1), text)
+}
+
+/// Sweeps the sampler cannot draw from, seeds past the largest, and more jobs than a sweep may have: `bad-sweep`
+/// when the file is read (no panic, no allocation of the jobs), the folder untouched.
+#[test]
+fn sweep_ranges_seeds_and_job_counts_out_of_bounds_are_bad_sweep() {
+    for (file, says) in [
+        (
+            "sweep_uniform_infinite.ron",
+            "random parameter `traj.omega`: Uniform(0.0, inf): the bounds must be finite numbers with low ≤ high",
+        ),
+        (
+            "sweep_uniform_overflow.ron",
+            "random parameter `traj.omega`: Uniform(-1e308, 1e308): high − low is larger than the largest number",
+        ),
+        (
+            "sweep_loguniform_infinite.ron",
+            "random parameter `traj.omega`: LogUniform(1.0, inf): the bounds must be finite numbers with 0 < low ≤ high",
+        ),
+        (
+            "sweep_seed_overflow.ron",
+            "`first_seed: 18446744073709551615` with `seeds: 2` goes past the largest seed (18446744073709551615)",
+        ),
+        (
+            "sweep_grid_too_large.ron",
+            "100 × 100 × 100 × 100 × 100 grid points × 1 scenario × 1 seed: more than the limit of 1000000 jobs per sweep",
+        ),
+        (
+            "sweep_samples_too_many.ron",
+            "4294967295 random samples × 1 scenario × 3 seeds: more than the limit of 1000000 jobs per sweep",
+        ),
+        (
+            "sweep_seeds_too_many.ron",
+            "1 scenario × 4294967295 seeds: more than the limit of 1000000 jobs per sweep",
+        ),
+    ] {
+        let out = scratch("sweep-bounds");
+        let f = fixture(file);
+        let (status, text) = ctrlgraph_capped(&["sweep", &f, "--out", out.to_str().unwrap()]);
+        assert_eq!(status, 1, "{file}: exit status\n{text}");
+        assert!(text.contains("error[bad-sweep]"), "{file}: {text}");
+        assert!(text.contains(says), "{file}: `{says}` missing\n{text}");
+        assert!(text.contains(&format!("({f}:1:1)")), "{file}: {text}");
+        untouched(&out);
+    }
+}
+
+/// A grid key the diagram lacks is found from the first point, before the grid's 10¹⁰ points are counted or
+/// expanded.
+#[test]
+fn an_unknown_grid_key_is_found_before_the_grid_is_expanded() {
+    let out = scratch("sweep-unknown-huge");
+    let f = fixture("sweep_unknown_param_huge_grid.ron");
+    let (status, text) = ctrlgraph_capped(&["sweep", &f, "--out", out.to_str().unwrap()]);
+    assert_eq!(status, 1, "{text}");
+    assert!(text.contains("error[unknown-param]"), "{text}");
+    assert!(
+        text.contains("block `ctrl` (Pid): unknown parameter `gian`"),
+        "{text}"
+    );
+    untouched(&out);
+}
+
 /// A grid over a parameter the diagram's block does not have is refused when the sweep is read, before any job:
 /// the error is the diagram's own `unknown-param`, at the block in the diagram, with the parameters it accepts.
 #[test]

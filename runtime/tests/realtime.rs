@@ -8,10 +8,7 @@
 //! that steps the Bebop by the wall clock and publishes through the same lock-free [`Latest`] slot the ROS adapter
 //! uses, and the (ignored) 10-minute soak. (The same scenarios through real ROS topics are in `tests/ros1.rs`.)
 
-use ctrlgraph::flight::realtime::{
-    fly, fly_with_clock, fly_with_options, Clock, FlightOptions, FlightReport, Latest, Link,
-    LogFull,
-};
+use ctrlgraph::flight::{fly, Clock, Flight, FlightOptions, FlightReport, Latest, Link, LogFull};
 use ctrlgraph::scenario::Safety;
 use ctrlgraph_blocks::quad::world::BebopWorld;
 use std::cell::RefCell;
@@ -341,17 +338,17 @@ fn fly_virtual(
     stop: &AtomicBool,
 ) -> Result<FlightReport, String> {
     let l = load(file);
-    let clock = v.clock.clone();
-    fly_with_clock(
-        l.plan,
-        &l.flat.metrics,
-        v,
-        safety,
+    let flight = Flight {
+        plan: l.plan,
+        metrics: &l.flat.metrics,
+        safety: safety.clone(),
         duration,
-        out,
+        out: out.to_path_buf(),
         stop,
-        &clock,
-    )
+        clock: v.clock.clone(),
+        options: FlightOptions::default(),
+    };
+    fly(flight, v)
 }
 
 /// Ticks of `s` seconds at 10 ms.
@@ -677,18 +674,17 @@ fn fly_logged(name: &str, options: &FlightOptions) -> (FlightReport, PathBuf, u6
     let out = tmp(name);
     let safety = quick_safety();
     let l = load("graphs/standalone/rlqr.ron");
-    let r = fly_with_options(
-        l.plan,
-        &l.flat.metrics,
-        &mut v,
-        &safety,
-        3.0,
-        &out,
-        &AtomicBool::new(false),
-        &clock,
-        options,
-    )
-    .unwrap();
+    let flight = Flight {
+        plan: l.plan,
+        metrics: &l.flat.metrics,
+        safety: safety.clone(),
+        duration: 3.0,
+        out: out.clone(),
+        stop: &AtomicBool::new(false),
+        clock,
+        options: options.clone(),
+    };
+    let r = fly(flight, &mut v).unwrap();
     assert!(r.failsafe.is_none(), "{:?}", r.failsafe);
     // Takeoff at tick 0, takeoff_s waiting, 3 s flying, land_s landing, and the tick that ends it.
     let ticks = 1 + ticks(safety.takeoff_s) + ticks(3.0) + ticks(safety.land_s);
@@ -804,7 +800,17 @@ fn wall_clock_flight_completes_and_logs_every_tick() {
         ..quick_safety()
     };
     let stop = AtomicBool::new(false);
-    let r = fly(l.plan, &l.flat.metrics, &mut v, &safety, 2.0, &out, &stop).unwrap();
+    let flight = Flight {
+        plan: l.plan,
+        metrics: &l.flat.metrics,
+        safety: safety.clone(),
+        duration: 2.0,
+        out: out.clone(),
+        stop: &stop,
+        clock: Clock::Wall,
+        options: FlightOptions::default(),
+    };
+    let r = fly(flight, &mut v).unwrap();
     v.finish();
     assert!(r.failsafe.is_none(), "{:?}", r.failsafe);
     let s = &r.summary;
@@ -881,14 +887,14 @@ fn rss_kib() -> u64 {
 fn soak_ten_minutes() {
     let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     // CTRLGRAPH_SOAK_RT_PRIORITY=N and CTRLGRAPH_SOAK_MLOCKALL=1: the same soak as `--rt-priority N --mlockall`.
-    ctrlgraph::flight::realtime::set_default_options(FlightOptions {
+    let options = FlightOptions {
         rt_priority: std::env::var("CTRLGRAPH_SOAK_RT_PRIORITY").ok().map(|v| {
             v.parse()
                 .expect("CTRLGRAPH_SOAK_RT_PRIORITY: a priority 1–99")
         }),
         mlockall: std::env::var("CTRLGRAPH_SOAK_MLOCKALL").is_ok_and(|v| v == "1"),
         ..FlightOptions::default()
-    });
+    };
     let l = load("graphs/standalone/rlqr.ron");
     let mut v = FakeVehicle::start("gusts_turbulence", Fault::None);
     v.keep_cmds = false;
@@ -905,16 +911,17 @@ fn soak_ten_minutes() {
         samples
     });
     let out = tmp("soak");
-    let r = fly(
-        l.plan,
-        &l.flat.metrics,
-        &mut v,
-        &quick_safety(),
-        600.0,
-        &out,
-        &stop,
-    )
-    .unwrap();
+    let flight = Flight {
+        plan: l.plan,
+        metrics: &l.flat.metrics,
+        safety: quick_safety(),
+        duration: 600.0,
+        out: out.clone(),
+        stop: &stop,
+        clock: Clock::Wall,
+        options,
+    };
+    let r = fly(flight, &mut v).unwrap();
     done.store(true, Ordering::Relaxed);
     let samples = sampler.join().unwrap();
     v.finish();
@@ -968,4 +975,106 @@ fn latest_slot_never_tears_under_a_concurrent_writer() {
         "the last write is what stays"
     );
     assert!(reads > 0);
+}
+
+/// Issue 33 items 1 and 8: 100 live-view clients that each subscribe to 20 000 channel ids and never read cost a
+/// wall-clock flight no log row. The log ring is shrunk to 128 rows (1.28 s of slack), so a writer thread that a
+/// viewer holds up for more than that loses rows, counted in `log_rows_dropped`: the assertion is on that count.
+/// (The subscribe scan used to hold the lock the writer's `publish` takes, quadratically in the ids.)
+#[test]
+fn live_clients_subscribing_to_everything_and_never_reading_cost_no_log_row() {
+    use std::io::Write as _;
+    let _g = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port();
+    let addr = format!("127.0.0.1:{port}");
+    let done = Arc::new(AtomicBool::new(false));
+    let subscribe = {
+        let subs: Vec<String> = (0..20_000)
+            .map(|i| format!("{{\"id\":{i},\"channelId\":{i}}}"))
+            .collect();
+        Arc::new(format!(
+            "{{\"op\":\"subscribe\",\"subscriptions\":[{}]}}",
+            subs.join(",")
+        ))
+    };
+    let clients = {
+        let (addr, done, subscribe) = (addr.clone(), done.clone(), subscribe.clone());
+        std::thread::spawn(move || {
+            // The server binds before takeoff; wait for it.
+            let t0 = Instant::now();
+            while std::net::TcpStream::connect(&addr).is_err() {
+                assert!(t0.elapsed() < Duration::from_secs(30), "no live view");
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            let threads: Vec<_> = (0..100)
+                .map(|_| {
+                    let (addr, done, subscribe) = (addr.clone(), done.clone(), subscribe.clone());
+                    std::thread::spawn(move || {
+                        let Ok(s) = std::net::TcpStream::connect(&addr) else {
+                            return;
+                        };
+                        let mut req = tungstenite::client::IntoClientRequest::into_client_request(
+                            format!("ws://{addr}/"),
+                        )
+                        .unwrap();
+                        req.headers_mut().insert(
+                            "Sec-WebSocket-Protocol",
+                            "foxglove.websocket.v1".parse().unwrap(),
+                        );
+                        let Ok((mut ws, _)) = tungstenite::client(req, s) else {
+                            return;
+                        };
+                        let _ = ws.send(tungstenite::Message::text(subscribe.as_str()));
+                        let _ = ws.get_mut().flush();
+                        // Never read; hold the connection until the flight is over.
+                        while !done.load(Ordering::Relaxed) {
+                            std::thread::sleep(Duration::from_millis(20));
+                        }
+                    })
+                })
+                .collect();
+            for t in threads {
+                let _ = t.join();
+            }
+        })
+    };
+    let l = load("graphs/standalone/rlqr.ron");
+    let mut v = FakeVehicle::start("gusts", Fault::None);
+    let out = tmp("live-hostile");
+    let safety = Safety {
+        pose_timeout_s: 1.0,
+        frozen_pose_s: 0.0,
+        ..quick_safety()
+    };
+    let options = FlightOptions {
+        log_queue_rows: 128,
+        log_full: Some(LogFull::Drop),
+        live: Some(addr),
+        ..FlightOptions::default()
+    };
+    let stop = AtomicBool::new(false);
+    let flight = Flight {
+        plan: l.plan,
+        metrics: &l.flat.metrics,
+        safety,
+        duration: 3.0,
+        out: out.clone(),
+        stop: &stop,
+        clock: Clock::Wall,
+        options,
+    };
+    let r = fly(flight, &mut v).unwrap();
+    done.store(true, Ordering::Relaxed);
+    v.finish();
+    clients.join().unwrap();
+    let s = &r.summary;
+    assert!(r.failsafe.is_none(), "{:?}", r.failsafe);
+    assert_eq!(s["control_ticks"].as_u64(), Some(300), "{s}");
+    assert_eq!(s["log_rows_dropped"].as_u64(), Some(0), "{}", s);
+    assert_eq!(s["log_rows_written"].as_u64(), s["ticks"].as_u64(), "{s}");
+    assert_eq!(log_states(&out).len() as u64, s["ticks"].as_u64().unwrap());
 }

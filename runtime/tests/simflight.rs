@@ -63,6 +63,7 @@ fn fly_with(diagram: &str, sc: ctrlgraph::scenario::Scenario, tag: &str) -> Flig
         duration,
         out: out.clone(),
         realtime: false,
+        options: Default::default(),
     })
     .unwrap_or_else(|e| panic!("{e}"));
     let (code, line) = (i32::from(outcome.exit_code()), outcome.to_string());
@@ -292,6 +293,7 @@ fn bad_faults_are_clear_errors() {
         duration: 1.0,
         out: std::env::temp_dir().join("ctrlgraph-simflight-bad"),
         realtime: false,
+        options: Default::default(),
     })
     .unwrap_err();
     assert!(
@@ -318,7 +320,7 @@ fn bad_faults_are_clear_errors() {
 
 #[test]
 fn latency_fault_delays_commands_in_order() {
-    use ctrlgraph::flight::realtime::{Clock, Link};
+    use ctrlgraph::flight::{Clock, Link};
     use ctrlgraph_blocks::quad::world::BebopWorld;
     let sc = scenario("nominal");
     let clock = Clock::new_virtual();

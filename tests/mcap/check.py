@@ -316,10 +316,12 @@ def check_dir(d, cut):
     h = hashlib.sha256()
     for a in files:
         h.update(a.data)
-        if os.path.exists(a.name):
-            with open(a.name, "rb") as f:
-                if f.read() != a.data:
-                    raise Mismatch(f"attachment {a.name} differs from the file on disk")
+        # Every attachment is compared: one that names no file is a failure, not a skip.
+        if not os.path.isfile(a.name):
+            raise Mismatch(f"attachment {a.name} names no file on disk (check.py runs from the repository root)")
+        with open(a.name, "rb") as f:
+            if f.read() != a.data:
+                raise Mismatch(f"attachment {a.name} differs from the file on disk")
     if sha[0].data.decode().strip() != h.hexdigest():
         raise Mismatch(f"diagram.sha256 {sha[0].data!r}, the attachments hash to {h.hexdigest()}")
     if summary is not None:

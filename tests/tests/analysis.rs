@@ -299,6 +299,7 @@ fn linearize_of_the_pendulum_is_its_jacobian() {
             inputs: vec!["torque.u".into()],
             outputs: vec!["theta.y".into()],
             open: false,
+            label: "",
         },
     );
     assert_eq!(m.states, ["theta.x[0]", "omega.x[0]"]);
@@ -335,6 +336,7 @@ fn margins_match_python_control() {
             inputs: vec!["plant.u[0]".into()],
             outputs: vec!["plant.u[0]".into()],
             open: true,
+            label: "",
         },
     );
     let mg = ctrlgraph::tools::analysis::margins(&l, 0, 0);
@@ -376,6 +378,7 @@ fn rlqr_loop_reaches_the_limit_gain() {
             inputs: vec!["ctrl.x".into()],
             outputs: vec!["ctrl.u".into()],
             open: true,
+            label: "",
         },
     );
     assert_eq!(m.numeric, ["ctrl"]);
@@ -409,6 +412,7 @@ fn bad_requests_and_designs_are_clear_errors() {
                 inputs: inputs.iter().map(|s| s.to_string()).collect(),
                 outputs: outputs.iter().map(|s| s.to_string()).collect(),
                 open: false,
+                label: "",
             },
         )
         .unwrap_err()
@@ -512,7 +516,29 @@ fn dlqr_designs_from_the_linearisation_of_a_part() {
         .err()
         .unwrap()
         .render(false);
-    assert!(e.contains("nest more than 8 deep"), "{e}");
+    assert!(
+        e.contains("`me.ron` designs from itself (me.ron → me.ron)"),
+        "{e}"
+    );
+    // Four such blocks in one file: found on the first revisit, not after 4⁸ loads (the probe: past 120 s).
+    let four = dir.join("four.ron");
+    let block =
+        |k: usize| format!("\"d{k}\": Dlqr(from: \"four.ron\", input: \"d0.x\", q: 1.0, r: 1.0)");
+    std::fs::write(
+        &four,
+        format!(
+            "Diagram(name: \"four\", period: 0.01, blocks: {{ {} }}, wires: [])",
+            (0..4).map(block).collect::<Vec<_>>().join(", ")
+        ),
+    )
+    .unwrap();
+    let e = ctrlgraph::load::load(&four, &[], 0)
+        .err()
+        .unwrap()
+        .render(false);
+    assert!(e.contains("`four.ron` designs from itself"), "{e}");
+    // Counted, not timed: the outer file loads once per block, each inner load stops at its first block.
+    assert_eq!(e.matches("designs from itself").count(), 16, "{e}");
     // A continuous design cannot use a discrete linearisation; a missing port is named.
     let e = plan(
         "\"d\": LqrDesign(from: \"graphs/parts/error_model.ron\", input: \"plant.u\", q: 1.0, r: 1.0)",
@@ -551,6 +577,7 @@ fn a_diagram_without_states_or_inputs_gives_an_empty_model() {
             inputs: vec![],
             outputs: vec!["ctrl.u".into()],
             open: false,
+            label: "",
         },
     );
     assert_eq!((m.c.rows, m.c.cols, m.d.cols), (4, 0, 0));

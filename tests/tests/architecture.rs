@@ -1,10 +1,33 @@
-//! The runtime's layering (runtime/src/lib.rs): each top-level module of `runtime/src` may import only modules of
-//! its own layer or below, and the modules may not import each other in a circle. This test reads every
-//! `crate::…` path in the runtime's source (comments skipped) and fails, naming file, line and the two modules,
-//! when an import goes upward or closes a circle.
+//! The layering of core (core/src/lib.rs) and of the runtime (runtime/src/lib.rs): each top-level module may
+//! import only modules of its own layer or below, and the modules may not import each other in a circle. This
+//! test reads every `crate::…` path in the crate's source (comments skipped) and fails, naming file, line and the
+//! two modules, when an import goes upward or closes a circle.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
+
+/// Layer of each top-level module of core/src, bottom first: the foundation (ports and blocks, diagnostics,
+/// parameters, the registry, expressions, faults), the numerical solver, then the stages text → diagram →
+/// flatten → plan → exec, and the analyses that run a plan.
+const CORE_LAYERS: &[(&str, u8)] = &[
+    ("block", 0),
+    ("shape", 0),
+    ("code", 0),
+    ("source", 0),
+    ("diag", 0),
+    ("suggest", 0),
+    ("params", 0),
+    ("registry", 0),
+    ("files", 0),
+    ("expr", 0),
+    ("fault", 0),
+    ("solver", 1),
+    ("diagram", 2),
+    ("flatten", 3),
+    ("plan", 4),
+    ("exec", 5),
+    ("linearize", 6),
+];
 
 /// Layer of each top-level module of runtime/src, bottom first. `cli` is `main.rs` and `cli/`.
 const LAYERS: &[(&str, u8)] = &[
@@ -23,8 +46,33 @@ const LAYERS: &[(&str, u8)] = &[
     ("cli", 5),
 ];
 
-fn layer(module: &str) -> Option<u8> {
-    LAYERS.iter().find(|(m, _)| *m == module).map(|(_, l)| *l)
+/// One crate's layering: its folder under the workspace (for messages), its layers, and the binary's own name for
+/// the library (`ctrlgraph::` in runtime/src/main.rs), if it has one.
+struct Crate {
+    dir: &'static str,
+    layers: &'static [(&'static str, u8)],
+    bin_prefix: Option<&'static str>,
+}
+
+const RUNTIME: Crate = Crate {
+    dir: "runtime/src",
+    layers: LAYERS,
+    bin_prefix: Some("ctrlgraph::"),
+};
+
+const CORE: Crate = Crate {
+    dir: "core/src",
+    layers: CORE_LAYERS,
+    bin_prefix: None,
+};
+
+impl Crate {
+    fn layer(&self, module: &str) -> Option<u8> {
+        self.layers
+            .iter()
+            .find(|(m, _)| *m == module)
+            .map(|(_, l)| *l)
+    }
 }
 
 /// The top-level module a file under runtime/src belongs to (`flight/ros1.rs` → `flight`, `main.rs` → `cli`).
@@ -43,7 +91,7 @@ fn module_of(rel: &Path) -> String {
 }
 
 /// One import: `(line, target module)` for every `crate::NAME` (and, in the binary, `ctrlgraph::NAME`) outside
-/// comments.
+/// comments; `$crate::` in a macro names the crate that expands it, not a module here.
 fn imports(text: &str, is_bin: bool) -> Vec<(usize, String)> {
     let mut out = vec![];
     for (i, line) in text.lines().enumerate() {
@@ -61,15 +109,26 @@ fn imports(text: &str, is_bin: bool) -> Vec<(usize, String)> {
                 let before = rest[..k].chars().next_back();
                 let after = &rest[k + prefix.len()..];
                 rest = after;
-                if before.is_some_and(|c| c.is_alphanumeric() || c == '_') {
+                if before.is_some_and(|c| c.is_alphanumeric() || c == '_' || c == '$') {
                     continue;
                 }
-                let name: String = after
-                    .chars()
-                    .take_while(|c| c.is_alphanumeric() || *c == '_')
-                    .collect();
-                if !name.is_empty() {
-                    out.push((i + 1, name));
+                // `crate::{a::X, b}`: the first segment of every item of the group (on this line).
+                let group = after
+                    .strip_prefix('{')
+                    .map(|g| g.split('}').next().unwrap_or(g));
+                let heads: Vec<&str> = match group {
+                    Some(g) => g.split(',').collect(),
+                    None => vec![after],
+                };
+                for h in heads {
+                    let name: String = h
+                        .trim_start()
+                        .chars()
+                        .take_while(|c| c.is_alphanumeric() || *c == '_')
+                        .collect();
+                    if !name.is_empty() && name != "self" {
+                        out.push((i + 1, name));
+                    }
                 }
             }
         }
@@ -77,8 +136,9 @@ fn imports(text: &str, is_bin: bool) -> Vec<(usize, String)> {
     out
 }
 
-/// Every violation in a set of `(path relative to runtime/src, text)` files.
-fn violations(files: &[(PathBuf, String)]) -> Vec<String> {
+/// Every violation in a set of `(path relative to the crate's src, text)` files.
+fn violations(krate: &Crate, files: &[(PathBuf, String)]) -> Vec<String> {
+    let dir = krate.dir;
     let mut errs = vec![];
     let mut edges: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
     for (rel, text) in files {
@@ -86,27 +146,32 @@ fn violations(files: &[(PathBuf, String)]) -> Vec<String> {
         if from == "lib" {
             continue;
         }
-        let Some(lf) = layer(&from) else {
+        let Some(lf) = krate.layer(&from) else {
             errs.push(format!(
-                "runtime/src/{}: module `{from}` has no layer: add it to LAYERS in tests/tests/architecture.rs and to the table in runtime/src/lib.rs",
+                "{dir}/{}: module `{from}` has no layer: add it to the layers in tests/tests/architecture.rs and to the table in {dir}/lib.rs",
                 rel.display()
             ));
             continue;
         };
-        for (line, to) in imports(text, from == "cli") {
+        for (line, to) in imports(text, krate.bin_prefix.is_some() && from == "cli") {
             if to == from {
                 continue;
             }
-            let Some(lt) = layer(&to) else {
+            let Some(lt) = krate.layer(&to) else {
+                let hint = if to.starts_with(char::is_uppercase) {
+                    ": name the module it lives in (`crate::module::Item`), not the crate root's re-export"
+                } else {
+                    ""
+                };
                 errs.push(format!(
-                    "runtime/src/{}:{line}: imports `{to}`, which has no layer",
+                    "{dir}/{}:{line}: imports `{to}`, which has no layer{hint}",
                     rel.display()
                 ));
                 continue;
             };
             if lt > lf {
                 errs.push(format!(
-                    "runtime/src/{}:{line}: `{from}` (layer {lf}) imports `{to}` (layer {lt}), a layer above it; move the shared code down",
+                    "{dir}/{}:{line}: `{from}` (layer {lf}) imports `{to}` (layer {lt}), a layer above it; move the shared code down",
                     rel.display()
                 ));
             }
@@ -115,7 +180,7 @@ fn violations(files: &[(PathBuf, String)]) -> Vec<String> {
     }
     if let Some(cycle) = find_cycle(&edges) {
         errs.push(format!(
-            "runtime modules import each other in a circle: {}",
+            "{dir} modules import each other in a circle: {}",
             cycle.join(" → ")
         ));
     }
@@ -173,19 +238,57 @@ fn read_tree(dir: &Path, base: &Path, out: &mut Vec<(PathBuf, String)>) {
     }
 }
 
-#[test]
-fn runtime_modules_import_only_downward() {
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../runtime/src");
+fn check_tree(krate: &Crate, min_files: usize) {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("..")
+        .join(krate.dir);
     let mut files = vec![];
     read_tree(&src, &src, &mut files);
     assert!(
-        files.len() > 20,
+        files.len() > min_files,
         "read only {} files from {}",
         files.len(),
         src.display()
     );
-    let errs = violations(&files);
+    let errs = violations(krate, &files);
     assert!(errs.is_empty(), "layering violations:\n{}", errs.join("\n"));
+}
+
+#[test]
+fn runtime_modules_import_only_downward() {
+    check_tree(&RUNTIME, 20);
+}
+
+#[test]
+fn core_modules_import_only_downward() {
+    check_tree(&CORE, 15);
+}
+
+#[test]
+fn an_upward_import_in_core_is_caught() {
+    // The circle this test was written against: plan held the executor's schedule, the solver ran the executor.
+    let files = vec![
+        (
+            PathBuf::from("plan/mod.rs"),
+            "pub(crate) schedule: crate::exec::Schedule,\n".to_string(),
+        ),
+        (
+            PathBuf::from("exec/mod.rs"),
+            "use crate::plan::Plan;\nuse crate::{block::Tick, Block};\n".to_string(),
+        ),
+        (
+            PathBuf::from("params.rs"),
+            "$crate::__param_default!()\n".to_string(),
+        ),
+    ];
+    assert_eq!(
+        violations(&CORE, &files),
+        vec![
+            "core/src/plan/mod.rs:1: `plan` (layer 4) imports `exec` (layer 5), a layer above it; move the shared code down".to_string(),
+            "core/src/exec/mod.rs:2: imports `Block`, which has no layer: name the module it lives in (`crate::module::Item`), not the crate root's re-export".to_string(),
+            "core/src modules import each other in a circle: exec → plan → exec".to_string(),
+        ]
+    );
 }
 
 #[test]
@@ -197,11 +300,11 @@ fn an_upward_import_is_caught() {
         ),
         (PathBuf::from("run.rs"), "use crate::world::SimBebop;\n".to_string()),
     ];
-    let errs = violations(&files);
+    let errs = violations(&RUNTIME, &files);
     assert_eq!(
         errs,
         vec!["runtime/src/world/sim.rs:3: `world` (layer 1) imports `run` (layer 3), a layer above it; move the shared code down".to_string(),
-             "runtime modules import each other in a circle: run → world → run".to_string()],
+             "runtime/src modules import each other in a circle: run → world → run".to_string()],
     );
 }
 
@@ -222,15 +325,15 @@ fn a_circle_within_one_layer_is_caught() {
         ),
     ];
     assert_eq!(
-        violations(&files),
-        vec!["runtime modules import each other in a circle: run → flight → run".to_string()]
+        violations(&RUNTIME, &files),
+        vec!["runtime/src modules import each other in a circle: run → flight → run".to_string()]
     );
 }
 
 #[test]
 fn an_unlisted_module_is_named() {
     let files = vec![(PathBuf::from("newthing.rs"), String::new())];
-    let errs = violations(&files);
+    let errs = violations(&RUNTIME, &files);
     assert_eq!(errs.len(), 1);
     assert!(
         errs[0].contains("module `newthing` has no layer"),

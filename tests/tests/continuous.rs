@@ -347,3 +347,137 @@ fn a_part_cannot_choose_the_solver() {
     );
     assert!(e.contains("lag.ron"), "located in the part's file: {e}");
 }
+
+#[test]
+fn solver_settings_that_ask_for_unbounded_work_are_refused_at_load() {
+    let i = r#""c": Constant(value: [1.0]), "i": Integrator()"#;
+    let e = plan_err(i, r#"("c.y", "i.u")"#, "solver: Rk4(step: 1e-300)", 0.01);
+    assert!(
+        e.contains("bad-solver")
+            && e.contains("sub-steps per tick")
+            && e.contains("at least 1e-7 s"),
+        "{e}"
+    );
+    let e = plan_err(
+        i,
+        r#"("c.y", "i.u")"#,
+        "solver: Dopri5(max_step: 1e-300)",
+        0.01,
+    );
+    assert!(
+        e.contains("bad-solver") && e.contains("steps per tick") && e.contains("at least 1e-7 s"),
+        "{e}"
+    );
+    // The largest settings inside the budgets still plan.
+    plan(i, r#"("c.y", "i.u")"#, "solver: Rk4(step: 1e-7)", 0.01).unwrap();
+    plan(
+        i,
+        r#"("c.y", "i.u")"#,
+        "solver: Dopri5(max_step: 1e-7)",
+        0.01,
+    )
+    .unwrap();
+}
+
+#[test]
+fn a_stiff_model_under_dopri5_stops_at_the_step_budget_naming_the_state() {
+    // ẋ = −1e9 (x − cos t): Dopri5 is stable only for steps below ~3e-9 s, ~3·10⁶ steps per 10 ms tick.
+    let mut p = plan(
+        r#""z": Constant(value: [0.0]), "s": Ode(states: 1, x0: [0.0], inputs: {"u": 1}, dx: ["-1e9*(x[0] - cos(t)) + u"], outputs: {"y": "x[0]"}, names: ["fast"])"#,
+        r#"("z.y", "s.u")"#,
+        "solver: Dopri5()",
+        0.01,
+    )
+    .unwrap();
+    let e = first_fault(&mut p, 3);
+    assert_eq!(e.kind, FaultKind::StepBudget, "{e}");
+    assert_eq!(e.signal, "s.fast");
+    assert_eq!(e.tick, 0);
+    assert_eq!(e.value, ctrlgraph_core::fault::MAX_STEPS_PER_TICK as f64);
+    assert!(e.t > 0.0 && e.t < 0.01, "{e:?}");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("more than 100000 steps in tick 0") && msg.contains("`s.fast`"),
+        "{msg}"
+    );
+    // A derivative filter with a 1 ns time constant is the same stiffness.
+    let mut p = plan(
+        r#""w": Sine(amplitude: 1.0, frequency_hz: 0.5), "d": Derivative(tau: 1e-9)"#,
+        r#"("w.y", "d.u")"#,
+        "solver: Dopri5()",
+        0.01,
+    )
+    .unwrap();
+    let e = first_fault(&mut p, 3);
+    assert_eq!(e.kind, FaultKind::StepBudget, "{e}");
+    assert!(e.signal.starts_with("d."), "{e:?}");
+}
+
+/// ẋ = −sign(x) from x = 0.001, as (blocks, wires).
+const SLIDING: (&str, &str) = (
+    r#""i": Integrator(initial: [0.001]), "p": Constant(value: [-1.0]), "m": Constant(value: [1.0]), "sw": Switch(threshold: 0.0)"#,
+    r#"("i.y", "sw.ctrl"), ("p.y", "sw.u1"), ("m.y", "sw.u2"), ("sw.y", "i.u")"#,
+);
+
+#[test]
+fn a_chattering_surface_stops_at_the_event_budget_naming_it() {
+    // ẋ = −sign(x) from x = 0.001: the solution reaches 0 at t = 0.001 and then slides along the switch, each
+    // crossing advancing time by at most the event tolerance.
+    let mut p = plan(SLIDING.0, SLIDING.1, "solver: Dopri5()", 0.01).unwrap();
+    let e = first_fault(&mut p, 3);
+    assert_eq!(e.kind, FaultKind::Chattering, "{e}");
+    assert_eq!(e.signal, "sw.surface[0]");
+    assert_eq!(e.tick, 0);
+    assert!((e.t - 0.001).abs() < 1e-6, "{e:?}");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("surface `sw.surface[0]` crossed zero more than 1000 times"),
+        "{msg}"
+    );
+    // With events off the same diagram integrates (chattering inside the steps, as a plain explicit solver does).
+    let mut p = plan(
+        SLIDING.0,
+        SLIDING.1,
+        "solver: Rk4(step: 0.001, events: false)",
+        0.01,
+    )
+    .unwrap();
+    p.run(3);
+    p.check_finite().unwrap();
+}
+
+#[test]
+fn the_solver_is_settable_from_the_command_line() {
+    let text = r#"Diagram(name: "t", period: 0.01, blocks: { "c": Constant(value: [1.0]), "i": Integrator() }, wires: [("c.y", "i.u")])"#;
+    let with = |sets: &[&str]| {
+        let o = Overrides::parse(&sets.iter().map(|s| s.to_string()).collect::<Vec<_>>())
+            .map_err(|d| d.render(false))?;
+        load_plan_str(
+            Path::new("set-solver.ron"),
+            text,
+            &ctrlgraph_blocks::registry(),
+            &o,
+            0,
+        )
+        .map_err(|d| d.render(false))
+    };
+    assert_eq!(with(&[]).unwrap().solver_method(), Some("rk4"));
+    let mut p = with(&["solver=Dopri5(rtol: 1e-8, atol: 1e-10)"]).unwrap();
+    assert_eq!(p.solver_method(), Some("dopri5"));
+    p.run(100);
+    p.output_phase();
+    assert!((p.signal("i.y").unwrap()[0] - 1.0).abs() < 1e-9);
+    // Checked like the field, and a bad one is named.
+    let e = with(&["solver=Discrete"]).err().unwrap();
+    assert!(
+        e.contains("bad-solver") && e.contains("solver: Discrete"),
+        "{e}"
+    );
+    let e = with(&["solver=Dopri5(rtol: 0)"]).err().unwrap();
+    assert!(e.contains("`rtol` must be a positive number"), "{e}");
+    let e = with(&["solver=Rk5(step: 0.001)"]).err().unwrap();
+    assert!(
+        e.contains("not a solver") && e.contains("--set 'solver=Rk4(step: 0.0005)'"),
+        "{e}"
+    );
+}

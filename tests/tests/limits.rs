@@ -117,3 +117,33 @@ fn a_deep_chain_of_parts_is_refused_not_a_crash() {
     assert!(text.contains("more than the limit of 64"), "{text}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn an_infinite_rate_leaves_a_direction_free_and_nan_is_still_refused() {
+    // docs/blocks.md: `inf` leaves a direction of RateLimiter free (issue 33 item 17: it was refused as non-finite).
+    let plan = |rising: &str| {
+        let text = format!(
+            "Diagram(name: \"r\", period: 0.01, blocks: {{ \"s\": Step(time: 0.05, before: 0.0, after: 5.0), \
+             \"r\": RateLimiter(rising: {rising}, falling: -1.0) }}, wires: [(\"s.y\", \"r.u\")])"
+        );
+        ctrlgraph_core::load_plan_str(
+            std::path::Path::new("rate.ron"),
+            &text,
+            &ctrlgraph_blocks::registry(),
+            &ctrlgraph_core::Overrides::default(),
+            0,
+        )
+        .map_err(|d| d.render(false))
+    };
+    let at_the_step = |rising: &str| {
+        let mut p = plan(rising).unwrap_or_else(|e| panic!("{e}"));
+        p.run(5);
+        p.output_phase();
+        p.signal("r.y").unwrap()[0]
+    };
+    // Rising freely, the step of 5 at t = 0.05 s passes at once; at 1 /s it moves 0.01 in that tick.
+    assert_eq!(at_the_step("inf"), 5.0);
+    assert!((at_the_step("1.0") - 0.01).abs() < 1e-12);
+    let e = plan("NaN").err().unwrap();
+    assert!(e.contains("rising"), "{e}");
+}

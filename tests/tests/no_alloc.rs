@@ -3,6 +3,9 @@
 //! against the simulated Bebop where there is one (recording off, metrics on), and while a recorded log replays
 //! into a controller (`--io replay:DIR`, velocity differenced from the logged pose).
 
+// A counting global allocator is unsafe to implement.
+#![allow(unsafe_code)]
+
 use ctrlgraph::record::metrics::Metrics;
 use ctrlgraph::world::{Adapter, SimBebop};
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -30,20 +33,24 @@ fn counted() -> bool {
     ARMED.load(Ordering::Relaxed) && COUNTED.with(|c| c.get())
 }
 
+// SAFETY: every call is forwarded unchanged to the system allocator, which upholds GlobalAlloc's contract.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
         if counted() {
             ALLOCS.fetch_add(1, Ordering::Relaxed);
         }
+        // SAFETY: the caller's layout and pointer are passed through as GlobalAlloc received them.
         unsafe { System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        // SAFETY: the caller's layout and pointer are passed through as GlobalAlloc received them.
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
         if counted() {
             ALLOCS.fetch_add(1, Ordering::Relaxed);
         }
+        // SAFETY: the caller's layout and pointer are passed through as GlobalAlloc received them.
         unsafe { System.realloc(p, l, n) }
     }
 }

@@ -10,7 +10,9 @@ use ctrlgraph_core::{
 ctrlgraph_core::params! {
     /// Parameters of [`Integrator`]. Each is a number (every element) or a list (one per element).
     pub struct IntegratorParams {
-        /// Initial state x(0), also the value a reset restores.
+        /// Initial state x(0), also the value a reset restores: a number (broadcast; shape inferred from `u`) or
+        /// a list (fixes the shape, which an integrator in a feedback loop of shape-inferring blocks needs:
+        /// `initial: [1.0]`, not `1.0`).
         initial: Array = Array::number(0.0),
         /// Lower limit of the state (`-inf`: none).
         lower: Array = Array::number(f64::NEG_INFINITY),
@@ -222,7 +224,8 @@ pub fn register(r: &mut Registry) {
          With `lower`/`upper` the state stays in [lower, upper] (ẋ = 0 at a limit while u pushes outwards) and \
          the solver locates the time a limit is reached. A rising edge of the optional `reset` input at a tick \
          (≤ 0 before, > 0 now) sets x back to `initial`. `u` has no feedthrough, so an integrator may close a \
-         feedback loop. Parameters are numbers (every element; the shape is inferred from `u`) or lists.",
+         feedback loop. Parameters are numbers (every element; the shape is inferred from `u`) or lists; in a loop \
+         where no block fixes the shape (Integrator → Gain → Integrator), give a list: `initial: [1.0]`.",
         "initial: 0.0, upper: 1.0",
         |p, _| Integrator::new(p),
     );

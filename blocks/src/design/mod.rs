@@ -300,21 +300,44 @@ fn linearised(p: &LqrDesignParams, ctx: &BuildCtx) -> Result<(M, M), ParamError>
             "`from` and `a`/`b`/`plant` both give the model: keep one",
         ));
     }
-    // A diagram that designs from itself (directly or through another file) would recurse for ever.
-    thread_local!(static DEPTH: std::cell::Cell<u32> = const { std::cell::Cell::new(0) });
-    if DEPTH.get() >= 8 {
+    // A diagram that designs from itself (directly or through another file) would recurse for ever, and k such
+    // blocks per file would load k^depth diagrams before a depth bound stopped them: the files being loaded are
+    // kept on a stack, and the first revisit is the error.
+    thread_local!(static LOADING: std::cell::RefCell<Vec<std::path::PathBuf>> = const { std::cell::RefCell::new(Vec::new()) });
+    let canon = std::fs::canonicalize(&path).unwrap_or_else(|_| path.clone());
+    let cycle = LOADING.with_borrow(|stack| {
+        stack.iter().position(|f| *f == canon).map(|k| {
+            let names: Vec<String> = stack[k..]
+                .iter()
+                .chain(std::iter::once(&canon))
+                .map(|f| {
+                    f.file_name()
+                        .map_or_else(|| f.display().to_string(), |n| n.to_string_lossy().into())
+                })
+                .collect();
+            names.join(" → ")
+        })
+    });
+    if let Some(chain) = cycle {
+        return Err(ParamError::new(
+            "from",
+            format!("`{}` designs from itself ({chain}): its model would need its own design first", p.from),
+        )
+        .hint("design from the plant's diagram (a part without the controller), e.g. from: \"../parts/plant.ron\""));
+    }
+    if LOADING.with_borrow(|s| s.len()) >= 8 {
         return Err(ParamError::new(
             "from",
             format!(
-                "`{}`: designs from linearised diagrams nest more than 8 deep: does a diagram design from itself?",
+                "`{}`: designs from linearised diagrams nest more than 8 deep",
                 p.from
             ),
         ));
     }
-    DEPTH.set(DEPTH.get() + 1);
+    LOADING.with_borrow_mut(|s| s.push(canon));
     let loaded =
         ctrlgraph_core::load_plan(&path, &crate::registry(), &Default::default(), ctx.seed);
-    DEPTH.set(DEPTH.get() - 1);
+    LOADING.with_borrow_mut(|s| s.pop());
     let plan = loaded.map_err(|d| {
         ParamError::new(
             "from",
@@ -339,6 +362,7 @@ fn linearised(p: &LqrDesignParams, ctx: &BuildCtx) -> Result<(M, M), ParamError>
             inputs: vec![p.input.clone()],
             outputs: vec![],
             open: true,
+            label: "",
         },
     )
     .map_err(|e| ParamError::new("input", format!("linearising `{}`: {e}", p.from)))?;

@@ -1,6 +1,8 @@
 //! [`Mat`]: the constant matrix of `Gain`, `DiscreteStateSpace` and `StateSpace`, and its product with a vector,
 //! which skips the zero entries of a mostly-zero matrix (one home for y += M v on the hot path).
 
+#![allow(unsafe_code)]
+
 use super::values::matrix;
 use ctrlgraph_core::ParamError;
 

@@ -110,6 +110,17 @@ fn inline(rows: &[Vec<f64>]) -> Result<(Vec<f64>, usize), Vec<ParamError>> {
     Ok((table, width))
 }
 
+/// Longest column name of a table's header.
+const MAX_NAME: usize = 64;
+
+/// Whether `n` reads as a column name (what log.csv and hand-written tables use): not empty is checked apart.
+fn is_column_name(n: &str) -> bool {
+    n.chars().count() <= MAX_NAME
+        && n.chars().all(|c| {
+            c.is_alphanumeric() || matches!(c, '_' | '.' | '[' | ']' | '-' | ' ' | '/' | '(' | ')')
+        })
+}
+
 /// Reads the CSV at `path` and returns the selected columns, row-major, and their count. Errors name the file and
 /// the 1-based line.
 fn read_csv(path: &Path, columns: &[String]) -> Result<(Vec<f64>, usize), Vec<ParamError>> {
@@ -124,6 +135,15 @@ fn read_csv(path: &Path, columns: &[String]) -> Result<(Vec<f64>, usize), Vec<Pa
         return Err(err(format!("{shown} is empty")));
     };
     let names: Vec<&str> = header.split(',').map(str::trim).collect();
+    // A file that is no table (a system file such as the password-hash file, named by mistake or on purpose) is
+    // named and none of it is shown: errors quote the header's names and a row's fields only once the header reads
+    // as column names.
+    if !names.iter().all(|n| is_column_name(n)) {
+        return Err(err(format!(
+            "{shown} is not a CSV table: its first line is not a header of column names (letters, digits, spaces \
+             and `_ . [ ] - / ( )`, at most {MAX_NAME} characters each)"
+        )));
+    }
     if let Some(i) = names.iter().position(|n| n.is_empty()) {
         return Err(err(format!(
             "{shown}:1: column {i} of the header has no name"
@@ -181,10 +201,19 @@ fn read_csv(path: &Path, columns: &[String]) -> Result<(Vec<f64>, usize), Vec<Pa
         for (j, f) in fields.iter().enumerate() {
             match f.parse::<f64>() {
                 Ok(x) if x.is_finite() => values.push(x),
-                _ => {
+                // NaN or inf: the value itself is safe to show.
+                Ok(_) => {
                     return Err(err(format!(
                         "{shown}:{at}: column `{}`: `{f}` is not a finite number",
                         names[j]
+                    )))
+                }
+                // Anything else is not shown: the file may be no table at all.
+                Err(_) => {
+                    return Err(err(format!(
+                        "{shown}:{at}: column `{}`: field {} is not a number",
+                        names[j],
+                        j + 1
                     )))
                 }
             }

@@ -194,11 +194,71 @@ fn decl(v: &pb::ValueInfoProto) -> TensorDecl {
 /// Largest model file read (1 GiB): the paper's networks are a few kB.
 pub const MAX_MODEL_BYTES: u64 = 1 << 30;
 
+/// The first field tag of an ONNX file, (field number, wire type), as a `ModelProto` may begin: ir_version,
+/// producer name and version, domain, model_version, doc_string, graph, opset_import, metadata_props,
+/// training_info, functions, configuration.
+const MODEL_FIELDS: &[(u64, u64)] = &[
+    (1, 0),
+    (2, 2),
+    (3, 2),
+    (4, 2),
+    (5, 0),
+    (6, 2),
+    (7, 2),
+    (8, 2),
+    (14, 2),
+    (20, 2),
+    (25, 2),
+    (26, 2),
+];
+
+/// Reads the first bytes of a regular file at `path` (not the whole file, which may be up to [`MAX_MODEL_BYTES`]
+/// of anything) and refuses it when they cannot begin an ONNX protobuf. Devices, FIFOs and unreadable paths are
+/// left to the bounded read, which names them.
+fn check_header(path: &Path) -> Result<(), String> {
+    use std::io::Read;
+    let regular = std::fs::metadata(path).is_ok_and(|m| m.is_file());
+    let Some(mut f) = regular.then(|| std::fs::File::open(path).ok()).flatten() else {
+        return Ok(());
+    };
+    let mut head = [0u8; 10];
+    let mut n = 0;
+    while n < head.len() {
+        match f.read(&mut head[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(_) => return Ok(()),
+        }
+    }
+    if n == 0 {
+        return Ok(());
+    }
+    // The first tag, a varint of at most 5 bytes.
+    let mut tag = 0u64;
+    for (i, b) in head[..n.min(5)].iter().enumerate() {
+        tag |= u64::from(b & 0x7f) << (7 * i);
+        if b & 0x80 == 0 {
+            break;
+        }
+    }
+    if MODEL_FIELDS.contains(&(tag >> 3, tag & 7)) {
+        return Ok(());
+    }
+    Err(format!(
+        "{} is not an ONNX model: it begins with byte {:#04x}, which begins no ONNX protobuf (the file was not \
+         read further); give a model exported to ONNX, e.g. by torch.onnx.export",
+        path.display(),
+        head[0]
+    ))
+}
+
 impl OnnxModel {
     /// Reads `path` and checks that it is an ONNX model with one f32 or f64 input of rank 2 (`[batch, inputs]`) and
     /// one output of rank 2. Every error names the file.
     pub fn load(path: &Path) -> Result<OnnxModel, String> {
         let p = path.display();
+        check_header(path)?;
         let bytes = ctrlgraph_core::files::read_bounded(path, MAX_MODEL_BYTES)
             .map_err(|e| format!("cannot read model {p}: {e}"))?;
         let proto = pb::ModelProto::decode(bytes.as_slice()).map_err(|e| {

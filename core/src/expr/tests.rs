@@ -3,7 +3,7 @@
 //! runs). The `Expr` block's tests (in `ctrlgraph-blocks`) cover ports, parameters and the block's messages.
 
 use super::*;
-use crate::{Inputs, Outputs, Slot};
+use crate::block::{Inputs, Outputs, Slot};
 use proptest::prelude::*;
 use std::collections::BTreeMap;
 

@@ -16,6 +16,15 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+/// Most jobs one sweep may have, all shards together (points × scenarios × seeds): every job is listed in memory,
+/// in the job fingerprint of sweep.json and as a row of results.csv. Checked by multiplication before anything is
+/// expanded; a larger campaign is several sweep files.
+pub const MAX_JOBS: usize = 1_000_000;
+
+/// Most worker threads `--threads` may ask for: results do not depend on the count, and far more threads than cores
+/// only fail (the OS refuses them) after the earlier ones started.
+pub const MAX_THREADS: usize = 1024;
+
 /// How one parameter is drawn in the random part of a sweep.
 #[derive(Clone, Debug, Deserialize)]
 pub enum Dist {
@@ -154,8 +163,9 @@ pub fn load(path: &Path) -> Result<Plan, Diagnostics> {
             "a sweep needs at least one scenario and one seed".into()
         ));
     }
-    let mut params: Vec<String> = sweep.grid.keys().cloned().collect();
-    let mut points: Vec<Vec<String>> = vec![vec![]];
+    // Everything that can be checked without expanding the points is checked first: the values, the ranges, the
+    // seeds, the first point against the diagram, and the number of jobs.
+    let mut grid: Vec<(String, Vec<String>)> = Vec::with_capacity(sweep.grid.len());
     for (k, vals) in &sweep.grid {
         if vals.is_empty() {
             return Err(bad(format!("grid parameter `{k}` has no values")));
@@ -165,6 +175,77 @@ pub fn load(path: &Path) -> Result<Plan, Diagnostics> {
             .map(value_text)
             .collect::<Result<_, _>>()
             .map_err(bad)?;
+        grid.push((k.clone(), texts));
+    }
+    if let Some(r) = &sweep.random {
+        if r.samples == 0 {
+            return Err(bad("`random.samples` is 0".into()));
+        }
+        for (k, d) in &r.params {
+            if sweep.grid.contains_key(k) {
+                return Err(bad(format!(
+                    "`{k}` is both in `grid` and in `random.params`"
+                )));
+            }
+            check_dist(k, d).map_err(bad)?;
+        }
+    }
+    if sweep
+        .first_seed
+        .checked_add(u64::from(sweep.seeds) - 1)
+        .is_none()
+    {
+        return Err(one(Diagnostic::new(
+            Code::BadSweep,
+            format!(
+                "`first_seed: {}` with `seeds: {}` goes past the largest seed ({})",
+                sweep.first_seed,
+                sweep.seeds,
+                u64::MAX
+            ),
+        )
+        .hint("lower `first_seed` so that first_seed + seeds − 1 fits in 64 bits")
+        .at(&src, None)));
+    }
+    let mut params: Vec<String> = grid.iter().map(|(k, _)| k.clone()).collect();
+    if let Some(r) = &sweep.random {
+        params.extend(r.params.keys().cloned());
+    }
+    // The first point (every grid parameter's first value, the first random sample): a parameter the diagram lacks
+    // is found here, before anything is expanded.
+    let mut rng = sweep
+        .random
+        .as_ref()
+        .map(|r| ChaCha8Rng::seed_from_u64(r.seed));
+    let first_sample = match (&sweep.random, &mut rng) {
+        (Some(r), Some(rng)) => draw(r, &mut rng.clone()).map_err(bad)?,
+        _ => vec![],
+    };
+    let mut first: Vec<String> = grid.iter().map(|(_, v)| v[0].clone()).collect();
+    first.extend(first_sample);
+    let mut plan = Plan {
+        path: path.to_path_buf(),
+        sweep,
+        params,
+        points: vec![first],
+    };
+    // The diagram must load with the first point's values, and every scenario must exist.
+    let d = plan.diagram();
+    crate::load::load(&d, &plan.sets_of(0), 0)?;
+    for s in &plan.sweep.scenarios {
+        scenario::load(s, &d).map_err(one)?;
+    }
+    check_job_count(&plan.sweep, &grid).map_err(|m| {
+        one(Diagnostic::new(Code::BadSweep, m)
+            .hint(
+                "split it into several sweep files, or give fewer grid values, samples or seeds (each shard of a \
+                 sweep lists all of its jobs)",
+            )
+            .at(&src, None))
+    })?;
+    // Now bounded: expand the grid and draw the samples.
+    let mut points: Vec<Vec<String>> = vec![vec![]];
+    for (_, texts) in &grid {
         points = points
             .into_iter()
             .flat_map(|p| {
@@ -176,41 +257,11 @@ pub fn load(path: &Path) -> Result<Plan, Diagnostics> {
             })
             .collect();
     }
-    if let Some(r) = &sweep.random {
-        if r.samples == 0 {
-            return Err(bad("`random.samples` is 0".into()));
-        }
-        for k in r.params.keys() {
-            if sweep.grid.contains_key(k) {
-                return Err(bad(format!(
-                    "`{k}` is both in `grid` and in `random.params`"
-                )));
-            }
-        }
-        let mut rng = ChaCha8Rng::seed_from_u64(r.seed);
-        let mut samples = vec![];
-        for _ in 0..r.samples {
-            let mut s = vec![];
-            for (k, d) in &r.params {
-                let t = match d {
-                    Dist::Uniform(a, b) if a <= b => format!("{:?}", rng.random_range(*a..=*b)),
-                    Dist::LogUniform(a, b) if *a > 0.0 && a <= b => {
-                        format!("{:?}", rng.random_range(a.ln()..=b.ln()).exp())
-                    }
-                    Dist::Choice(v) if !v.is_empty() => {
-                        value_text(&v[rng.random_range(0..v.len())]).map_err(bad)?
-                    }
-                    _ => {
-                        return Err(bad(format!(
-                            "random parameter `{k}`: empty or reversed range {d:?}"
-                        )))
-                    }
-                };
-                s.push(t);
-            }
-            samples.push(s);
-        }
-        params.extend(r.params.keys().cloned());
+    if let (Some(r), Some(rng)) = (&plan.sweep.random, &mut rng) {
+        let samples: Vec<Vec<String>> = (0..r.samples)
+            .map(|_| draw(r, rng))
+            .collect::<Result<_, _>>()
+            .map_err(bad)?;
         points = points
             .into_iter()
             .flat_map(|p| {
@@ -222,19 +273,90 @@ pub fn load(path: &Path) -> Result<Plan, Diagnostics> {
             })
             .collect();
     }
-    let plan = Plan {
-        path: path.to_path_buf(),
-        sweep,
-        params,
-        points,
-    };
-    // The diagram must load with the first point's values, and every scenario must exist.
-    let d = plan.diagram();
-    crate::load::load(&d, &plan.sets_of(0), 0)?;
-    for s in &plan.sweep.scenarios {
-        scenario::load(s, &d).map_err(one)?;
-    }
+    plan.points = points;
     Ok(plan)
+}
+
+/// A distribution the sampler can draw from: finite bounds, low ≤ high, a width that is a number too (rand's
+/// float ranges panic otherwise), and for `LogUniform` a positive low.
+fn check_dist(k: &str, d: &Dist) -> Result<(), String> {
+    match d {
+        Dist::Uniform(a, b) | Dist::LogUniform(a, b) if !(a.is_finite() && b.is_finite()) => {
+            Err(format!(
+                "random parameter `{k}`: {d:?}: the bounds must be finite numbers with {}low ≤ high",
+                if matches!(d, Dist::LogUniform(..)) {
+                    "0 < "
+                } else {
+                    ""
+                }
+            ))
+        }
+        Dist::Uniform(a, b) if a <= b && !(b - a).is_finite() => Err(format!(
+            "random parameter `{k}`: {d:?}: high − low is larger than the largest number; narrow the range"
+        )),
+        Dist::Uniform(a, b) if a <= b => Ok(()),
+        Dist::LogUniform(a, b) if *a > 0.0 && a <= b => Ok(()),
+        Dist::Choice(v) if !v.is_empty() => Ok(()),
+        _ => Err(format!(
+            "random parameter `{k}`: empty or reversed range {d:?}"
+        )),
+    }
+}
+
+/// One random sample: a value text per parameter of `r`, in key order (checked by [`check_dist`] first).
+fn draw(r: &Random, rng: &mut ChaCha8Rng) -> Result<Vec<String>, String> {
+    let mut s = Vec::with_capacity(r.params.len());
+    for (k, d) in &r.params {
+        check_dist(k, d)?;
+        s.push(match d {
+            Dist::Uniform(a, b) => format!("{:?}", rng.random_range(*a..=*b)),
+            Dist::LogUniform(a, b) => format!("{:?}", rng.random_range(a.ln()..=b.ln()).exp()),
+            Dist::Choice(v) => value_text(&v[rng.random_range(0..v.len())])?,
+        });
+    }
+    Ok(s)
+}
+
+/// The number of jobs by checked multiplication, without expanding anything: an error above [`MAX_JOBS`], naming
+/// the factors.
+fn check_job_count(sweep: &Sweep, grid: &[(String, Vec<String>)]) -> Result<usize, String> {
+    let plural = |n: usize, what: &str| format!("{n} {what}{}", if n == 1 { "" } else { "s" });
+    let mut factors: Vec<(usize, String)> = vec![];
+    if !grid.is_empty() {
+        let sizes: Vec<String> = grid.iter().map(|(_, v)| v.len().to_string()).collect();
+        let n = grid
+            .iter()
+            .try_fold(1usize, |acc, (_, v)| acc.checked_mul(v.len()));
+        factors.push((
+            n.unwrap_or(usize::MAX),
+            format!("{} grid points", sizes.join(" × ")),
+        ));
+    }
+    if let Some(r) = &sweep.random {
+        factors.push((
+            r.samples as usize,
+            plural(r.samples as usize, "random sample"),
+        ));
+    }
+    factors.push((
+        sweep.scenarios.len(),
+        plural(sweep.scenarios.len(), "scenario"),
+    ));
+    factors.push((sweep.seeds as usize, plural(sweep.seeds as usize, "seed")));
+    let total = factors
+        .iter()
+        .try_fold(1usize, |acc, (n, _)| acc.checked_mul(*n));
+    match total {
+        Some(t) if t <= MAX_JOBS => Ok(t),
+        _ => {
+            let names: Vec<&str> = factors.iter().map(|(_, s)| s.as_str()).collect();
+            Err(format!(
+                "the sweep has {}: more than the limit of {MAX_JOBS} jobs per sweep ({} jobs)",
+                names.join(" × "),
+                total.map_or("more than 2⁶⁴".to_string(), |t| t.to_string())
+            ))
+        }
+    }
 }
 
 impl Plan {
@@ -259,6 +381,13 @@ fn csv_field(s: &str) -> String {
 /// Runs the jobs of `shard` (all when `None`) on `threads` threads and writes `out/results.csv` and
 /// `out/sweep.json`. Returns the number of jobs run.
 pub fn run(plan: &Plan, shard: Option<Shard>, threads: usize, out: &Path) -> Result<usize, String> {
+    if threads > MAX_THREADS {
+        return Err(format!(
+            "--threads {threads}: at most {MAX_THREADS} worker threads (0: one per core; results do not depend on it)"
+        ));
+    }
+    // One writer per folder, as for `run`: a second sweep into it fails now instead of replacing this one's results.
+    let _lock = lock(out)?;
     let d = plan.diagram();
     let scenarios: Vec<Scenario> = plan
         .sweep
@@ -403,6 +532,44 @@ impl SweepMeta {
     }
 }
 
+/// Takes `out`'s output lock (record::lock), the message without its own `error: ` (the command adds one).
+fn lock(out: &Path) -> Result<crate::record::lock::OutLock, String> {
+    crate::record::lock::lock_out_dir(out)
+        .map_err(|e| e.strip_prefix("error: ").map(str::to_string).unwrap_or(e))
+}
+
+/// Fields of one CSV line as [`csv_field`] writes them (a quoted field may hold commas and doubled quotes).
+fn csv_fields(line: &str) -> usize {
+    let (mut n, mut quoted) = (1, false);
+    for c in line.chars() {
+        match c {
+            '"' => quoted = !quoted,
+            ',' if !quoted => n += 1,
+            _ => {}
+        }
+    }
+    n
+}
+
+/// A field of a file as an error quotes it: at most 20 characters, control characters escaped.
+fn shown(s: &str) -> String {
+    let mut t: String = s
+        .chars()
+        .take(20)
+        .flat_map(|c| {
+            if c.is_control() {
+                c.escape_default().collect::<Vec<_>>()
+            } else {
+                vec![c]
+            }
+        })
+        .collect();
+    if s.chars().count() > 20 {
+        t.push('…');
+    }
+    t
+}
+
 /// A finished job: its index and metrics.
 type Row = (usize, serde_json::Map<String, serde_json::Value>);
 
@@ -429,6 +596,22 @@ fn header(plan: &Plan, metrics: &[String]) -> String {
 /// `ctrlgraph merge OUT SHARD_DIR…`: joins shard outputs into `OUT/results.csv` in job order, checking that they
 /// come from the same sweep, share one header, and together hold every job exactly once.
 pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<usize, String> {
+    // Writing into an input would replace the shard while it is read (and lose it if the merge fails).
+    if let Ok(o) = std::fs::canonicalize(out) {
+        if let Some(s) = shards
+            .iter()
+            .find(|s| std::fs::canonicalize(s).is_ok_and(|c| c == o))
+        {
+            return Err(format!(
+                "--out {}: is also one of the shards merged ({}): the merge would overwrite its input\n  hint: give \
+                 `--out` a folder of its own, e.g. --out {}-merged",
+                out.display(),
+                s.display(),
+                s.display()
+            ));
+        }
+    }
+    let _lock = lock(out)?;
     let mut header: Option<String> = None;
     let mut meta: Option<SweepMeta> = None;
     // Job index → (row, index in `shards` of the folder it came from).
@@ -441,6 +624,13 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<usize, String> {
             std::fs::read_to_string(&f).map_err(|e| format!("cannot read {}: {e}", f.display()))?;
         let m = SweepMeta::read(dir)?;
         let jobs = m.jobs;
+        if jobs > MAX_JOBS {
+            return Err(format!(
+                "{}: claims {jobs} jobs, more than a sweep may have ({MAX_JOBS}): not a file `ctrlgraph sweep` wrote; \
+                 re-run that shard",
+                dir.join("sweep.json").display()
+            ));
+        }
         let shard = m.shard.as_deref().and_then(|s| Shard::parse(s).ok());
         shard_counts.push(shard.map(|s| s.n));
         if !text.is_empty() && !text.ends_with('\n') {
@@ -495,12 +685,28 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<usize, String> {
             }
             _ => {}
         }
-        for l in lines.filter(|l| !l.is_empty()) {
-            let j: usize = l
-                .split(',')
-                .next()
-                .and_then(|s| s.parse().ok())
-                .ok_or_else(|| format!("{}: a row without a job index: `{l}`", f.display()))?;
+        let width = csv_fields(h);
+        for (i, l) in lines.enumerate().filter(|(_, l)| !l.is_empty()) {
+            // Rows are copied as they are, so each is checked as `sweep` writes it: a plain job index, the header's
+            // field count.
+            let at = format!("{}:{}", f.display(), i + 2);
+            let first = l.split(',').next().unwrap_or("");
+            let plain = !first.is_empty()
+                && first.bytes().all(|b| b.is_ascii_digit())
+                && (first == "0" || !first.starts_with('0'));
+            let j: usize = first.parse().ok().filter(|_| plain).ok_or_else(|| {
+                format!(
+                    "{at}: the job index `{}` is not a plain number (digits, no sign or leading zero): not a row \
+                     `ctrlgraph sweep` wrote; re-run that shard",
+                    shown(first)
+                )
+            })?;
+            let n = csv_fields(l);
+            if n != width {
+                return Err(format!(
+                    "{at}: {n} fields, the header has {width}: not a row `ctrlgraph sweep` wrote; re-run that shard"
+                ));
+            }
             if j >= jobs {
                 return Err(format!(
                     "{}: job {j} is out of range: the sweep has {jobs} jobs (0..{jobs})",

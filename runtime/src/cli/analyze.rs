@@ -77,6 +77,7 @@ impl Args {
                 inputs: vec![at.clone()],
                 outputs: vec![at.clone()],
                 open: true,
+                label: "--loop",
             })?;
             if l.inputs.len() != 1 {
                 return Err(Failure::usage(
@@ -106,6 +107,7 @@ impl Args {
                 inputs: vec![i.clone()],
                 outputs: vec![o.clone()],
                 open: false,
+                label: "",
             })?;
             if m.inputs.len() != 1 || m.outputs.len() != 1 {
                 return Err(Failure::usage(

@@ -25,6 +25,10 @@ pub struct Args {
 impl Args {
     pub fn execute(self) -> Outcome {
         let file = &self.file;
+        // Before anything runs: the times of every tick are kept.
+        if let Some(e) = ctrlgraph::tools::bench::too_many_ticks(self.ticks, self.repeats) {
+            return Err(Failure::usage(e, "lower --ticks or --repeats"));
+        }
         let b = ctrlgraph::tools::bench::bench(
             file,
             self.scenario.as_deref(),

@@ -126,6 +126,7 @@ impl Args {
             inputs: self.inputs,
             outputs: self.outputs,
             open: self.open,
+            label: "",
         })?;
         let bytes = match self.format {
             Format::Ron => analysis::to_ron(&m).into_bytes(),

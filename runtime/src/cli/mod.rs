@@ -99,12 +99,17 @@ impl Failure {
                 eprint!("{}", d.render(color()));
                 ExitCode::from(1)
             }
+            // Every message and hint passes the one sanitiser (`diag::printable`) on its way to the terminal.
             Failure::Error(e) => {
-                eprintln!("{e}");
+                eprintln!("{}", ctrlgraph_core::diag::printable(&e));
                 ExitCode::from(1)
             }
             Failure::Usage { message, hint } => {
-                eprintln!("error: {message}\n  hint: {hint}");
+                eprintln!(
+                    "error: {}\n  hint: {}",
+                    ctrlgraph_core::diag::printable(&message),
+                    ctrlgraph_core::diag::printable(&hint)
+                );
                 ExitCode::from(2)
             }
         }

@@ -4,6 +4,7 @@
 use super::{Failure, Outcome};
 use ctrlgraph::flight::FlightOutcome;
 use ctrlgraph::run::{RunError, RunOptions};
+use ctrlgraph_core::diag::printable;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::str::FromStr;
@@ -143,9 +144,9 @@ pub struct Args {
 /// A flight's outcome as the command line reports it: the result line on stdout, the failsafe or interruption
 /// (if any) on stderr, the flight's exit status.
 fn flight_exit(o: FlightOutcome) -> ExitCode {
-    println!("{}", o.line);
+    println!("{}", printable(&o.line));
     if let Some(m) = o.message() {
-        eprintln!("{m}");
+        eprintln!("{}", printable(&m));
     }
     ExitCode::from(o.exit_code())
 }
@@ -191,15 +192,6 @@ impl Args {
             ));
         }
         let rt_asked = self.rt_priority.is_some() || self.mlockall;
-        ctrlgraph::flight::realtime::set_default_options(
-            ctrlgraph::flight::realtime::FlightOptions {
-                rt_priority: self.rt_priority,
-                mlockall: self.mlockall,
-                formats: self.record.formats(),
-                live: self.live.clone(),
-                ..Default::default()
-            },
-        );
         match &self.io {
             Io::Ros1 => return self.ros1(),
             Io::Sim | Io::SimFlight => {
@@ -238,7 +230,8 @@ impl Args {
                 Err(e) => return Err(Failure::Error(e.to_string())),
             },
         };
-        println!("{line}");
+        // The diagram's name and the output path are the user's text: no escape sequence reaches the terminal.
+        println!("{}", printable(&line));
         Ok(ExitCode::SUCCESS)
     }
 
@@ -274,14 +267,27 @@ impl Args {
             scenario: sc,
             seed: self.seed,
             realtime: self.realtime,
+            options: self.flight_options(),
         };
         ctrlgraph::flight::simflight::run(&r)
             .map(Some)
             .map_err(Failure::Error)
     }
 
+    /// The flight's options from `--rt-priority`, `--mlockall`, `--record` and `--live`.
+    fn flight_options(&self) -> ctrlgraph::flight::FlightOptions {
+        ctrlgraph::flight::FlightOptions {
+            rt_priority: self.rt_priority,
+            mlockall: self.mlockall,
+            formats: self.record.formats(),
+            live: self.live.clone(),
+            ..Default::default()
+        }
+    }
+
     #[cfg(feature = "ros1")]
     fn ros1(self) -> Outcome {
+        let options = self.flight_options();
         let r = ctrlgraph::flight::ros1::Ros1Run {
             out: self.out.unwrap_or_else(|| {
                 PathBuf::from("runs").join(format!("{}-ros1", stem(&self.file)))
@@ -292,6 +298,7 @@ impl Args {
             duration: self.duration.unwrap_or(4.0 * std::f64::consts::PI / 0.5),
             master: self.master,
             adapter: self.adapter,
+            options,
         };
         let o = ctrlgraph::flight::ros1::run(&r).map_err(Failure::Error)?;
         Ok(flight_exit(o))

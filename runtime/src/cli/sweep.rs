@@ -22,6 +22,17 @@ pub struct Args {
 
 impl Args {
     pub fn execute(self) -> Outcome {
+        // Up front: far more threads than cores only fail (EAGAIN) after the earlier ones started.
+        if self.threads > ctrlgraph::campaign::sweep::MAX_THREADS {
+            return Err(Failure::usage(
+                format!(
+                    "--threads {}: at most {} worker threads",
+                    self.threads,
+                    ctrlgraph::campaign::sweep::MAX_THREADS
+                ),
+                "give 0 (one per core) or a smaller count; results do not depend on it",
+            ));
+        }
         let plan = sweep::load(&self.file)?;
         let n = sweep::run(&plan, self.shard, self.threads, &self.out)
             .map_err(|e| Failure::Error(format!("error: {e}")))?;

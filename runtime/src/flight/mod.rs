@@ -1,13 +1,24 @@
-//! Flights: the real-time loop with its safety state machine ([`realtime`]), the same loop against a simulated
-//! vehicle with injected faults ([`simflight`]), and a real Bebop 2 over ROS 1 ([`ros1`]).
+//! Flights: the real-time loop ([`realtime`], entry point [`fly`]) driven by the safety state machine
+//! ([`supervisor`]), against a vehicle [`Link`] ([`link`]): a simulated vehicle with injected faults
+//! ([`simflight`]) or a real Bebop 2 over ROS 1 ([`ros1`]). Time comes from a [`Clock`] ([`clock`]); the log is
+//! written off the control thread ([`log_queue`]); [`settings`] holds the flight's options.
 
+pub mod clock;
+pub mod link;
+mod log_queue;
 pub mod realtime;
 #[cfg(feature = "ros1")]
 pub mod ros1;
+pub mod settings;
 pub mod simflight;
+pub mod supervisor;
+
+pub use clock::Clock;
+pub use link::{Latest, Link};
+pub use realtime::{fly, Flight, FlightReport};
+pub use settings::{FlightOptions, LogFull};
 
 use ctrlgraph_core::Code;
-use realtime::FlightReport;
 use std::fmt;
 use std::path::PathBuf;
 

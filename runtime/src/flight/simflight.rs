@@ -11,7 +11,8 @@
 //! scenario (gusts and faults) are the world's, counted from takeoff.
 
 use super::FlightOutcome;
-use crate::flight::realtime::{self, Clock, Link};
+use crate::flight::realtime::{self, fly, Flight, FlightReport};
+use crate::flight::{Clock, FlightOptions, Link};
 use crate::scenario::Scenario;
 use crate::scenario::{Fault, Safety};
 use ctrlgraph_blocks::quad::world::BebopWorld;
@@ -183,6 +184,9 @@ pub struct SimFlightRun {
     pub out: PathBuf,
     /// Pace by the wall clock instead of the virtual clock.
     pub realtime: bool,
+    /// Logs, live view, real-time scheduling (`--record`, `--live`, `--rt-priority`, `--mlockall`); the
+    /// diagram's source and the summary's scenario keys are set here.
+    pub options: FlightOptions,
 }
 
 /// Flies a simulated flight. Exit status as a real flight: 0 completed, 3 ended in failsafe, 130 interrupted;
@@ -206,26 +210,12 @@ pub fn run(r: &SimFlightRun) -> Result<FlightOutcome, String> {
     };
     let period = loaded.plan.period();
     let world = BebopWorld::new(&r.scenario.world, period, r.seed);
-    let name = format!(
-        "simflight: simulated Bebop 2, scenario `{}`, {}",
-        r.scenario.name,
-        if r.scenario.faults.is_empty() {
-            "no faults".to_string()
-        } else {
-            r.scenario
-                .faults
-                .iter()
-                .map(Fault::describe)
-                .collect::<Vec<_>>()
-                .join(", ")
-        }
-    );
     let mut link = SimLink::new(
         world,
         r.scenario.faults.clone(),
         clock.clone(),
         period,
-        &name,
+        &describe(&r.scenario),
     );
     // On the virtual clock a flight takes well under a second: only a real-time one needs the signals.
     #[cfg(feature = "ros1")]
@@ -236,13 +226,48 @@ pub fn run(r: &SimFlightRun) -> Result<FlightOutcome, String> {
     };
     #[cfg(not(feature = "ros1"))]
     let stop = realtime::stop_flag();
-    let mut options = realtime::default_options();
+    let mut options = r.options.clone();
     options.source = Some(crate::record::DiagramSource::of(
         &loaded.flat,
         &loaded.sha256,
     ));
     // Into summary.json (and log.mcap's summary) as the flight loop writes it.
-    options.summary_extra = vec![
+    options.summary_extra = summary_keys(r, &loaded.sha256);
+    let flight = Flight {
+        plan: loaded.plan,
+        metrics: &loaded.flat.metrics,
+        safety: safety.clone(),
+        duration: r.duration,
+        out: r.out.clone(),
+        stop: &stop,
+        clock,
+        options,
+    };
+    let rep = fly(flight, &mut link)?;
+    let line = result_line(r, &loaded.flat.name, &rep);
+    Ok(FlightOutcome::new(&rep, line, safety.hold_s))
+}
+
+/// The link's line in the summary: the scenario and its faults.
+fn describe(sc: &Scenario) -> String {
+    format!(
+        "simflight: simulated Bebop 2, scenario `{}`, {}",
+        sc.name,
+        if sc.faults.is_empty() {
+            "no faults".to_string()
+        } else {
+            sc.faults
+                .iter()
+                .map(Fault::describe)
+                .collect::<Vec<_>>()
+                .join(", ")
+        }
+    )
+}
+
+/// The keys a simulated flight adds to `summary.json`: scenario, seed, pacing, faults, the diagram's hash.
+fn summary_keys(r: &SimFlightRun, sha256: &str) -> Vec<(String, serde_json::Value)> {
+    vec![
         ("scenario".into(), serde_json::json!(r.scenario.name)),
         ("seed".into(), serde_json::json!(r.seed)),
         ("realtime".into(), serde_json::json!(r.realtime)),
@@ -255,23 +280,16 @@ pub fn run(r: &SimFlightRun) -> Result<FlightOutcome, String> {
                 .map(Fault::describe)
                 .collect::<Vec<_>>()),
         ),
-        ("diagram_sha256".into(), serde_json::json!(loaded.sha256)),
-    ];
-    let rep = realtime::fly_with_options(
-        loaded.plan,
-        &loaded.flat.metrics,
-        &mut link,
-        &safety,
-        r.duration,
-        &r.out,
-        &stop,
-        &clock,
-        &options,
-    )?;
+        ("diagram_sha256".into(), serde_json::json!(sha256)),
+    ]
+}
+
+/// The one-line result: ticks, MAE, timing on the wall clock, the output folder.
+fn result_line(r: &SimFlightRun, diagram: &str, rep: &FlightReport) -> String {
     let summary = &rep.summary;
     let mut line = format!(
         "{} [{}, seed {}, simulated flight{}]: {} control ticks",
-        loaded.flat.name,
+        diagram,
         r.scenario.name,
         r.seed,
         if r.realtime { ", real time" } else { "" },
@@ -289,5 +307,5 @@ pub fn run(r: &SimFlightRun) -> Result<FlightOutcome, String> {
         ));
     }
     line.push_str(&format!(" → {}", rep.out_dir.display()));
-    Ok(FlightOutcome::new(&rep, line, safety.hold_s))
+    line
 }

@@ -10,12 +10,22 @@
 //! client has its own thread that writes to its socket. A viewer that stops reading fills its own queue and loses
 //! messages; the flight does not wait for it. A client that sends what the protocol does not know, or closes
 //! mid-frame, is dropped with a line on stderr.
+//!
+//! Limits, so that no viewer can cost the flight anything: the view serves loopback addresses only (it has no
+//! authentication); at most [`MAX_CLIENTS`] viewers at once (the next handshake gets HTTP 503, no thread); a
+//! message, and so a frame, of at most 1 MiB (refused on the frame's header, before its payload is buffered); one
+//! subscription per channel and a `subscribe` of at most as many channels as are advertised. A client's
+//! subscriptions are one atomic per channel: its thread writes them, `publish` reads them, neither waits on the
+//! other, and nothing is scanned under a lock the writer takes. The flight's end joins the accept thread only.
+
+#![allow(unsafe_code)]
 
 use super::mcap::ChannelSpec;
 use ctrlgraph_core::Plan;
 use serde_json::{json, Value};
+use std::collections::HashMap;
 use std::net::{SocketAddr, TcpListener, TcpStream};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TrySendError};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -26,13 +36,20 @@ pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
 /// Messages a client's queue holds before new ones are dropped (about a second of a flight's channels at 100 Hz).
 pub const CLIENT_QUEUE: usize = 1024;
 
+/// Viewers served at once; the next one's handshake is answered HTTP 503 and closed, without a thread.
+pub const MAX_CLIENTS: usize = 16;
+
+/// Largest message, and so largest frame, a client may send (1 MiB; a `subscribe` of every channel is a few kB).
+pub const MAX_MESSAGE: usize = 1 << 20;
+
 /// One message to send: channel index, log time (ns), JSON payload.
 type Msg = (u32, u64, Arc<[u8]>);
 
 struct Client {
     tx: SyncSender<Msg>,
-    /// (channel id, subscription id) pairs the client asked for.
-    subs: Mutex<Vec<(u32, u32)>>,
+    /// Per channel: the client's subscription id + 1, or 0. Written by the client's own thread only, read by
+    /// [`Live::publish`] and the client's sender: atomics, so neither ever waits on the other.
+    subs: Vec<AtomicU64>,
     alive: AtomicBool,
 }
 
@@ -42,6 +59,10 @@ struct Hub {
     sent: AtomicU64,
     dropped: AtomicU64,
     connections: AtomicU64,
+    /// Client threads running (at most [`MAX_CLIENTS`]).
+    viewers: AtomicUsize,
+    /// Connections refused because [`MAX_CLIENTS`] were served.
+    refused: AtomicU64,
     stop: AtomicBool,
 }
 
@@ -224,6 +245,14 @@ impl Live {
         let sock: SocketAddr = addr.parse().map_err(|e: std::net::AddrParseError| {
             fail(&format!("not an IP:PORT address ({e})"))
         })?;
+        if !sock.ip().is_loopback() {
+            return Err(format!(
+                "--live {addr}: not a loopback address: the live view has no authentication, so anyone who reaches \
+                 {} could watch the flight; serve it on 127.0.0.1 or [::1] (e.g. `--live 127.0.0.1:8765`) and view \
+                 it from another machine through an SSH tunnel (`ssh -L 8765:127.0.0.1:8765 HOST`) (nothing flew)",
+                sock.ip()
+            ));
+        }
         let listener = TcpListener::bind(sock).map_err(|e| fail(&e))?;
         listener.set_nonblocking(true).map_err(|e| fail(&e))?;
         let local = listener.local_addr().map_err(|e| fail(&e))?;
@@ -247,6 +276,8 @@ impl Live {
             sent: AtomicU64::new(0),
             dropped: AtomicU64::new(0),
             connections: AtomicU64::new(0),
+            viewers: AtomicUsize::new(0),
+            refused: AtomicU64::new(0),
             stop: AtomicBool::new(false),
         });
         let h = hub.clone();
@@ -290,10 +321,8 @@ impl Live {
         for c in clients.iter() {
             let subscribed = c
                 .subs
-                .lock()
-                .unwrap_or_else(|e| e.into_inner())
-                .iter()
-                .any(|&(ch, _)| ch == channel);
+                .get(channel as usize)
+                .is_some_and(|s| s.load(Ordering::Relaxed) != 0);
             if !subscribed {
                 continue;
             }
@@ -321,6 +350,8 @@ impl Live {
             "messages_sent": self.hub.sent.load(Ordering::Relaxed),
             "messages_dropped": self.hub.dropped.load(Ordering::Relaxed),
             "client_queue": CLIENT_QUEUE,
+            "clients_refused": self.hub.refused.load(Ordering::Relaxed),
+            "max_clients": MAX_CLIENTS,
         })
     }
 }
@@ -329,14 +360,33 @@ fn accept_loop(listener: TcpListener, hub: Arc<Hub>) {
     while !hub.stop.load(Ordering::Relaxed) {
         match listener.accept() {
             Ok((stream, peer)) => {
+                // The place is taken here, before the thread exists, so a burst of connections cannot overshoot.
+                if hub.viewers.fetch_add(1, Ordering::SeqCst) >= MAX_CLIENTS {
+                    hub.viewers.fetch_sub(1, Ordering::SeqCst);
+                    // One line for the first refusal; the others are counted (summary.json's `live`), so that a
+                    // flood of connections cannot flood stderr either.
+                    let before = hub.refused.fetch_add(1, Ordering::Relaxed);
+                    refuse(stream);
+                    if before == 0 {
+                        eprintln!(
+                            "live view: client {peer} refused: {MAX_CLIENTS} viewers are connected (the limit; \
+                             further refusals are counted in summary.json's live.clients_refused)"
+                        );
+                    }
+                    continue;
+                }
                 let h = hub.clone();
-                let _ = std::thread::Builder::new()
+                let spawned = std::thread::Builder::new()
                     .name("ctrlgraph-live-client".into())
                     .spawn(move || {
+                        let _place = Place(&h.viewers);
                         if let Err(e) = serve(stream, &h) {
                             eprintln!("live view: client {peer} dropped: {e}");
                         }
                     });
+                if spawned.is_err() {
+                    hub.viewers.fetch_sub(1, Ordering::SeqCst);
+                }
             }
             Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
                 std::thread::sleep(Duration::from_millis(20));
@@ -347,6 +397,35 @@ fn accept_loop(listener: TcpListener, hub: Arc<Hub>) {
             }
         }
     }
+}
+
+/// A viewer's place in [`Hub::viewers`], given back when its thread ends, however it ends.
+struct Place<'a>(&'a AtomicUsize);
+
+impl Drop for Place<'_> {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::SeqCst);
+    }
+}
+
+/// Answers a connection over [`MAX_CLIENTS`] with HTTP 503 and closes it, on the accept thread, without waiting:
+/// whatever of its request has arrived is read first (so that the close does not reset the answer away).
+fn refuse(stream: TcpStream) {
+    use std::io::{Read, Write};
+    let mut stream = stream;
+    if stream.set_nonblocking(true).is_ok() {
+        let mut buf = [0u8; 4096];
+        for _ in 0..4 {
+            match stream.read(&mut buf) {
+                Ok(n) if n > 0 => {}
+                _ => break,
+            }
+        }
+    }
+    let _ = stream.write_all(
+        b"HTTP/1.1 503 Service Unavailable\r\nContent-Length: 0\r\nConnection: close\r\n\r\n",
+    );
+    let _ = stream.shutdown(std::net::Shutdown::Both);
 }
 
 const SUBPROTOCOL: &str = "foxglove.websocket.v1";
@@ -394,9 +473,12 @@ fn serve(stream: TcpStream, hub: &Hub) -> Result<(), String> {
         }
         Ok(resp)
     };
+    // The frame limit too: a frame header declaring more is refused before its payload is buffered (tungstenite
+    // reserves a frame's declared length at once).
     let config = tungstenite::protocol::WebSocketConfig::default()
         .max_write_buffer_size(1 << 20)
-        .max_message_size(Some(1 << 20));
+        .max_message_size(Some(MAX_MESSAGE))
+        .max_frame_size(Some(MAX_MESSAGE));
     let mut ws = tungstenite::accept_hdr_with_config(stream, choose, Some(config))
         .map_err(|e| format!("WebSocket handshake: {e}"))?;
     ws.get_ref()
@@ -405,7 +487,7 @@ fn serve(stream: TcpStream, hub: &Hub) -> Result<(), String> {
     let (tx, rx): (SyncSender<Msg>, Receiver<Msg>) = sync_channel(CLIENT_QUEUE);
     let me = Arc::new(Client {
         tx,
-        subs: Mutex::new(vec![]),
+        subs: (0..hub.channels.len()).map(|_| AtomicU64::new(0)).collect(),
         alive: AtomicBool::new(true),
     });
     let info = json!({
@@ -439,6 +521,8 @@ fn client_loop(
 ) -> Result<(), String> {
     use tungstenite::Message;
     let mut frame = Vec::with_capacity(1024);
+    // This thread's own map of subscription id → channel (at most one per channel), for `unsubscribe`.
+    let mut ids: HashMap<u32, u32> = HashMap::new();
     loop {
         if hub.stop.load(Ordering::Relaxed) {
             let _ = ws.close(None);
@@ -446,7 +530,7 @@ fn client_loop(
             return Ok(());
         }
         match ws.read() {
-            Ok(Message::Text(t)) => handle(t.as_str(), me)?,
+            Ok(Message::Text(t)) => handle(t.as_str(), me, &mut ids)?,
             Ok(Message::Binary(_)) => {
                 return Err("sent a binary message, which this server does not take".into())
             }
@@ -464,12 +548,12 @@ fn client_loop(
             };
             let sub = me
                 .subs
-                .lock()
-                .unwrap_or_else(|e| e.into_inner())
-                .iter()
-                .find(|&&(ch, _)| ch == channel)
-                .map(|&(_, s)| s);
-            let Some(sub) = sub else { continue };
+                .get(channel as usize)
+                .map_or(0, |s| s.load(Ordering::Relaxed));
+            // Unsubscribed since it was queued.
+            let Some(sub) = sub.checked_sub(1).map(|s| s as u32) else {
+                continue;
+            };
             frame.clear();
             frame.push(1u8);
             frame.extend_from_slice(&sub.to_le_bytes());
@@ -499,24 +583,70 @@ fn client_loop(
 }
 
 /// A client's text message: `subscribe` / `unsubscribe`; anything else that is not JSON is an error (the client
-/// is dropped), an operation this server does not offer is ignored.
-fn handle(text: &str, me: &Client) -> Result<(), String> {
+/// is dropped), an operation this server does not offer is ignored, and so is a subscription of a channel it does
+/// not advertise. A `subscribe` or `unsubscribe` of more entries than there are channels is an error: no client
+/// needs more, and the work per message stays bounded by the channel count. A channel subscribed again under
+/// another id is served under the new one. `ids` is this client's map of subscription id → channel; the channel
+/// table `me.subs` is written one atomic at a time, with no lock.
+fn handle(text: &str, me: &Client, ids: &mut HashMap<u32, u32>) -> Result<(), String> {
     let v: Value =
         serde_json::from_str(text).map_err(|e| format!("sent text that is not JSON ({e})"))?;
-    let mut subs = me.subs.lock().unwrap_or_else(|e| e.into_inner());
+    let n = me.subs.len();
+    let list = |key: &str| -> Result<&[Value], String> {
+        let l = v[key].as_array().map_or(&[][..], Vec::as_slice);
+        if l.len() > n {
+            return Err(format!(
+                "sent {} `{key}` entries in one message; this server has {n} channels (at most one subscription \
+                 each)",
+                l.len()
+            ));
+        }
+        Ok(l)
+    };
     match v["op"].as_str() {
         Some("subscribe") => {
-            for s in v["subscriptions"].as_array().into_iter().flatten() {
-                if let (Some(id), Some(ch)) = (s["id"].as_u64(), s["channelId"].as_u64()) {
-                    subs.retain(|&(_, sid)| u64::from(sid) != id);
-                    subs.push((ch as u32, id as u32));
+            for s in list("subscriptions")? {
+                let (Some(id), Some(ch)) = (s["id"].as_u64(), s["channelId"].as_u64()) else {
+                    continue;
+                };
+                let (Ok(id), Some(ch)) = (
+                    u32::try_from(id),
+                    usize::try_from(ch).ok().filter(|&c| c < n),
+                ) else {
+                    continue;
+                };
+                // The id moves: its old channel loses it.
+                if let Some(old) = ids.insert(id, ch as u32) {
+                    if old as usize != ch {
+                        let _ = me.subs[old as usize].compare_exchange(
+                            u64::from(id) + 1,
+                            0,
+                            Ordering::Relaxed,
+                            Ordering::Relaxed,
+                        );
+                    }
+                }
+                // The channel's earlier id, if another, is gone.
+                let before = me.subs[ch].swap(u64::from(id) + 1, Ordering::Relaxed);
+                if let Some(prev) = before.checked_sub(1).map(|p| p as u32) {
+                    if prev != id {
+                        ids.remove(&prev);
+                    }
                 }
             }
         }
         Some("unsubscribe") => {
-            for id in v["subscriptionIds"].as_array().into_iter().flatten() {
-                if let Some(id) = id.as_u64() {
-                    subs.retain(|&(_, sid)| u64::from(sid) != id);
+            for id in list("subscriptionIds")? {
+                let Some(id) = id.as_u64().and_then(|i| u32::try_from(i).ok()) else {
+                    continue;
+                };
+                if let Some(ch) = ids.remove(&id) {
+                    let _ = me.subs[ch as usize].compare_exchange(
+                        u64::from(id) + 1,
+                        0,
+                        Ordering::Relaxed,
+                        Ordering::Relaxed,
+                    );
                 }
             }
         }
@@ -552,6 +682,143 @@ mod tests {
         if let Some(items) = o.get("items") {
             check(items, &format!("{at}[]"), bad);
         }
+    }
+
+    /// A connected viewer: the handshake done, `serverInfo` and `advertise` read.
+    fn viewer(addr: std::net::SocketAddr) -> tungstenite::WebSocket<std::net::TcpStream> {
+        let s = std::net::TcpStream::connect(addr).unwrap();
+        s.set_read_timeout(Some(std::time::Duration::from_secs(10)))
+            .unwrap();
+        let mut req =
+            tungstenite::client::IntoClientRequest::into_client_request(format!("ws://{addr}/"))
+                .unwrap();
+        req.headers_mut().insert(
+            "Sec-WebSocket-Protocol",
+            super::SUBPROTOCOL.parse().unwrap(),
+        );
+        let (mut ws, _) = tungstenite::client(req, s).expect("handshake");
+        for _ in 0..2 {
+            assert!(matches!(ws.read(), Ok(tungstenite::Message::Text(_))));
+        }
+        ws
+    }
+
+    /// Whether the server closed `ws` (within the 10 s read timeout; it stays open otherwise).
+    fn closed_by_server(ws: &mut tungstenite::WebSocket<std::net::TcpStream>) -> bool {
+        loop {
+            match ws.read() {
+                Ok(tungstenite::Message::Close(_)) => return true,
+                Ok(_) => continue,
+                Err(tungstenite::Error::Io(e))
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                    ) =>
+                {
+                    return false
+                }
+                Err(_) => return true,
+            }
+        }
+    }
+
+    /// Item 8 of issue 33: a frame whose header declares 16 MiB is refused on its header (the 1 MiB message limit
+    /// bounds the frame too), before any of it is buffered: the client is dropped at once.
+    #[test]
+    fn a_frame_header_above_the_message_limit_drops_the_client() {
+        use std::io::Write;
+        let live = super::Live::bind("127.0.0.1:0", &[]).unwrap();
+        let mut ws = viewer(live.addr());
+        // FIN + text, masked, 64-bit length 16 MiB, a mask key; no payload follows.
+        let mut header = vec![0x81u8, 0x80 | 127];
+        header.extend_from_slice(&(16u64 << 20).to_be_bytes());
+        header.extend_from_slice(&[1, 2, 3, 4]);
+        ws.get_mut().write_all(&header).unwrap();
+        assert!(closed_by_server(&mut ws), "still connected");
+        live.finish();
+    }
+
+    /// Item 1 of issue 33: a subscribe of more channels than the server has is refused (the client is dropped)
+    /// instead of scanned; a client may hold one subscription per channel.
+    #[test]
+    fn a_subscribe_of_more_channels_than_advertised_drops_the_client() {
+        let live = super::Live::bind("127.0.0.1:0", &[]).unwrap();
+        let mut ws = viewer(live.addr());
+        let subs: Vec<String> = (0..20_000)
+            .map(|i| format!("{{\"id\":{i},\"channelId\":{i}}}"))
+            .collect();
+        let msg = format!(
+            "{{\"op\":\"subscribe\",\"subscriptions\":[{}]}}",
+            subs.join(",")
+        );
+        ws.send(tungstenite::Message::text(msg)).unwrap();
+        assert!(closed_by_server(&mut ws), "still connected");
+        // A subscribe within the limit is served.
+        let mut ok = viewer(live.addr());
+        ok.send(tungstenite::Message::text(
+            r#"{"op":"subscribe","subscriptions":[{"id":7,"channelId":0}]}"#,
+        ))
+        .unwrap();
+        let t0 = std::time::Instant::now();
+        let frame = loop {
+            live.publish(0, 5, b"{}");
+            ok.get_ref()
+                .set_read_timeout(Some(std::time::Duration::from_millis(20)))
+                .unwrap();
+            match ok.read() {
+                Ok(tungstenite::Message::Binary(b)) => break b,
+                _ => assert!(t0.elapsed().as_secs() < 10, "nothing sent"),
+            }
+        };
+        assert_eq!(frame[0], 1);
+        assert_eq!(&frame[1..5], &7u32.to_le_bytes());
+        assert_eq!(&frame[13..], b"{}");
+        live.finish();
+    }
+
+    /// Item 8 of issue 33: at most 16 viewers at once; the next handshake is refused (HTTP 503), and a viewer's
+    /// place is free again once it leaves.
+    #[test]
+    fn more_viewers_than_the_limit_are_refused() {
+        let live = super::Live::bind("127.0.0.1:0", &[]).unwrap();
+        let mut held: Vec<_> = (0..16).map(|_| viewer(live.addr())).collect();
+        let s = std::net::TcpStream::connect(live.addr()).unwrap();
+        s.set_read_timeout(Some(std::time::Duration::from_secs(10)))
+            .unwrap();
+        let req = tungstenite::client::IntoClientRequest::into_client_request(format!(
+            "ws://{}/",
+            live.addr()
+        ))
+        .unwrap();
+        match tungstenite::client(req, s) {
+            Err(tungstenite::HandshakeError::Failure(tungstenite::Error::Http(r))) => {
+                assert_eq!(r.status(), 503)
+            }
+            Err(e) => panic!("refused, but not with 503: {e}"),
+            Ok(_) => panic!("a 17th viewer was served"),
+        }
+        let mut gone = held.pop().unwrap();
+        let _ = gone.close(None);
+        let _ = gone.flush();
+        drop(gone);
+        // Its thread notices within a few ms; a new viewer then takes the place.
+        let t0 = std::time::Instant::now();
+        let again = loop {
+            let s = std::net::TcpStream::connect(live.addr()).unwrap();
+            let req = tungstenite::client::IntoClientRequest::into_client_request(format!(
+                "ws://{}/",
+                live.addr()
+            ))
+            .unwrap();
+            match tungstenite::client(req, s) {
+                Ok((ws, _)) => break ws,
+                Err(_) => assert!(t0.elapsed().as_secs() < 10, "the place was not freed"),
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        };
+        drop(again);
+        drop(held);
+        live.finish();
     }
 
     #[test]

@@ -101,8 +101,13 @@ pub fn probe_topic(name: &str) -> String {
     s
 }
 
+/// "cannot write PATH: …" with the OS's own words for an I/O error ("No space left on device"), not the mcap
+/// crate's generic "I/O error from writing, or reading a compression stream".
 fn io_err(path: &Path) -> impl Fn(mcap::McapError) -> String + '_ {
-    move |e| format!("cannot write {}: {e}", path.display())
+    move |e| match e {
+        mcap::McapError::Io(io) => format!("cannot write {}: {io}", path.display()),
+        e => format!("cannot write {}: {e}", path.display()),
+    }
 }
 
 fn number(buf: &mut Vec<u8>, v: f64) {
@@ -494,5 +499,22 @@ impl McapRecorder {
             .into_inner()
             .flush()
             .map_err(|err| format!("cannot write {}: {err}", self.path.display()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// Item 13 of issue 33: a full disk is named as the OS names it, not as the mcap crate's "I/O error from
+    /// writing, or reading a compression stream".
+    #[test]
+    fn a_write_error_says_what_the_os_said() {
+        let path = std::path::Path::new("runs/x/log.mcap");
+        let e = mcap::McapError::Io(std::io::Error::from_raw_os_error(libc::ENOSPC));
+        let msg = super::io_err(path)(e);
+        assert!(
+            msg.starts_with("cannot write runs/x/log.mcap: No space left on device"),
+            "{msg}"
+        );
+        assert!(!msg.contains("compression stream"), "{msg}");
     }
 }

@@ -287,7 +287,7 @@ pub struct Margins {
 }
 
 /// Margins of the return ratio L(e^{jωT}) = −H (the loop is negative feedback when L's sign is), over
-/// (0, π/T): the smallest gain margin over every phase crossover and the smallest phase margin over every gain
+/// [0, π/T] (both ends included, where L is real): the smallest gain margin over every phase crossover and the smallest phase margin over every gain
 /// crossover (python-control's `stability_margins`), each crossing found on a log grid and refined by bisection
 /// to machine precision.
 pub fn margins(m: &LinearModel, i: usize, o: usize) -> Margins {
@@ -333,6 +333,17 @@ pub fn margins(m: &LinearModel, i: usize, o: usize) -> Margins {
             let p = if p > 180.0 { p - 360.0 } else { p };
             if pm.is_none_or(|(p0, _)| p.abs() < p0.abs()) {
                 pm = Some((p, w));
+            }
+        }
+    }
+    // At ω = 0 (z = 1) and at the Nyquist frequency (z = −1) L is real: a negative value there is a phase
+    // crossover the open interval above cannot see (a one-tick delay in the loop puts it at Nyquist).
+    for w in [0.0, nyq] {
+        let lw = l(w);
+        if lw.re.is_finite() && lw.re < 0.0 && lw.im.abs() <= 1e-9 * lw.norm() {
+            let g = 1.0 / lw.norm();
+            if gm.is_none_or(|(g0, _)| g < g0) {
+                gm = Some((g, w));
             }
         }
     }
@@ -394,4 +405,61 @@ pub fn bode_plot(stem: &Path, title: &str, w: &[f64], h: &[c64]) -> Result<(), S
         ],
     )
     .map(|_| ())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ctrlgraph_core::linearize::Matrix;
+
+    fn m(rows: usize, cols: usize, data: &[f64]) -> Matrix {
+        Matrix {
+            rows,
+            cols,
+            data: data.to_vec(),
+        }
+    }
+
+    /// x⁺ = a x + u, y = c x: H(z) = c / (z − a), at dt = 0.02 s.
+    fn first_order(a: f64, c: f64) -> LinearModel {
+        LinearModel {
+            dt: 0.02,
+            t: 0.0,
+            a: m(1, 1, &[a]),
+            b: m(1, 1, &[1.0]),
+            c: m(1, 1, &[c]),
+            d: m(1, 1, &[0.0]),
+            states: vec!["x".into()],
+            inputs: vec!["u".into()],
+            outputs: vec!["y".into()],
+            x0: vec![0.0],
+            u0: vec![0.0],
+            y0: vec![0.0],
+            residual: vec![0.0],
+            exact: vec![],
+            numeric: vec![],
+            held: vec![],
+        }
+    }
+
+    #[test]
+    fn a_phase_crossover_at_nyquist_is_a_gain_margin() {
+        // L = −H = k / z (a one-tick delay times k): L(−1) = −k, real and negative at ω = π/dt only.
+        let k = 0.3;
+        let g = margins(&first_order(0.0, -k), 0, 0);
+        let gm = g.gain_margin.expect("a finite gain margin");
+        assert!((gm - 1.0 / k).abs() < 1e-12, "{g:?}");
+        assert_eq!(g.phase_crossover, Some(std::f64::consts::PI / 0.02));
+        // |L| = k < 1 everywhere: no gain crossover.
+        assert_eq!(g.phase_margin_deg, None);
+    }
+
+    #[test]
+    fn a_phase_crossover_at_dc_is_a_gain_margin() {
+        // L = −H = −0.25 / (z − 0.5): L(1) = −0.5, real and negative at ω = 0; Im L > 0 on (0, π/dt), so no
+        // crossover inside; L(−1) = +1/6.
+        let g = margins(&first_order(0.5, 0.25), 0, 0);
+        assert_eq!(g.phase_crossover, Some(0.0), "{g:?}");
+        assert!((g.gain_margin.unwrap() - 2.0).abs() < 1e-12, "{g:?}");
+    }
 }

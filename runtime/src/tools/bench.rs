@@ -27,13 +27,31 @@ pub struct BenchResult {
     pub world: bool,
 }
 
-/// Times `ticks` ticks, `repeats` times.
+/// Most ticks one `bench` times in all (`ticks × repeats`): each one's time is kept for the median and p99 (two
+/// f64 per tick, 160 MB at the limit).
+pub const MAX_TIMED_TICKS: usize = 10_000_000;
+
+/// Why `ticks × repeats` cannot be timed (more than [`MAX_TIMED_TICKS`]), or `None`.
+pub fn too_many_ticks(ticks: usize, repeats: usize) -> Option<String> {
+    match ticks.max(1).checked_mul(repeats.max(1)) {
+        Some(n) if n <= MAX_TIMED_TICKS => None,
+        _ => Some(format!(
+            "--ticks {ticks} × --repeats {repeats}: more than bench can keep, at most {MAX_TIMED_TICKS} timed ticks \
+             in all (each one's time is kept for the median and p99)"
+        )),
+    }
+}
+
+/// Times `ticks` ticks, `repeats` times (at most [`MAX_TIMED_TICKS`] in all).
 pub fn bench(
     file: &Path,
     scenario: Option<&str>,
     ticks: usize,
     repeats: usize,
 ) -> Result<BenchResult, String> {
+    if let Some(e) = too_many_ticks(ticks, repeats) {
+        return Err(format!("error: {e}"));
+    }
     let loaded = crate::load::load(file, &[], 0).map_err(|d| d.render(false))?;
     let plan0 = loaded.plan;
     let world = !plan0.io().is_empty();

@@ -4,6 +4,12 @@
 //! parameter map are captured generically and resolved against the [`Registry`](crate::Registry) later, so a new
 //! block kind needs no change here.
 
+mod endpoint;
+mod solver_decl;
+
+pub use endpoint::Endpoint;
+pub use solver_decl::{SolverDecl, DEFAULT_RK4_STEP};
+
 use crate::code::Code;
 use crate::diag::Diagnostic;
 use crate::params::ParamMap;
@@ -125,7 +131,7 @@ struct RawDiagram {
     #[serde(default)]
     metrics: Vec<KindDecl>,
     #[serde(default)]
-    solver: crate::solver::SolverDecl,
+    solver: SolverDecl,
 }
 
 /// One block declaration.
@@ -157,7 +163,7 @@ pub struct Diagram {
     /// Run metrics (`TrackingError(...)`, `MaxAbs(...)`), computed by the runtime.
     pub metrics: Vec<KindDecl>,
     /// How continuous states are integrated between ticks (`solver: Rk4(step: 0.001)`); `Auto` when not written.
-    pub solver: crate::solver::SolverDecl,
+    pub solver: SolverDecl,
     /// The text it came from.
     pub source: SourceFile,
     /// Where names appear in the text.
