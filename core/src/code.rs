@@ -130,6 +130,10 @@ codes! {
     RosMaster = "ros-master", tested: "(ROS test)";
     /// the ROS node cannot be started
     RosInit = "ros-init", tested: "`runtime/tests/codes.rs` (`adapter_bad_node_name.ron`, a stand-in master; no ROS needed)";
+    /// a ROS 2 adapter file with an unknown message type, a topic or node name ROS 2 rejects, or a QoS value out of range
+    BadAdapter = "bad-adapter", tested: "`runtime/tests/codes.rs` on `tests/fixtures/codes/ros2_*.ron`";
+    /// a ROS 2 pose topic that cannot deliver: a QoS mismatch, a publisher of another type, no pose within the start-up timeout
+    Ros2Topic = "ros2-topic", tested: "`tests/ros2/run.sh` (against Cyclone DDS)";
 }
 
 impl Code {

@@ -417,3 +417,80 @@ fn node_name_rosrust_refuses_is_ros_init() {
     );
     untouched(&out);
 }
+
+/// A ROS 2 adapter file that cannot work is refused at load, at its line and column, before any DDS socket is
+/// opened (no participant: these run without a network namespace and send nothing).
+#[test]
+#[cfg(feature = "ros2")]
+fn ros2_adapter_files_with_unknown_types_bad_names_or_qos_out_of_range_are_bad_adapter() {
+    let run = |name: &str, code: &str, says: &[&str]| {
+        let out = scratch(name);
+        let f = fixture(name);
+        let mut all = vec![f.as_str()];
+        all.extend_from_slice(says);
+        fails_with(
+            &[
+                "run",
+                "graphs/standalone/rlqr.ron",
+                "--io",
+                "ros2",
+                "--adapter",
+                &f,
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            code,
+            &all,
+        );
+        untouched(&out);
+    };
+    run(
+        "ros2_unknown_type.ron",
+        "bad-adapter",
+        &[
+            ":5:39",
+            "unknown message type `geometry_msgs/msg/PointStamped`",
+            "geometry_msgs/msg/PoseStamped, geometry_msgs/msg/TransformStamped or nav_msgs/msg/Odometry",
+        ],
+    );
+    run(
+        "ros2_bad_topic.ron",
+        "bad-adapter",
+        &[
+            ":5:18",
+            "cmd: `/bebop/2nd cmd` is not a valid ROS 2 topic name",
+            "starts with a digit",
+        ],
+    );
+    run(
+        "ros2_qos_depth.ron",
+        "bad-adapter",
+        &["pose: QoS depth 0 is out of range", "1-10000"],
+    );
+    run(
+        "ros2_domain.ron",
+        "bad-adapter",
+        &[":3:12", "domain_id 233 is out of range", "0-232"],
+    );
+    run(
+        "ros2_unknown_field.ron",
+        "syntax",
+        &[":4:5", "poses", "docs/adapters.md"],
+    );
+}
+
+/// `--master` belongs to ROS 1: with `--io ros2` it is a usage error, not silently ignored.
+#[test]
+#[cfg(feature = "ros2")]
+fn master_with_ros2_is_refused() {
+    let (status, out) = ctrlgraph(&[
+        "run",
+        "graphs/standalone/rlqr.ron",
+        "--io",
+        "ros2",
+        "--master",
+        "http://127.0.0.1:11311",
+    ]);
+    assert_eq!(status, 2, "{out}");
+    assert!(out.contains("ROS 2 has no master"), "{out}");
+}

@@ -342,3 +342,109 @@ fn a_time_series_file_that_is_no_table_is_named_not_shown() {
     }
     std::fs::remove_dir_all(&d).ok();
 }
+
+/// Item 9: a simulated flight honours `--no-log` (summary.json, no log file), and a real flight refuses it.
+#[test]
+fn flights_honour_no_log_and_real_flights_refuse_it() {
+    let d = scratch("nolog");
+    let out = d.join("sim");
+    let (code, _, err) = ctrlgraph(&[
+        "run",
+        "graphs/standalone/rlqr.ron",
+        "--io",
+        "simflight",
+        "--duration",
+        "5",
+        "--no-log",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.join("summary.json").is_file(), "{err}");
+    assert!(!out.join("log.csv").exists(), "--no-log wrote log.csv");
+    assert!(!out.join("log.mcap").exists());
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["control_ticks"].as_u64(), Some(500), "{s}");
+    assert!(
+        s["metrics"]["mae_m"].as_f64().is_some_and(f64::is_finite),
+        "{s}"
+    );
+    for io in ["ros1", "ros2"] {
+        let (code, _, err) =
+            ctrlgraph(&["run", "graphs/standalone/rlqr.ron", "--io", io, "--no-log"]);
+        assert_eq!(code, 2, "--io {io} --no-log: {err}");
+        assert!(err.contains("a real flight always writes its log"), "{err}");
+    }
+}
+
+/// Item 9: SIGTERM (or SIGINT) ends a virtual-clock simulated flight as it ends a real one: landing, exit 130,
+/// summary.json written, every row of log.csv whole.
+#[test]
+fn sigterm_ends_a_virtual_clock_flight_with_its_summary_and_whole_rows() {
+    let d = scratch("sigterm");
+    let out = d.join("long");
+    // Long enough (10⁶ ticks) to be running when the signal comes.
+    let child = Command::new(env!("CARGO_BIN_EXE_ctrlgraph"))
+        .args([
+            "run",
+            "graphs/standalone/rlqr.ron",
+            "--io",
+            "simflight",
+            "--duration",
+            "10000",
+        ])
+        .args(["--out", out.to_str().unwrap()])
+        .current_dir(root())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let log = out.join("log.csv");
+    let t0 = std::time::Instant::now();
+    while std::fs::metadata(&log).map_or(0, |m| m.len()) < 100_000 {
+        assert!(t0.elapsed().as_secs() < 60, "the flight wrote no log");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let pid = child.id().to_string();
+    assert!(Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap()
+        .success());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(
+        err.contains("interrupted: zero command sent, landing requested"),
+        "{err}"
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let ticks = s["control_ticks"].as_u64().unwrap();
+    assert!(ticks > 0 && ticks < 1_000_000, "{ticks} control ticks");
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert!(text.ends_with('\n'), "the last row is torn");
+    let mut lines = text.lines();
+    let width = lines.next().unwrap().split(',').count();
+    let rows: Vec<&str> = lines.collect();
+    assert!(
+        rows.iter().all(|r| r.split(',').count() == width),
+        "a row of another width"
+    );
+    assert_eq!(Some(rows.len() as u64), s["log_rows_written"].as_u64());
+    // The flight ended in the landing state (4 in the state column), as a real one does.
+    let state = text
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|c| c == "state")
+        .unwrap();
+    assert_eq!(
+        rows.last().unwrap().split(',').nth(state),
+        Some("4"),
+        "{}",
+        rows.last().unwrap()
+    );
+}

@@ -20,6 +20,8 @@ pub enum Io {
     Replay(PathBuf),
     /// A real Bebop 2 over ROS 1.
     Ros1,
+    /// A real vehicle over ROS 2 (DDS).
+    Ros2,
 }
 
 impl FromStr for Io {
@@ -29,6 +31,7 @@ impl FromStr for Io {
             "sim" => Ok(Io::Sim),
             "simflight" => Ok(Io::SimFlight),
             "ros1" => Ok(Io::Ros1),
+            "ros2" => Ok(Io::Ros2),
             _ => match s.strip_prefix("replay:") {
                 Some(dir) if !dir.is_empty() => Ok(Io::Replay(PathBuf::from(dir))),
                 _ => Err(format!(
@@ -47,6 +50,7 @@ impl std::fmt::Display for Io {
             Io::SimFlight => f.write_str("simflight"),
             Io::Replay(d) => write!(f, "replay:{}", d.display()),
             Io::Ros1 => f.write_str("ros1"),
+            Io::Ros2 => f.write_str("ros2"),
         }
     }
 }
@@ -97,7 +101,8 @@ pub struct Args {
     /// Output folder (default runs/<diagram name>).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Do not write log.csv.
+    /// Do not write log.csv (summary.json only). Refused for a real flight (`--io ros1`/`ros2`), whose log is the
+    /// record of what was sent to the vehicle.
     #[arg(long)]
     no_log: bool,
     /// Which log to write: `csv` (log.csv, the default), `mcap` (log.mcap, for Foxglove, Lichtblick or
@@ -113,11 +118,11 @@ pub struct Args {
     /// The world: `sim` (the simulated Bebop of the scenario, default), `simflight` (the same Bebop flown
     /// through the real-flight loop: takeoff, failsafe, landing, the scenario's faults; chosen by itself when
     /// the scenario has faults), `replay:DIR` (open loop, fed from the pose stream of a recorded run's
-    /// DIR/log.csv) or `ros1` (a real Bebop 2).
+    /// DIR/log.csv), `ros1` (a real Bebop 2 over ROS 1) or `ros2` (a real vehicle over ROS 2; docs/adapters.md).
     #[arg(
         long,
         default_value = "sim",
-        value_name = "sim|simflight|replay:DIR|ros1"
+        value_name = "sim|simflight|replay:DIR|ros1|ros2"
     )]
     io: Io,
     /// With `--io simflight`: pace the flight by the wall clock, as a real one (default: a virtual clock, as
@@ -136,7 +141,8 @@ pub struct Args {
     /// With `--io ros1`: the ROS master URI (default: the adapter file's, then ROS_MASTER_URI).
     #[arg(long)]
     master: Option<String>,
-    /// With `--io ros1`: adapter file (topics, watchdog and failsafe timings; docs/adapters.md).
+    /// With `--io ros1` or `--io ros2`: adapter file (topics, types, QoS, watchdog and failsafe timings;
+    /// docs/adapters.md).
     #[arg(long)]
     adapter: Option<PathBuf>,
 }
@@ -177,6 +183,13 @@ impl Args {
                 "drop one of them",
             ));
         }
+        if self.no_log && matches!(self.io, Io::Ros1 | Io::Ros2) {
+            return Err(Failure::usage(
+                "a real flight always writes its log: it is the record of every command sent to the vehicle and of \
+                 the safety states",
+                "drop `--no-log` (a flight's log is a few MB per minute)",
+            ));
+        }
         if matches!(self.io, Io::Replay(_)) && self.record != Record::Csv {
             return Err(Failure::usage(
                 "a replay writes log.csv only",
@@ -184,16 +197,18 @@ impl Args {
             ));
         }
         if self.live.is_some()
-            && !(self.io == Io::Ros1 || (self.io == Io::SimFlight && self.realtime))
+            && !(matches!(self.io, Io::Ros1 | Io::Ros2)
+                || (self.io == Io::SimFlight && self.realtime))
         {
             return Err(Failure::usage(
                 "`--live` shows a flight as it flies: a real-time simulated flight or a real one",
-                "add `--io simflight --realtime`, or `--io ros1`",
+                "add `--io simflight --realtime`, `--io ros1` or `--io ros2`",
             ));
         }
         let rt_asked = self.rt_priority.is_some() || self.mlockall;
         match &self.io {
             Io::Ros1 => return self.ros1(),
+            Io::Ros2 => return self.ros2(),
             Io::Sim | Io::SimFlight => {
                 if let Some(outcome) = self.simflight()? {
                     return Ok(flight_exit(outcome));
@@ -204,7 +219,7 @@ impl Args {
         if rt_asked {
             return Err(Failure::usage(
                 "`--rt-priority` and `--mlockall` apply to a real-time flight",
-                "add `--io simflight --realtime` or `--io ros1`, or drop them",
+                "add `--io simflight --realtime`, `--io ros1` or `--io ros2`, or drop them",
             ));
         }
         let opts = RunOptions {
@@ -279,7 +294,15 @@ impl Args {
         ctrlgraph::flight::FlightOptions {
             rt_priority: self.rt_priority,
             mlockall: self.mlockall,
-            formats: self.record.formats(),
+            // `--no-log`: neither file; the rows still pass the ring (the live view and the metrics read them).
+            formats: if self.no_log {
+                ctrlgraph::record::Formats {
+                    csv: false,
+                    mcap: false,
+                }
+            } else {
+                self.record.formats()
+            },
             live: self.live.clone(),
             ..Default::default()
         }
@@ -302,6 +325,37 @@ impl Args {
         };
         let o = ctrlgraph::flight::ros1::run(&r).map_err(Failure::Error)?;
         Ok(flight_exit(o))
+    }
+
+    #[cfg(feature = "ros2")]
+    fn ros2(self) -> Outcome {
+        if self.master.is_some() {
+            return Err(Failure::usage(
+                "ROS 2 has no master: `--master` is for `--io ros1`",
+                "drop `--master`; the adapter file's `domain_id` and `discovery` say where the robot is (docs/adapters.md)",
+            ));
+        }
+        let options = self.flight_options();
+        let r = ctrlgraph::flight::ros2::Ros2Run {
+            out: self.out.unwrap_or_else(|| {
+                PathBuf::from("runs").join(format!("{}-ros2", stem(&self.file)))
+            }),
+            file: self.file,
+            sets: self.sets,
+            duration: self.duration.unwrap_or(4.0 * std::f64::consts::PI / 0.5),
+            adapter: self.adapter,
+            options,
+        };
+        let o = ctrlgraph::flight::ros2::run(&r).map_err(Failure::Error)?;
+        Ok(flight_exit(o))
+    }
+
+    #[cfg(not(feature = "ros2"))]
+    fn ros2(self) -> Outcome {
+        Err(Failure::usage(
+            "this ctrlgraph was built without ROS 2 support",
+            "rebuild with the `ros2` feature: cargo run --release --features ros2 -- run FILE --io ros2 (docs/adapters.md)",
+        ))
     }
 
     #[cfg(not(feature = "ros1"))]

@@ -53,7 +53,7 @@ fn check_binding(
             };
             ctrlgraph::world::replay::LogFeed::bind(&l.plan, &log).map_err(binding)?;
         }
-        Io::Ros1 => ctrlgraph::flight::realtime::check_io(&l.plan).map_err(binding)?,
+        Io::Ros1 | Io::Ros2 => ctrlgraph::flight::realtime::check_io(&l.plan).map_err(binding)?,
     }
     Ok(())
 }
@@ -61,7 +61,7 @@ fn check_binding(
 impl Args {
     pub fn execute(self) -> Outcome {
         let world = match (&self.io, &self.scenario) {
-            (Some(Io::Ros1 | Io::Replay(_)), Some(_)) => {
+            (Some(Io::Ros1 | Io::Ros2 | Io::Replay(_)), Some(_)) => {
                 return Err(Failure::usage(
                     "`--scenario` configures the simulated Bebop",
                     "use it with `--io sim` or `--io simflight` (or without `--io`)",

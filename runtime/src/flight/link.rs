@@ -81,4 +81,9 @@ pub trait Link {
     }
     /// One line for the summary.
     fn describe(&self) -> String;
+    /// The link's own counts for summary.json under its key (e.g. `ros2`: samples received, malformed ones
+    /// dropped), read once the flight is over.
+    fn summary(&self) -> Option<(&'static str, serde_json::Value)> {
+        None
+    }
 }

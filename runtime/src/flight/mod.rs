@@ -1,6 +1,6 @@
 //! Flights: the real-time loop ([`realtime`], entry point [`fly`]) driven by the safety state machine
 //! ([`supervisor`]), against a vehicle [`Link`] ([`link`]): a simulated vehicle with injected faults
-//! ([`simflight`]) or a real Bebop 2 over ROS 1 ([`ros1`]). Time comes from a [`Clock`] ([`clock`]); the log is
+//! ([`simflight`]) or a real Bebop 2 over ROS 1 ([`ros1`]) or ROS 2 (`ros2`). Time comes from a [`Clock`] ([`clock`]); the log is
 //! written off the control thread ([`log_queue`]); [`settings`] holds the flight's options.
 
 pub mod clock;
@@ -9,6 +9,8 @@ mod log_queue;
 pub mod realtime;
 #[cfg(feature = "ros1")]
 pub mod ros1;
+#[cfg(feature = "ros2")]
+pub mod ros2;
 pub mod settings;
 pub mod simflight;
 pub mod supervisor;

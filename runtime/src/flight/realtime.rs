@@ -190,6 +190,9 @@ pub fn fly(flight: Flight<'_>, link: &mut dyn Link) -> Result<FlightReport, Stri
     for (k, v) in &options.summary_extra {
         summary[k.as_str()] = v.clone();
     }
+    if let Some((k, v)) = link.summary() {
+        summary[k] = v;
+    }
     if let Some(m) = mcap {
         let metrics = summary["metrics"].as_object().cloned().unwrap_or_default();
         m.finish(&summary, &metrics)?;
@@ -471,13 +474,39 @@ pub fn stop_flag() -> Arc<AtomicBool> {
     Arc::new(AtomicBool::new(false))
 }
 
-/// A stop flag that SIGINT and SIGTERM set, so that a flight ends in its documented landing, with its log.
-#[cfg(feature = "ros1")]
-pub fn stop_on_signals() -> Result<Arc<AtomicBool>, String> {
-    let stop = stop_flag();
+/// A stop flag that SIGINT and SIGTERM set while it lives, so that a flight ends in its documented landing, with
+/// its log. Dropping it removes the handlers again: a library caller (Python, a test) gets its own signal handling
+/// back after the flight, and repeated flights do not pile up handlers.
+pub struct SignalStop {
+    flag: Arc<AtomicBool>,
+    ids: Vec<signal_hook::SigId>,
+}
+
+impl std::ops::Deref for SignalStop {
+    type Target = AtomicBool;
+    fn deref(&self) -> &AtomicBool {
+        &self.flag
+    }
+}
+
+impl Drop for SignalStop {
+    fn drop(&mut self) {
+        for id in self.ids.drain(..) {
+            signal_hook::low_level::unregister(id);
+        }
+    }
+}
+
+/// Installs the handlers of a [`SignalStop`].
+pub fn stop_on_signals() -> Result<SignalStop, String> {
+    let mut stop = SignalStop {
+        flag: stop_flag(),
+        ids: Vec::new(),
+    };
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(sig, stop.clone())
+        let id = signal_hook::flag::register(sig, stop.flag.clone())
             .map_err(|e| format!("cannot handle signal {sig}: {e}"))?;
+        stop.ids.push(id);
     }
     Ok(stop)
 }

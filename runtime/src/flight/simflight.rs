@@ -217,15 +217,9 @@ pub fn run(r: &SimFlightRun) -> Result<FlightOutcome, String> {
         period,
         &describe(&r.scenario),
     );
-    // On the virtual clock a flight takes well under a second: only a real-time one needs the signals.
-    #[cfg(feature = "ros1")]
-    let stop = if r.realtime {
-        realtime::stop_on_signals()?
-    } else {
-        realtime::stop_flag()
-    };
-    #[cfg(not(feature = "ros1"))]
-    let stop = realtime::stop_flag();
+    // SIGINT/SIGTERM end a simulated flight as they end a real one: zero command, land, the log and summary.json
+    // complete (on the virtual clock too: a long flight there still takes seconds of CPU).
+    let stop = realtime::stop_on_signals()?;
     let mut options = r.options.clone();
     options.source = Some(crate::record::DiagramSource::of(
         &loaded.flat,
