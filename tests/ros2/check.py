@@ -33,7 +33,7 @@ DIAGRAM = "graphs/standalone/rlqr.ron"
 failures = []
 
 
-def adapter(name, pose_reliability="BestEffort", pose_timeout=0.1, first_pose_timeout=5.0):
+def adapter(name, pose_reliability="BestEffort", pose_timeout=0.1, first_pose_timeout=5.0, land_s=0.5):
     p = os.path.join(D, name + ".adapter.ron")
     with open(p, "w") as f:
         f.write(
@@ -41,9 +41,9 @@ def adapter(name, pose_reliability="BestEffort", pose_timeout=0.1, first_pose_ti
             "    discovery: Loopback,\n"
             '    pose: (topic: "/vicon/bebop/bebop", type: "geometry_msgs/msg/PoseStamped", frame_id: Some("world"),\n'
             "           qos: (reliability: %s, depth: 5)),\n"
-            "    safety: (takeoff_s: 0.2, hold_s: 0.5, land_s: 0.5, pose_timeout_s: %s, first_pose_timeout_s: %s,\n"
+            "    safety: (takeoff_s: 0.2, hold_s: 0.5, land_s: %s, pose_timeout_s: %s, first_pose_timeout_s: %s,\n"
             "             frozen_pose_s: 0.0),\n"
-            ")\n" % (pose_reliability, pose_timeout, first_pose_timeout)
+            ")\n" % (pose_reliability, land_s, pose_timeout, first_pose_timeout)
         )
     return p
 
@@ -175,7 +175,7 @@ if rc == 0:
 
 # 2. The pose stops: zero command within 150 ms, then land.
 sp, slog = standin("stale", "--stop-pose-after", "6")
-p, out = ctrlgraph("stale", adapter("stale"), 20)
+p, out = ctrlgraph("stale", adapter("stale", pose_timeout=0.05), 20)
 rc, o, e = finish(p)
 stop(sp)
 ev = rows(slog)
@@ -207,7 +207,7 @@ check(rc == 3 and "pose stale" in e, "3. stand-in killed: failsafe on the stale 
 
 # 4. SIGINT: land, exit 130 within 1 s.
 sp, slog = standin("sigint")
-p, out = ctrlgraph("sigint", adapter("sigint"), 20)
+p, out = ctrlgraph("sigint", adapter("sigint", land_s=0.2), 20)
 t0 = time.monotonic()
 while "takeoff" not in open(slog).read() and time.monotonic() - t0 < 15:
     time.sleep(0.1)
