@@ -118,6 +118,8 @@ codes! {
     FileUnreadable = "file-unreadable", tested: "(CLI test)";
     /// a sweep without scenarios or seeds, a grid parameter without values, a range that is not finite or too wide to sample, seeds past 2⁶⁴, or more than 10⁶ jobs (a parameter the diagram lacks is `unknown-param`)
     BadSweep = "bad-sweep", tested: "`runtime/tests/codes.rs` on `tests/fixtures/codes/sweep_*.ron`";
+    /// an optimisation file with empty, inverted, non-finite or non-positive log bounds, no training or held-out seeds, held-out seeds among the training seeds, a budget of 0, or an unknown metric (a parameter the diagram lacks is `unknown-param` or `bad-set`)
+    BadOptimize = "bad-optimize", tested: "`runtime/tests/codes.rs` on `tests/fixtures/codes/optimize_*.ron`";
     /// an experiment file without configurations, scenarios or seeds, or with a configuration twice
     BadExperiment = "bad-experiment", tested: "`runtime/tests/codes.rs` on `tests/fixtures/codes/experiment_*.ron`";
     /// a scenario's injected fault with invalid settings

@@ -417,3 +417,81 @@ fn node_name_rosrust_refuses_is_ros_init() {
     );
     untouched(&out);
 }
+
+/// Optimisation files that cannot be searched: `bad-optimize` at the key or field (file:line:col), exit 1, the
+/// output folder untouched; a parameter the diagram lacks is the loader's own error with its did-you-mean, located
+/// at the key of the optimisation file.
+#[test]
+fn optimize_bounds_seeds_budget_and_names_out_of_bounds_are_refused() {
+    for (file, code, says, at) in [
+        (
+            "optimize_inverted_bounds.ron",
+            "bad-optimize",
+            "parameter `kd`: bounds (10, 0.5) are inverted: lower > upper",
+            "10:15",
+        ),
+        (
+            "optimize_empty_bounds.ron",
+            "bad-optimize",
+            "parameter `kd`: bounds (2, 2) are empty: lower = upper",
+            "10:15",
+        ),
+        (
+            "optimize_infinite_bounds.ron",
+            "bad-optimize",
+            "parameter `kd`: bounds (0.5, inf) are not finite numbers",
+            "10:15",
+        ),
+        (
+            "optimize_log_nonpositive.ron",
+            "bad-optimize",
+            "parameter `kd`: bounds (0, 10, Log): a log scale needs 0 < lower",
+            "10:15",
+        ),
+        (
+            "optimize_zero_budget.ron",
+            "bad-optimize",
+            "`max_evaluations` is 0: the search needs at least one evaluation",
+            "13:5",
+        ),
+        (
+            "optimize_no_seeds.ron",
+            "bad-optimize",
+            "`seeds` is empty: the search needs at least one training seed",
+            "8:5",
+        ),
+        (
+            "optimize_held_out_overlap.ron",
+            "bad-optimize",
+            "held-out seed 2 also in `seeds`: held-out seeds must be ones the search never sees",
+            "9:5",
+        ),
+        (
+            "optimize_unknown_metric.ron",
+            "bad-optimize",
+            "metric `mae` is not one of the diagram's metrics",
+            "11:23",
+        ),
+        (
+            "optimize_unknown_param.ron",
+            "bad-set",
+            "parameter `kdd`:",
+            "10:15",
+        ),
+    ] {
+        let out = scratch("optimize");
+        let f = fixture(file);
+        let text = fails_with(
+            &["optimize", &f, "--out", out.to_str().unwrap()],
+            code,
+            &[says, &format!("({f}:{at})")],
+        );
+        if file == "optimize_unknown_metric.ron" {
+            assert!(text.contains("did you mean `mae_m`?"), "{text}");
+        }
+        if file == "optimize_unknown_param.ron" {
+            assert!(text.contains("did you mean `kd`?"), "{text}");
+        }
+        untouched(&out);
+    }
+}

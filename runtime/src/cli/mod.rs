@@ -9,6 +9,7 @@ mod dataset;
 mod dot;
 mod linearize;
 mod merge;
+mod optimize;
 mod reproduce;
 pub mod run;
 mod sweep;
@@ -53,6 +54,9 @@ enum Cmd {
     /// Run a parameter sweep / Monte Carlo file (grid and seeded random samples × scenarios × seeds), or one
     /// deterministic shard of it; writes results.csv + sweep.json (docs/scaling.md).
     Sweep(sweep::Args),
+    /// Search a diagram's parameters within bounds (Nelder–Mead or CMA-ES) for the smallest objective over
+    /// scenarios × training seeds, then re-evaluate the best on held-out seeds (docs/optimize.md).
+    Optimize(optimize::Args),
     /// Time one tick of a diagram, recording off: median and p99 µs per tick over repeated runs.
     Bench(bench::Args),
     /// Join the output folders of `sweep --shard` runs into one results.csv, identical to an unsharded run.
@@ -152,6 +156,7 @@ pub fn main() -> ExitCode {
         Cmd::Nn { cmd } => Ok(ctrlgraph::tools::nn::main(cmd)),
         Cmd::Reproduce(a) => a.execute(),
         Cmd::Sweep(a) => a.execute(),
+        Cmd::Optimize(a) => a.execute(),
         Cmd::Bench(a) => a.execute(),
         Cmd::Merge(a) => a.execute(),
         Cmd::Dataset { which } => which.execute(),

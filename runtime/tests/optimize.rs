@@ -1,0 +1,224 @@
+//! `ctrlgraph optimize` end to end, through the real binary, on graphs/examples/mass_spring_pid.ron (no world,
+//! 5 s: a run is 500 ticks): the search's best kd against a dense scan of kd made here through the library's
+//! `run` (another code path than the optimiser's evaluations); the outputs and what they say (held-out objective,
+//! best.sets and the patched diagram reproducing the best run exactly); one history, byte for byte, on 1 and 2
+//! threads; and Ctrl-C, which writes the history and exits 130.
+
+use ctrlgraph::run::{run, RunOptions};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn scratch(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("cg-optimize-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// `ctrlgraph ARGS` from the repository root: (exit code, stdout + stderr).
+fn ctrlgraph(args: &[&str]) -> (i32, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_ctrlgraph"))
+        .args(args)
+        .current_dir(root())
+        .env("NO_COLOR", "1")
+        .output()
+        .unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    (o.status.code().unwrap_or(-1), text)
+}
+
+fn summary(dir: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+/// MAE of mass_spring_pid over 5 s with `sets`, through `ctrlgraph::run` (seed 1).
+fn mae(file: &Path, sets: &[String], tag: &str) -> f64 {
+    let out = scratch(tag);
+    let r = run(&RunOptions {
+        file: file.to_path_buf(),
+        seed: 1,
+        runs: 1,
+        duration: Some(5.0),
+        sets: sets.to_vec(),
+        out: Some(out.clone()),
+        record: false,
+        ..Default::default()
+    })
+    .unwrap();
+    std::fs::remove_dir_all(&out).ok();
+    r.summary.metrics["mae_m"].as_f64().unwrap()
+}
+
+#[test]
+fn nelder_mead_lands_on_the_minimum_of_a_dense_scan_and_writes_every_output() {
+    let diagram = root().join("graphs/examples/mass_spring_pid.ron");
+    // kd on [0.5, 10] in 191 steps of 0.05.
+    let scan: Vec<(f64, f64)> = (0..=190)
+        .map(|i| {
+            let kd = 0.5 + 0.05 * i as f64;
+            (kd, mae(&diagram, &[format!("kd={kd:?}")], "scan"))
+        })
+        .collect();
+    let &(kd_scan, mae_scan) = scan.iter().min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+    // An interior minimum, so the search has something to find.
+    assert!(
+        kd_scan > 0.6 && kd_scan < 9.9,
+        "scan minimum at kd = {kd_scan}"
+    );
+
+    let out = scratch("nm");
+    let (status, text) = ctrlgraph(&[
+        "optimize",
+        "tests/fixtures/optimize/mass_spring_kd.ron",
+        "--out",
+        out.to_str().unwrap(),
+        "--threads",
+        "2",
+    ]);
+    assert_eq!(status, 0, "{text}");
+    let s = summary(&out);
+    let kd = s["best"]["params"]["kd"].as_f64().unwrap();
+    let train = s["train_objective"].as_f64().unwrap();
+    let held = s["held_out_objective"].as_f64().unwrap();
+    let evals = s["evaluations"].as_u64().unwrap();
+    eprintln!("scan: kd {kd_scan} MAE {mae_scan}; search: kd {kd} MAE {train} in {evals} evaluations ({})", s["ended"]);
+    assert!(
+        (kd - kd_scan).abs() <= 0.05,
+        "kd {kd} vs the scan's {kd_scan}"
+    );
+    assert!(
+        train <= mae_scan * (1.0 + 1e-9),
+        "MAE {train} vs the scan's {mae_scan}"
+    );
+    assert!(evals <= 60 && s["infeasible"] == 0, "{s}");
+    // The diagram has no random block: the held-out seed gives the same number.
+    assert_eq!(held, train);
+    for f in [
+        "history.csv",
+        "best.sets",
+        "mass_spring_pid_best.ron",
+        "summary.json",
+        "convergence.png",
+        "convergence.svg",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let history = std::fs::read_to_string(out.join("history.csv")).unwrap();
+    assert!(
+        history.starts_with("index,generation,kd,objective,penalised,feasible,error\n"),
+        "{history}"
+    );
+    assert_eq!(history.lines().count() as u64, evals + 1);
+    // best.sets and the patched diagram reproduce the best evaluation exactly.
+    let sets: Vec<String> = std::fs::read_to_string(out.join("best.sets"))
+        .unwrap()
+        .lines()
+        .map(|l| l.strip_prefix("--set ").unwrap().to_string())
+        .collect();
+    assert_eq!(sets, vec![format!("kd={kd:?}")]);
+    assert_eq!(mae(&diagram, &sets, "sets"), train);
+    assert_eq!(
+        mae(&out.join("mass_spring_pid_best.ron"), &[], "patched"),
+        train
+    );
+}
+
+#[test]
+fn cma_es_gives_one_history_on_one_and_two_threads_and_keeps_the_constraint() {
+    let run_on = |threads: &str| {
+        let out = scratch(&format!("cma{threads}"));
+        let (status, text) = ctrlgraph(&[
+            "optimize",
+            "tests/fixtures/optimize/mass_spring_cma.ron",
+            "--out",
+            out.to_str().unwrap(),
+            "--threads",
+            threads,
+        ]);
+        assert_eq!(status, 0, "{text}");
+        out
+    };
+    let (one, two) = (run_on("1"), run_on("2"));
+    let h1 = std::fs::read(one.join("history.csv")).unwrap();
+    assert_eq!(h1, std::fs::read(two.join("history.csv")).unwrap());
+    assert_eq!(
+        std::fs::read(one.join("best.sets")).unwrap(),
+        std::fs::read(two.join("best.sets")).unwrap()
+    );
+    let s = summary(&one);
+    assert_eq!(s["evaluations"], 36, "{s}");
+    assert_eq!(s["best"]["train"]["feasible"], true, "{s}");
+    // The log-scale parameter stays inside its bounds, and the constraint holds at the best point.
+    let kp = s["best"]["params"]["kp"].as_f64().unwrap();
+    assert!((0.5..=40.0).contains(&kp), "{kp}");
+    let text = String::from_utf8(h1).unwrap();
+    assert!(text.lines().skip(1).all(|l| l
+        .split(',')
+        .nth(2)
+        .unwrap()
+        .parse::<f64>()
+        .is_ok_and(|k| (0.5..=40.0).contains(&k))));
+    let r = run(&RunOptions {
+        file: root().join("graphs/examples/mass_spring_pid.ron"),
+        seed: 1,
+        runs: 1,
+        duration: Some(5.0),
+        sets: std::fs::read_to_string(one.join("best.sets"))
+            .unwrap()
+            .lines()
+            .map(|l| l[6..].to_string())
+            .collect(),
+        out: Some(scratch("cma-check")),
+        record: false,
+        ..Default::default()
+    })
+    .unwrap();
+    assert!(r.summary.metrics["max_abs_u"].as_f64().unwrap() <= 12.0);
+}
+
+#[test]
+fn ctrl_c_writes_the_history_and_exits_130() {
+    let out = scratch("interrupt");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ctrlgraph"))
+        .args([
+            "optimize",
+            "tests/fixtures/optimize/interrupt.ron",
+            "--threads",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .current_dir(root())
+        .env("NO_COLOR", "1")
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(4));
+    let killed = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130));
+    let s = summary(&out);
+    assert_eq!(s["ended"], "interrupted", "{s}");
+    assert!(s["held_out"].is_null(), "{s}");
+    let history = std::fs::read_to_string(out.join("history.csv")).unwrap();
+    assert!(
+        history.starts_with("index,generation,dobc.alpha,"),
+        "{history}"
+    );
+    assert_eq!(
+        history.lines().count() as u64,
+        s["evaluations"].as_u64().unwrap() + 1
+    );
+}
