@@ -222,3 +222,83 @@ fn ctrl_c_writes_the_history_and_exits_130() {
         s["evaluations"].as_u64().unwrap() + 1
     );
 }
+
+/// Candidates whose diagram does not build (the limit's `lower` above its `upper`) or whose run turns NaN
+/// (sqrt of a negative number) are infeasible: recorded with their error, counted, and the search goes on to a
+/// feasible best.
+#[test]
+fn candidates_that_do_not_build_or_turn_nan_are_infeasible_and_the_search_goes_on() {
+    let out = scratch("fragile");
+    let (status, text) = ctrlgraph(&[
+        "optimize",
+        "tests/fixtures/optimize/fragile_opt.ron",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(status, 0, "{text}");
+    let history = std::fs::read_to_string(out.join("history.csv")).unwrap();
+    let (mut nan, mut unbuilt) = (0, 0);
+    for l in history.lines().skip(1) {
+        let f: Vec<&str> = l.splitn(8, ',').collect();
+        let (kd, lo): (f64, f64) = (f[2].parse().unwrap(), f[3].parse().unwrap());
+        // The region decides the outcome: lo > 10 does not build; kd < 1 turns NaN; the rest runs.
+        if lo > 10.0 {
+            unbuilt += 1;
+            assert!(
+                f[6] == "false"
+                    && f[7].contains("error[bad-param]")
+                    && f[7].contains("is above `upper`"),
+                "{l}"
+            );
+        } else if kd < 1.0 {
+            nan += 1;
+            assert!(
+                f[6] == "false"
+                    && f[7].contains("error[non-finite]")
+                    && f[7].contains("became NaN"),
+                "{l}"
+            );
+        } else {
+            assert!(f[6] == "true" && f[4].parse::<f64>().is_ok(), "{l}");
+        }
+    }
+    assert!(
+        nan >= 1 && unbuilt >= 1,
+        "nan {nan}, unbuilt {unbuilt}\n{history}"
+    );
+    let s = summary(&out);
+    assert_eq!(s["infeasible"].as_u64().unwrap(), nan + unbuilt);
+    assert_eq!(s["best"]["train"]["feasible"], true, "{s}");
+    assert!(
+        s["best"]["params"]["kd"].as_f64().unwrap() >= 1.0
+            && s["best"]["params"]["lo"].as_f64().unwrap() <= 10.0
+    );
+}
+
+/// The example of docs/optimize.md is the shipped file, verbatim, and it loads.
+#[test]
+fn the_docs_example_is_the_shipped_file_and_loads() {
+    let doc = std::fs::read_to_string(root().join("docs/optimize.md")).unwrap();
+    let file =
+        std::fs::read_to_string(root().join("graphs/experiments/arch2_pid_optimize.ron")).unwrap();
+    let block = doc
+        .split("```ron\n")
+        .nth(1)
+        .and_then(|b| b.split("```").next())
+        .unwrap();
+    assert!(
+        file.ends_with(block),
+        "docs/optimize.md's example differs from the file:\n{block}"
+    );
+    let p = ctrlgraph::campaign::optimize::file::load(
+        &root().join("graphs/experiments/arch2_pid_optimize.ron"),
+    )
+    .map_err(|d| d.render(false))
+    .unwrap();
+    assert_eq!(p.params.len(), 2);
+    assert!(p
+        .file
+        .held_out_seeds
+        .iter()
+        .all(|s| !p.file.seeds.contains(s) && *s > 4));
+}

@@ -73,7 +73,7 @@ impl Args {
                 .join(" ")
         });
         println!(
-            "{}: {} evaluations ({} infeasible, {}) in {:.2} s — best {params}: train {}, held-out {} → {}",
+            "{}: {} evaluations ({} infeasible, {}) in {:.2} s — best {params}: train {}, held-out {} (start: {}, {}) → {}",
             problem.file.name,
             o.history.len(),
             o.history.iter().filter(|r| r.eval.failed()).count(),
@@ -81,6 +81,8 @@ impl Args {
             o.wall_s,
             fmt(best.and_then(|b| b.eval.objective)),
             fmt(o.held_out.as_ref().and_then(|e| e.objective)),
+            fmt(o.start.as_ref().and_then(|s| s.0.objective)),
+            fmt(o.start.as_ref().and_then(|s| s.1.objective)),
             out.display()
         );
         if interrupted {

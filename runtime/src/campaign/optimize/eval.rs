@@ -53,8 +53,7 @@ pub fn run_once(
     scenario: Option<&Scenario>,
     seed: u64,
 ) -> Result<Map<String, Value>, String> {
-    let loaded =
-        crate::load::load(&p.diagram, sets, seed).map_err(|d| one_line(&d.render(false)))?;
+    let loaded = crate::load::load(&p.diagram, sets, seed).map_err(|d| messages(&d.0))?;
     let mut plan = loaded.plan;
     let duration = p
         .file
@@ -62,8 +61,7 @@ pub fn run_once(
         .or(scenario.map(|s| s.duration))
         .unwrap_or(10.0);
     let ticks = (duration / plan.period()).round() as usize;
-    let mut metrics = Metrics::streaming(&loaded.flat.metrics, &plan)
-        .map_err(|d| one_line(&ctrlgraph_core::Diagnostics(d).render(false)))?;
+    let mut metrics = Metrics::streaming(&loaded.flat.metrics, &plan).map_err(|d| messages(&d))?;
     let mut observe = |_k: usize, plan: &ctrlgraph_core::Plan| -> Result<(), String> {
         metrics.record(plan);
         Ok(())
@@ -71,26 +69,28 @@ pub fn run_once(
     let ran = match scenario {
         Some(s) => {
             let mut world = SimBebop::bind(&plan, s, seed)
-                .map_err(|d| one_line(&d.to_string()))?
+                .map_err(|d| messages(&[d]))?
                 .ok_or("the diagram has no `Io` block for the simulated world")?;
             episode::run(&mut plan, &mut world, ticks, &mut observe, Timing::Off)
         }
         None => episode::run(&mut plan, &mut NoWorld, ticks, &mut observe, Timing::Off),
     };
     match ran.stop {
-        Some(Stop::NonFinite { error, tick }) => Err(format!("seed {seed}, tick {tick}: {error}")),
+        Some(Stop::NonFinite { error, .. }) => Err(format!(
+            "error[{}]: {error}",
+            ctrlgraph_core::Code::NonFinite
+        )),
         Some(Stop::Observer { message, .. }) => Err(message),
         None => Ok(metrics.finish_run()),
     }
 }
 
-/// A message on one line, for a CSV field: the lines joined with " | ", the snippet's frame characters dropped.
-fn one_line(s: &str) -> String {
-    s.lines()
-        .map(str::trim)
-        .filter(|l| !l.is_empty() && !l.ends_with("found"))
+/// Diagnostics on one line, for a CSV field: `error[code]: message`, joined with "; " (no source snippets).
+fn messages(ds: &[ctrlgraph_core::Diagnostic]) -> String {
+    ds.iter()
+        .map(|d| format!("error[{}]: {}", d.code, d.message))
         .collect::<Vec<_>>()
-        .join(" | ")
+        .join("; ")
 }
 
 /// The runs of one candidate: every scenario × seed, in that order.
@@ -158,7 +158,7 @@ fn reduce(
     for (o, (s, seed)) in outs.iter().zip(runs) {
         let m = match o {
             Ok(m) => m,
-            Err(e) => return failed(format!("{} seed {seed}: {e}", scenario_name(p, *s))),
+            Err(e) => return failed(format!("{}seed {seed}: {e}", scenario_name(p, *s))),
         };
         sum += terms.iter().map(|(k, w)| w * metric(m, k)).sum::<f64>();
         for (w, c) in worst.iter_mut().zip(&p.constraints) {
@@ -197,8 +197,9 @@ fn reduce(
     }
 }
 
+/// `"<scenario>, "` before a run's error; nothing for a diagram without a world.
 fn scenario_name(p: &Problem, s: usize) -> String {
     p.scenarios[s]
         .as_ref()
-        .map_or_else(|| "no world,".to_string(), |sc| format!("{},", sc.name))
+        .map_or_else(String::new, |sc| format!("{}, ", sc.name))
 }

@@ -57,6 +57,9 @@ pub struct Outcome {
     pub ended: Ended,
     /// The best candidate on the held-out seeds (not run when interrupted or without a best).
     pub held_out: Option<Evaluation>,
+    /// The start point on the training and on the held-out seeds, for comparison (outside the budget and the
+    /// history; not run when interrupted).
+    pub start: Option<(Evaluation, Evaluation)>,
     /// Wall time of the search and the held-out runs, s.
     pub wall_s: f64,
     /// Worker threads used.
@@ -88,7 +91,7 @@ pub fn best_of(history: &[Record]) -> Option<usize> {
 }
 
 /// Runs the search of `p` on `threads` worker threads (0: one per core) until its budget is spent, it converges
-/// or `stop` is set, then the held-out evaluation of the best candidate.
+/// or `stop` is set, then the held-out evaluation of the best candidate, and the start point's on both seed sets.
 pub fn search(p: &Problem, threads: usize, stop: &AtomicBool) -> Result<Outcome, String> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -114,21 +117,22 @@ pub fn search(p: &Problem, threads: usize, stop: &AtomicBool) -> Result<Outcome,
         Some(values)
     });
     let best = best_of(&history);
-    let held_out = match (ended, best) {
-        (Ended::Interrupted, _) | (_, None) => None,
-        (_, Some(b)) => eval::evaluate(
-            p,
-            &[history[b].eval.u.clone()],
-            &p.file.held_out_seeds,
-            &pool,
-        )
-        .map(|mut v| v.remove(0)),
+    let once = |u: &[f64], seeds: &[u64]| {
+        eval::evaluate(p, &[u.to_vec()], seeds, &pool).map(|mut v| v.remove(0))
+    };
+    let (held_out, start) = match (ended, best) {
+        (Ended::Interrupted, _) => (None, None),
+        (_, b) => (
+            b.and_then(|b| once(&history[b].eval.u, &p.file.held_out_seeds)),
+            once(&p.start, &p.file.seeds).zip(once(&p.start, &p.file.held_out_seeds)),
+        ),
     };
     Ok(Outcome {
         history,
         best,
         ended,
         held_out,
+        start,
         wall_s: wall.elapsed().as_secs_f64(),
         threads: pool.current_num_threads(),
     })

@@ -176,6 +176,11 @@ fn summary(p: &Problem, o: &Outcome, patched: Value) -> Value {
         "train_objective": best.and_then(|r| r.eval.objective),
         "held_out_objective": o.held_out.as_ref().and_then(|e| e.objective),
         "held_out": o.held_out.as_ref().map(eval_json),
+        "start": o.start.as_ref().map(|(train, held)| json!({
+            "params": params_json(p, &train.x),
+            "train": eval_json(train),
+            "held_out": eval_json(held),
+        })),
         "patched_diagram": patched,
         "threads": o.threads,
         "wall_s": o.wall_s,
