@@ -12,11 +12,12 @@
 //! | [`output`] | history.csv, best.sets, the patched diagram, summary.json, the convergence figure |
 //! | [`patch`] | writing values into a diagram's text |
 //!
-//! The algorithms are implemented here rather than taken from a crate: `cmaes` (0.2) pulls a second nalgebra and
-//! rand generation plus statrs into the build and evaluates through its own callback and thread handling, and
-//! `argmin` has Nelder–Mead but no CMA-ES and brings its own math and observer stack; the ask/tell loop here
-//! needs ~400 lines, no dependency beyond rand_chacha and rayon, and makes the batch order (hence determinism
-//! across thread counts) ours to guarantee.
+//! The algorithms are implemented here rather than taken from a crate (checked 2026-12-22 with `cargo info`):
+//! `cmaes` 0.2.2 needs nalgebra 0.33, rand 0.8 and rand_chacha 0.3 (a second copy of each beside the workspace's
+//! 0.34 / 0.9 / 0.9), statrs, and plotters by default, and runs the objective through its own callback; `argmin`
+//! 0.11 has Nelder–Mead but no CMA-ES, and brings argmin-math, anyhow, ctrlc (a second SIGINT handler beside
+//! signal-hook), rand_xoshiro, web-time. The ask/tell loop here is ~500 lines with tests, needs nothing beyond
+//! rand_chacha and rayon, and keeps the batch order (hence one history for any thread count) in our hands.
 
 pub mod algo;
 pub mod cmaes;
