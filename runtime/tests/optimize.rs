@@ -302,3 +302,29 @@ fn the_docs_example_is_the_shipped_file_and_loads() {
         .iter()
         .all(|s| !p.file.seeds.contains(s) && *s > 4));
 }
+
+/// When no candidate runs, the history is still written and the command fails with the first error.
+#[test]
+fn a_search_where_every_candidate_fails_writes_the_history_and_exits_1() {
+    let out = scratch("all-nan");
+    let (status, text) = ctrlgraph(&[
+        "optimize",
+        "tests/fixtures/optimize/all_nan.ron",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(status, 1, "{text}");
+    assert!(
+        text.contains("every candidate failed") && text.contains("became NaN"),
+        "{text}"
+    );
+    let history = std::fs::read_to_string(out.join("history.csv")).unwrap();
+    assert_eq!(history.lines().count(), 7, "{history}");
+    assert!(
+        history.lines().skip(1).all(|l| l.contains(",false,")),
+        "{history}"
+    );
+    let s = summary(&out);
+    assert!(s["best"].is_null() && s["held_out"].is_null(), "{s}");
+    assert_eq!(s["infeasible"], 6);
+}

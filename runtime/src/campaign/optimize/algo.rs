@@ -72,9 +72,11 @@ pub fn drive(
         if done >= budget.evaluations {
             return Ended::Budget;
         }
-        if budget
-            .wall_s
-            .is_some_and(|w| start.elapsed().as_secs_f64() >= w)
+        // At least one batch runs, whatever the wall-time budget: a search always has a best to report.
+        if done > 0
+            && budget
+                .wall_s
+                .is_some_and(|w| start.elapsed().as_secs_f64() >= w)
         {
             return Ended::WallTime;
         }
@@ -113,6 +115,42 @@ pub fn reflect(x: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Asks for a simplex-sized first batch (3 points in 2-D), then one point per step.
+    struct Counting(usize);
+    impl Optimizer for Counting {
+        fn ask(&mut self) -> Vec<Vec<f64>> {
+            vec![vec![0.5, 0.5]; if self.0 == 0 { 3 } else { 1 }]
+        }
+        fn tell(&mut self, _: &[f64]) {
+            self.0 += 1;
+        }
+    }
+
+    fn count(budget: Budget, stop: bool) -> (usize, Ended) {
+        let mut n = 0;
+        let ended = drive(&mut Counting(0), &budget, &AtomicBool::new(stop), |_, b| {
+            n += b.len();
+            Some(vec![0.0; b.len()])
+        });
+        (n, ended)
+    }
+
+    #[test]
+    fn the_budget_cuts_the_last_batch_and_the_wall_time_allows_one_batch() {
+        let b = |evaluations, wall_s| Budget {
+            evaluations,
+            wall_s,
+        };
+        assert_eq!(count(b(2, None), false), (2, Ended::Budget));
+        assert_eq!(count(b(5, None), false), (5, Ended::Budget));
+        assert_eq!(count(b(1000, Some(1e-12)), false), (3, Ended::WallTime));
+        assert_eq!(count(b(1000, None), true), (0, Ended::Interrupted));
+        // An interrupted batch is not counted.
+        let mut c = Counting(0);
+        let ended = drive(&mut c, &b(10, None), &AtomicBool::new(false), |_, _| None);
+        assert_eq!((ended, c.0), (Ended::Interrupted, 0));
+    }
 
     #[test]
     fn reflect_mirrors_into_the_unit_interval() {

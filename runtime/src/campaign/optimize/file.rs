@@ -361,6 +361,40 @@ fn check_fields(f: &OptFile, at: &Locator) -> Result<(), Diagnostic> {
             format!("`duration: {d}` must be a positive number of seconds"),
         ));
     }
+    check_seeds(f, at)?;
+    if f.params.is_empty() {
+        return Err(at.field(
+            "params",
+            "`params` is empty: name at least one parameter to search".into(),
+        ));
+    }
+    for (k, b) in &f.params {
+        if let Some(p) = b.problem() {
+            return Err(at.string(k, format!("parameter `{k}`: {p}")));
+        }
+    }
+    if !(f.penalty.is_finite() && f.penalty > 0.0) {
+        return Err(at.field(
+            "penalty",
+            format!("`penalty: {}` must be a positive number", f.penalty),
+        ));
+    }
+    if let Objective::Weighted(w) = &f.objective {
+        if w.is_empty() {
+            return Err(at.field("objective", "`Weighted({})` has no metric".into()));
+        }
+        if let Some((k, v)) = w.iter().find(|(_, v)| !v.is_finite()) {
+            return Err(at.string(
+                k,
+                format!("objective weight of `{k}` is {v}, not a finite number"),
+            ));
+        }
+    }
+    check_algorithm(&f.algorithm, at)
+}
+
+/// Training and held-out seeds: at least one of each, none twice, none in both.
+fn check_seeds(f: &OptFile, at: &Locator) -> Result<(), Diagnostic> {
     if f.seeds.is_empty() {
         return Err(at.field(
             "seeds",
@@ -394,35 +428,7 @@ fn check_fields(f: &OptFile, at: &Locator) -> Result<(), Diagnostic> {
             format!("held-out seed{} {} also in `seeds`: held-out seeds must be ones the search never sees", if shared.len() > 1 { "s" } else { "" }, shared.join(", ")),
         ));
     }
-    if f.params.is_empty() {
-        return Err(at.field(
-            "params",
-            "`params` is empty: name at least one parameter to search".into(),
-        ));
-    }
-    for (k, b) in &f.params {
-        if let Some(p) = b.problem() {
-            return Err(at.string(k, format!("parameter `{k}`: {p}")));
-        }
-    }
-    if !(f.penalty.is_finite() && f.penalty > 0.0) {
-        return Err(at.field(
-            "penalty",
-            format!("`penalty: {}` must be a positive number", f.penalty),
-        ));
-    }
-    if let Objective::Weighted(w) = &f.objective {
-        if w.is_empty() {
-            return Err(at.field("objective", "`Weighted({})` has no metric".into()));
-        }
-        if let Some((k, v)) = w.iter().find(|(_, v)| !v.is_finite()) {
-            return Err(at.string(
-                k,
-                format!("objective weight of `{k}` is {v}, not a finite number"),
-            ));
-        }
-    }
-    check_algorithm(&f.algorithm, at)
+    Ok(())
 }
 
 fn check_algorithm(a: &Algorithm, at: &Locator) -> Result<(), Diagnostic> {
@@ -477,22 +483,29 @@ fn start_point(
         .collect()
 }
 
-/// Every parameter alone, then all at their start values, against the diagram (a name it lacks is the loader's
-/// error, located at the key here); the scenarios; and the metric names of the objective and the constraints.
+/// Every parameter alone against the diagram (a name it lacks is the loader's error, located at the key here);
+/// the scenarios; and the metric names of the objective and the constraints.
 fn check_against_diagram(p: &mut Problem, at: &Locator) -> Result<(), Diagnostics> {
     let one = |d: Diagnostic| Diagnostics(vec![d]);
     let x = p.values(&p.start);
     for (i, (k, _)) in p.params.iter().enumerate() {
         let mut sets = p.file.sets.clone();
         sets.push(format!("{k}={:?}", x[i]));
-        if let Err(ds) = crate::load::load(&p.diagram, &sets, 0) {
-            let d = &ds.0[0];
+        // Only a name the diagram lacks is the file's error: a value a block refuses at the start point is one
+        // infeasible candidate, as anywhere else in the box.
+        let named = |d: &&Diagnostic| matches!(d.code, Code::BadSet | Code::UnknownParam);
+        if let Some(d) = crate::load::load(&p.diagram, &sets, 0)
+            .err()
+            .and_then(|ds| ds.0.iter().find(named).cloned())
+        {
             let mut e = at.string_with(d.code, k, format!("parameter `{k}`: {}", d.message));
             e.hint = d.hint.clone();
             return Err(one(e));
         }
     }
-    let loaded = crate::load::load(&p.diagram, &p.sets_of(&x), 0)?;
+    // The metrics and the world from the start point's diagram, or the diagram as written where that fails.
+    let loaded = crate::load::load(&p.diagram, &p.sets_of(&x), 0)
+        .or_else(|_| crate::load::load(&p.diagram, &p.file.sets, 0))?;
     if loaded.plan.io().is_empty() {
         if let Some(s) = p.file.scenarios.first() {
             return Err(one(at.string(s, format!("scenario `{s}`: the diagram has no `Io` block, so there is no world to configure; leave `scenarios` out"))));
