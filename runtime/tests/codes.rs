@@ -467,6 +467,12 @@ fn optimize_bounds_seeds_budget_and_names_out_of_bounds_are_refused() {
             "9:5",
         ),
         (
+            "optimize_duration_too_long.ron",
+            "bad-optimize",
+            "`duration: 1e300` at the diagram's period of 0.01 s is 1e302 ticks per run, more than the limit of 1e9",
+            "7:5",
+        ),
+        (
             "optimize_unknown_metric.ron",
             "bad-optimize",
             "metric `mae` is not one of the diagram's metrics",

@@ -15,6 +15,9 @@ use std::path::{Path, PathBuf};
 /// `unknown-param` / `bad-set`).
 pub const CODE: Code = Code::BadOptimize;
 
+/// Most CMA-ES candidates per generation: a generation is asked for, and held, at once.
+pub const MAX_POPULATION: usize = 100_000;
+
 /// A parameter's search interval: `(lower, upper)` or `(lower, upper, Log)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Bounds {
@@ -441,9 +444,9 @@ fn check_algorithm(a: &Algorithm, at: &Locator) -> Result<(), Diagnostic> {
             "algorithm",
             format!("CmaEs `sigma: {sigma}`: the first step size is a fraction of each interval, in (0, 1]"),
         )),
-        Algorithm::CmaEs { population: Some(p), .. } if *p < 2 => Err(at.field(
+        Algorithm::CmaEs { population: Some(p), .. } if !(2..=MAX_POPULATION).contains(p) => Err(at.field(
             "algorithm",
-            format!("CmaEs `population: {p}`: at least 2 candidates per generation"),
+            format!("CmaEs `population: {p}`: from 2 to {MAX_POPULATION} candidates per generation"),
         )),
         _ => Ok(()),
     }
@@ -506,6 +509,16 @@ fn check_against_diagram(p: &mut Problem, at: &Locator) -> Result<(), Diagnostic
     // The metrics and the world from the start point's diagram, or the diagram as written where that fails.
     let loaded = crate::load::load(&p.diagram, &p.sets_of(&x), 0)
         .or_else(|_| crate::load::load(&p.diagram, &p.file.sets, 0))?;
+    if let Some(d) = p.file.duration {
+        let (period, limit) = (loaded.plan.period(), crate::run::MAX_TICKS);
+        let ticks = (d / period).round();
+        if ticks > limit {
+            return Err(one(at.field(
+                "duration",
+                format!("`duration: {d:?}` at the diagram's period of {period} s is {ticks:e} ticks per run, more than the limit of {limit:e}"),
+            )));
+        }
+    }
     if loaded.plan.io().is_empty() {
         if let Some(s) = p.file.scenarios.first() {
             return Err(one(at.string(s, format!("scenario `{s}`: the diagram has no `Io` block, so there is no world to configure; leave `scenarios` out"))));

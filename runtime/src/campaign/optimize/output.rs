@@ -59,6 +59,16 @@ pub fn best_sets(p: &Problem, x: &[f64]) -> String {
 /// Writes every output into `out` (created); returns the files written.
 pub fn write(p: &Problem, o: &Outcome, out: &Path) -> Result<Vec<PathBuf>, String> {
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    // An earlier search's outputs go first: its best.sets must not outlive a search without a best, and
+    // summary.json, written last, marks a folder whose writing finished.
+    for name in ["summary.json", "best.sets", &patched_name(p)] {
+        match std::fs::remove_file(out.join(name)) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(format!("cannot replace {}: {e}", out.join(name).display()))
+            }
+            _ => {}
+        }
+    }
     let mut files = vec![];
     let mut put = |name: &str, text: &str| -> Result<(), String> {
         let f = out.join(name);
@@ -79,12 +89,13 @@ pub fn write(p: &Problem, o: &Outcome, out: &Path) -> Result<Vec<PathBuf>, Strin
             Err(why) => json!({ "not_written": why }),
         };
     }
+    let figures = figure(o, &out.join("convergence"))?;
     let summary = summary(p, o, patched);
     put(
         "summary.json",
         &(serde_json::to_string_pretty(&summary).expect("plain data") + "\n"),
     )?;
-    files.extend(figure(o, &out.join("convergence"))?);
+    files.extend(figures);
     Ok(files)
 }
 
@@ -114,10 +125,6 @@ fn patched_diagram(p: &Problem, x: &[f64]) -> Result<(String, String), String> {
             ctrlgraph_core::Diagnostics(d).render(false)
         )
     })?;
-    let stem = p
-        .diagram
-        .file_stem()
-        .map_or("diagram".into(), |s| s.to_string_lossy().into_owned());
     let mut head = format!(
         "// {} with the best values of `ctrlgraph optimize {}` written in.\n",
         p.diagram.display(),
@@ -132,7 +139,16 @@ fn patched_diagram(p: &Problem, x: &[f64]) -> Result<(String, String), String> {
                 .map_or(".".into(), |d| d.display().to_string())
         );
     }
-    Ok((format!("{stem}_best.ron"), head + &patched))
+    Ok((patched_name(p), head + &patched))
+}
+
+/// `<diagram stem>_best.ron`.
+fn patched_name(p: &Problem) -> String {
+    let stem = p
+        .diagram
+        .file_stem()
+        .map_or("diagram".into(), |s| s.to_string_lossy().into_owned());
+    format!("{stem}_best.ron")
 }
 
 fn params_json(p: &Problem, x: &[f64]) -> Map<String, Value> {
