@@ -328,3 +328,31 @@ fn a_search_where_every_candidate_fails_writes_the_history_and_exits_1() {
     assert!(s["best"].is_null() && s["held_out"].is_null(), "{s}");
     assert_eq!(s["infeasible"], 6);
 }
+
+/// Like `run` and `sweep`, a search holds its folder's lock: a second one into a busy folder fails at once and
+/// writes nothing.
+#[test]
+fn a_search_into_a_folder_another_process_writes_fails_at_once() {
+    let out = scratch("lock");
+    let lock = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(out.join(".ctrlgraph.lock"))
+        .unwrap();
+    lock.try_lock().unwrap();
+    std::fs::write(out.join(".ctrlgraph.lock"), "pid 4242").unwrap();
+    let (status, text) = ctrlgraph(&[
+        "optimize",
+        "tests/fixtures/optimize/mass_spring_kd.ron",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(status, 1, "{text}");
+    assert!(
+        text.contains("is in use by another ctrlgraph process (pid 4242)"),
+        "{text}"
+    );
+    assert!(!out.join("history.csv").exists() && !out.join("summary.json").exists());
+    drop(lock);
+}
