@@ -19,6 +19,9 @@ pub struct BuildCtx {
     pub seed: u64,
     /// Folder of the diagram file that declared the block (relative paths in parameters resolve against it).
     pub dir: PathBuf,
+    /// Where a block reads the files its parameters name (models, tables, other diagrams), so that they become
+    /// part of the run's fingerprint (`Plan::inputs`).
+    pub inputs: crate::files::InputLog,
 }
 
 impl BuildCtx {
@@ -30,6 +33,7 @@ impl BuildCtx {
             base_period: period,
             seed: 0,
             dir: PathBuf::from("."),
+            inputs: Default::default(),
         }
     }
 

@@ -4,6 +4,7 @@
 //! The library is `ctrlgraph_blocks::registry()` plus the kinds a host process adds with [`extend_registry`] (the
 //! Python package's `register_block`): every load in the process (runs, sweeps, experiments) sees them.
 
+use ctrlgraph_core::files::Role;
 use ctrlgraph_core::flatten::{self, Flat};
 use ctrlgraph_core::Registry;
 use ctrlgraph_core::{plan, Diagnostic, Diagnostics, Overrides, Plan};
@@ -45,18 +46,38 @@ pub struct Loaded {
     pub sha256: String,
 }
 
+impl Loaded {
+    /// Every file the diagram is made of (its own files, then those its blocks read), fingerprinted: a summary's
+    /// `inputs`.
+    pub fn inputs(&self) -> &[ctrlgraph_core::files::Input] {
+        self.plan.inputs()
+    }
+}
+
 /// Loads and checks a diagram file with the full block library.
 pub fn load(file: &Path, sets: &[String], seed: u64) -> Result<Loaded, Diagnostics> {
     let overrides = Overrides::parse(sets).map_err(|d| Diagnostics(vec![d]))?;
     let flat = flatten::load(file, &overrides).map_err(Diagnostics)?;
     let reg = registry();
     let plan = plan::build(&flat, &reg, seed).map_err(Diagnostics)?;
+    let sha256 = fingerprint(&flat, &plan);
+    Ok(Loaded { flat, plan, sha256 })
+}
+
+/// The `diagram_sha256` of a summary: SHA-256 of the diagram's texts in load order, then of the fingerprint of
+/// the content of each file its blocks read (models, tables, linearised diagrams), so that editing any of them
+/// changes it. A
+/// diagram that reads no file keeps the hash it always had.
+pub fn fingerprint(flat: &Flat, plan: &Plan) -> String {
     let mut h = Sha256::new();
     for f in &flat.files {
         h.update(f.text.as_bytes());
     }
-    let sha256 = format!("{:x}", h.finalize());
-    Ok(Loaded { flat, plan, sha256 })
+    for extra in plan.inputs().iter().filter(|i| i.role == Role::Block) {
+        // The content only: the same files run from another folder are the same run.
+        h.update(extra.sha256.as_bytes());
+    }
+    format!("{:x}", h.finalize())
 }
 
 /// Anchors a diagnostic about the world binding (`io-binding`) at the declaration of the diagram's `Io` block, so

@@ -134,7 +134,9 @@ pub fn run_with(opts: &RunOptions, mcap: bool) -> Result<RunResult, RunError> {
         .unwrap_or_else(|| crate::record::default_out_dir(&flat.name));
     let _lock = crate::record::lock::lock_out_dir(&out_dir).map_err(RunError::Io)?;
     let fresh = plan.clone();
-    let source = DiagramSource::of(&flat, &sha256);
+    let source = DiagramSource::of(&flat, &sha256)
+        .with(plan.inputs().iter().cloned())
+        .with(scenario.as_ref().and_then(|s| s.source.clone()));
     let mut acc = Runs {
         mcaps: vec![],
         per_run: vec![],
@@ -180,6 +182,7 @@ pub fn run_with(opts: &RunOptions, mcap: bool) -> Result<RunResult, RunError> {
         diagram: flat.name.clone(),
         file: opts.file.display().to_string(),
         diagram_sha256: sha256,
+        inputs: source.inputs.clone(),
         scenario: scenario.as_ref().map(|s| s.name.clone()),
         io: if scenario.is_some() { "sim" } else { "none" }.into(),
         seed: opts.seed,

@@ -29,6 +29,9 @@ pub struct Scenario {
     /// defaults.
     #[serde(default)]
     pub safety: Safety,
+    /// The file it was read from, fingerprinted (a summary's `inputs`; a sweep's merge compares it).
+    #[serde(skip)]
+    pub source: Option<ctrlgraph_core::files::Input>,
 }
 
 fn two_laps() -> f64 {
@@ -95,7 +98,7 @@ pub fn load(name_or_path: &str, diagram: &Path) -> Result<Scenario, Diagnostic> 
         .hint("give a shipped scenario name (e.g. `gusts`) or a path to a .ron file")
     })?;
     let src = ctrlgraph_core::source::SourceFile::new(&path, text);
-    let s: Scenario = ron::Options::default()
+    let mut s: Scenario = ron::Options::default()
         .with_recursion_limit(ctrlgraph_core::diag::MAX_RON_DEPTH)
         .from_str(&src.text)
         .map_err(|e| src.ron_error(&e, "see docs/scenarios.md for the scenario fields"))?;
@@ -106,6 +109,10 @@ pub fn load(name_or_path: &str, diagram: &Path) -> Result<Scenario, Diagnostic> 
         )
         .at(&src, None));
     }
+    s.source = Some(
+        ctrlgraph_core::files::Input::of(&path, src.text.as_bytes())
+            .as_role(ctrlgraph_core::files::Role::Scenario),
+    );
     Ok(s)
 }
 

@@ -307,12 +307,14 @@ def check_dir(d, cut):
                 top = max(x[key] for x in timing)
                 if top != t[sk]["max"]:
                     raise Mismatch(f"/timing: largest {key} {top!r}, summary.json {sk}.max {t[sk]['max']!r}")
-    # The diagram: its files as attachments, and their hash.
-    files = [a for a in attachments if a.name != "diagram.sha256"]
+    # The diagram: its files as attachments, and their hash; inputs.json fingerprints every file the run read.
+    files = [a for a in attachments if a.name not in ("diagram.sha256", "inputs.json")]
     sha = [a for a in attachments if a.name == "diagram.sha256"]
-    if not files or len(sha) != 1:
-        raise Mismatch(f"{mcap_path}: attachments {[a.name for a in attachments]}: expected the diagram's files "
-                       "and diagram.sha256")
+    listed = [a for a in attachments if a.name == "inputs.json"]
+    if not files or len(sha) != 1 or len(listed) != 1:
+        raise Mismatch(f"{mcap_path}: attachments {[a.name for a in attachments]}: expected the diagram's files, "
+                       "inputs.json and diagram.sha256")
+    inputs = json.loads(listed[0].data)
     h = hashlib.sha256()
     for a in files:
         h.update(a.data)
@@ -322,6 +324,19 @@ def check_dir(d, cut):
         with open(a.name, "rb") as f:
             if f.read() != a.data:
                 raise Mismatch(f"attachment {a.name} differs from the file on disk")
+    # inputs.json: the diagram's files first, then what its blocks read and the scenario; each hash is that of
+    # the file on disk. The blocks' files (role "block") enter diagram_sha256 by their hashes (runtime/src/load.rs).
+    for i in inputs:
+        with open(i["path"], "rb") as f:
+            if hashlib.sha256(f.read()).hexdigest() != i["sha256"]:
+                raise Mismatch(f"inputs.json: {i['path']} has another SHA-256 on disk")
+    if [i["path"] for i in inputs[:len(files)]] != [a.name for a in files]:
+        raise Mismatch(f"inputs.json does not start with the diagram's files: {inputs}")
+    for i in inputs:
+        if i["role"] == "block":
+            h.update(i["sha256"].encode())
+    if summary is not None and summary.get("inputs") != inputs:
+        raise Mismatch(f"summary.json inputs {summary.get('inputs')}, inputs.json {inputs}")
     if sha[0].data.decode().strip() != h.hexdigest():
         raise Mismatch(f"diagram.sha256 {sha[0].data!r}, the attachments hash to {h.hexdigest()}")
     if summary is not None:

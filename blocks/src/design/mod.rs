@@ -344,6 +344,10 @@ fn linearised(p: &LqrDesignParams, ctx: &BuildCtx) -> Result<(M, M), ParamError>
             format!("`{}` did not load:\n{}", path.display(), d.render(false)),
         )
     })?;
+    // The linearised diagram and everything it is made of are part of this diagram's fingerprint.
+    for input in plan.inputs() {
+        ctx.inputs.record(input.clone());
+    }
     if (plan.period() - ctx.period).abs() > 1e-12 * ctx.period {
         return Err(ParamError::new(
             "from",

@@ -53,7 +53,7 @@ impl TimeSeries {
         let (table, width) = match (p.file.is_empty(), p.rows.is_empty()) {
             (false, false) => return source("both `file` and `rows` are given"),
             (true, true) => return source("no table: neither `file` nor `rows` is given"),
-            (false, true) => read_csv(&ctx.dir.join(&p.file), &p.columns)?,
+            (false, true) => read_csv(&ctx.dir.join(&p.file), &p.columns, &ctx.inputs)?,
             (true, false) => {
                 if !p.columns.is_empty() {
                     return Err(vec![ParamError::new(
@@ -123,10 +123,14 @@ fn is_column_name(n: &str) -> bool {
 
 /// Reads the CSV at `path` and returns the selected columns, row-major, and their count. Errors name the file and
 /// the 1-based line.
-fn read_csv(path: &Path, columns: &[String]) -> Result<(Vec<f64>, usize), Vec<ParamError>> {
+fn read_csv(
+    path: &Path,
+    columns: &[String],
+    inputs: &ctrlgraph_core::files::InputLog,
+) -> Result<(Vec<f64>, usize), Vec<ParamError>> {
     let shown = path.display();
     let err = |msg: String| vec![ParamError::new("file", msg).hint(FILE_HINT)];
-    let text = ctrlgraph_core::files::read_text(path).map_err(|e| {
+    let text = inputs.read_text(path).map_err(|e| {
         vec![ParamError::new("file", format!("cannot read {shown}: {e}"))
             .hint("`file` is a path to a CSV file, relative to the diagram file's folder")]
     })?;

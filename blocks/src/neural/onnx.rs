@@ -257,9 +257,18 @@ impl OnnxModel {
     /// Reads `path` and checks that it is an ONNX model with one f32 or f64 input of rank 2 (`[batch, inputs]`) and
     /// one output of rank 2. Every error names the file.
     pub fn load(path: &Path) -> Result<OnnxModel, String> {
+        Self::load_into(path, &Default::default())
+    }
+
+    /// [`OnnxModel::load`], recording the file into `inputs` (a block's build context: the run's fingerprint).
+    pub fn load_into(
+        path: &Path,
+        inputs: &ctrlgraph_core::files::InputLog,
+    ) -> Result<OnnxModel, String> {
         let p = path.display();
         check_header(path)?;
-        let bytes = ctrlgraph_core::files::read_bounded(path, MAX_MODEL_BYTES)
+        let bytes = inputs
+            .read_bounded(path, MAX_MODEL_BYTES)
             .map_err(|e| format!("cannot read model {p}: {e}"))?;
         let proto = pb::ModelProto::decode(bytes.as_slice()).map_err(|e| {
             format!("{p} is not an ONNX model (cannot decode it as an ONNX protobuf: {e})")
@@ -668,7 +677,7 @@ impl Onnx {
             return Err(errs);
         }
         let path = ctx.dir.join(&p.model);
-        let model = OnnxModel::load(&path).map_err(|e| {
+        let model = OnnxModel::load_into(&path, &ctx.inputs).map_err(|e| {
             vec![ParamError::new("model", e)
                 .hint("`model` is a path to an .onnx file, relative to the diagram file's folder")]
         })?;

@@ -49,6 +49,8 @@ pub(super) struct Builder<'a> {
     pub(super) graph: DiGraph<usize, usize>,
     /// Per block: it sits on an algebraic loop (already reported).
     pub(super) in_loop: Vec<bool>,
+    /// The files the blocks read while they were built.
+    pub(super) inputs: crate::files::InputLog,
 }
 
 impl<'a> Builder<'a> {
@@ -72,6 +74,7 @@ impl<'a> Builder<'a> {
             poisoned_inputs: HashSet::new(),
             graph: DiGraph::new(),
             in_loop: vec![],
+            inputs: Default::default(),
         }
     }
 
@@ -109,6 +112,7 @@ impl<'a> Builder<'a> {
             base_period: self.flat.period,
             seed,
             dir: b.dir.clone(),
+            inputs: self.inputs.clone(),
         };
         match kind.build(&b.params, &ctx) {
             Ok(blk) => Some(blk),
@@ -344,6 +348,7 @@ impl<'a> Builder<'a> {
             wires,
             driver,
             graph,
+            inputs,
             ..
         } = self;
         if !ck.diags.is_empty() {
@@ -397,6 +402,13 @@ impl<'a> Builder<'a> {
             subsystems: flat.subsystems.iter().map(|s| s.prefix.clone()).collect(),
             schedule: Default::default(),
             cont: None,
+            // The diagram's own files first (in load order), then what its blocks read.
+            inputs: flat
+                .files
+                .iter()
+                .map(|f| crate::files::Input::of(&f.path, f.text.as_bytes()))
+                .chain(inputs.inputs())
+                .collect(),
         };
         plan.schedule = Schedule::new(&plan);
         let world_io: Vec<bool> = flat

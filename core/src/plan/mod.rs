@@ -105,6 +105,8 @@ pub struct Plan {
     pub(crate) schedule: schedule::Schedule,
     /// The integrator of the continuous states, for a diagram that has some.
     pub(crate) cont: Option<Box<continuous::Continuous>>,
+    /// Every file the plan is made of: the diagram's files, then the files its blocks read.
+    pub(crate) inputs: Vec<crate::files::Input>,
 }
 
 /// Builds a plan from a flattened diagram. Returns every problem found.

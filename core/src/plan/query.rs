@@ -116,6 +116,12 @@ impl Plan {
         &self.name
     }
 
+    /// Every file the plan is made of, fingerprinted: the diagram and its parts in load order, then the files its
+    /// blocks read (models, tables, the diagrams a design block linearised, and theirs).
+    pub fn inputs(&self) -> &[crate::files::Input] {
+        &self.inputs
+    }
+
     /// The whole signal buffer.
     pub fn buffer(&self) -> &[f64] {
         &self.buf

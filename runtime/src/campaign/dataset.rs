@@ -415,6 +415,7 @@ pub fn arch2(cfg: &Arch2Config) -> Result<Dataset, String> {
             world: constant_force_world(f, beta),
             faults: vec![],
             safety: Default::default(),
+            source: None,
         };
         let mut world = SimBebop::bind(&plan, &sc, cfg.seed)
             .map_err(|d| d.render(false))?

@@ -468,10 +468,42 @@ pub fn run(plan: &Plan, shard: Option<Shard>, threads: usize, out: &Path) -> Res
         shard: shard.map(|s| format!("{}/{}", s.k, s.n)),
         sweep_sha256: crate::campaign::dataset::hex_sha256(&sweep_text),
         diagram_sha256: probe.sha256.clone(),
+        inputs: probe
+            .inputs()
+            .iter()
+            .cloned()
+            .chain(scenarios.iter().filter_map(|s| s.source.clone()))
+            .collect(),
         jobs_sha256: jobs_fingerprint(plan),
     }
     .write(out)?;
     Ok(rows.len())
+}
+
+/// How two shards' input files differ, naming the first file that does: its content, or one shard reading it and
+/// the other not. `None` when they read the same.
+fn inputs_differ(
+    first: &[ctrlgraph_core::files::Input],
+    other: &[ctrlgraph_core::files::Input],
+) -> Option<String> {
+    for a in other {
+        match first.iter().find(|b| b.path == a.path) {
+            Some(b) if b.sha256 != a.sha256 => {
+                return Some(format!(
+                    "`{}` differs (SHA-256 {} here, {} in the first shard: edited between shards)",
+                    a.path,
+                    &a.sha256[..12.min(a.sha256.len())],
+                    &b.sha256[..12.min(b.sha256.len())]
+                ))
+            }
+            None => return Some(format!("it read `{}`, the first shard did not", a.path)),
+            _ => {}
+        }
+    }
+    first
+        .iter()
+        .find(|b| !other.iter().any(|a| a.path == b.path))
+        .map(|b| format!("the first shard read `{}`, this one did not", b.path))
 }
 
 /// `sweep.json` beside a shard's (or a whole sweep's) results.csv: which sweep, how many jobs in all, which shard.
@@ -480,6 +512,10 @@ pub fn run(plan: &Plan, shard: Option<Shard>, threads: usize, out: &Path) -> Res
 pub struct SweepMeta {
     /// The sweep file as given.
     pub file: String,
+    /// Every file the jobs read (the diagram and what its blocks read, the scenarios), fingerprinted: `merge`
+    /// refuses shards that read different content, naming the file.
+    #[serde(default)]
+    pub inputs: Vec<ctrlgraph_core::files::Input>,
     /// Jobs of the whole sweep (all shards).
     pub jobs: usize,
     /// `K/N` for a shard; `null` for a whole or merged sweep.
@@ -652,6 +688,15 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<usize, String> {
                 ))
             }
             _ => {}
+        }
+        if let Some(x) = &meta {
+            if let Some(why) = inputs_differ(&x.inputs, &m.inputs) {
+                return Err(format!(
+                    "{}: not a shard of the same sweep as {}: {why}; re-run it from the same files",
+                    dir.display(),
+                    shards[0].display()
+                ));
+            }
         }
         match &meta {
             None => meta = Some(m),

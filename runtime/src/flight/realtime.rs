@@ -190,6 +190,9 @@ pub fn fly(flight: Flight<'_>, link: &mut dyn Link) -> Result<FlightReport, Stri
     for (k, v) in &options.summary_extra {
         summary[k.as_str()] = v.clone();
     }
+    if let Some(s) = &options.source {
+        summary["inputs"] = json!(s.inputs);
+    }
     if let Some((k, v)) = link.summary() {
         summary[k] = v;
     }

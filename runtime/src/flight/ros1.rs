@@ -406,10 +406,10 @@ pub fn run(r: &Ros1Run) -> Result<FlightOutcome, String> {
         }
     };
     let mut options = r.options.clone();
-    options.source = Some(crate::record::DiagramSource::of(
-        &loaded.flat,
-        &loaded.sha256,
-    ));
+    options.source = Some(
+        crate::record::DiagramSource::of_loaded(&loaded)
+            .with(super::adapter_input(r.adapter.as_deref())),
+    );
     let flight = Flight {
         plan: loaded.plan,
         metrics: &loaded.flat.metrics,

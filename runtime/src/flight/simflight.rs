@@ -221,10 +221,8 @@ pub fn run(r: &SimFlightRun) -> Result<FlightOutcome, String> {
     // complete (on the virtual clock too: a long flight there still takes seconds of CPU).
     let stop = realtime::stop_on_signals()?;
     let mut options = r.options.clone();
-    options.source = Some(crate::record::DiagramSource::of(
-        &loaded.flat,
-        &loaded.sha256,
-    ));
+    options.source =
+        Some(crate::record::DiagramSource::of_loaded(&loaded).with(r.scenario.source.clone()));
     // Into summary.json (and log.mcap's summary) as the flight loop writes it.
     options.summary_extra = summary_keys(r, &loaded.sha256);
     let flight = Flight {

@@ -37,8 +37,11 @@ use std::time::{Duration, Instant};
 pub struct DiagramSource {
     /// (path as given, RON text), in load order.
     pub files: Vec<(String, String)>,
-    /// `diagram_sha256`: SHA-256 of the texts, in that order.
+    /// `diagram_sha256`: SHA-256 of the texts, in that order (and of the files the blocks read).
     pub sha256: String,
+    /// Every file the run read, fingerprinted: the diagram's, its blocks', the scenario, an adapter file (the
+    /// summary's `inputs`, the attachment `inputs.json`).
+    pub inputs: Vec<ctrlgraph_core::files::Input>,
 }
 
 impl DiagramSource {
@@ -51,7 +54,33 @@ impl DiagramSource {
                 .map(|f| (f.path.display().to_string(), f.text.to_string()))
                 .collect(),
             sha256: sha256.to_string(),
+            inputs: flat
+                .files
+                .iter()
+                .map(|f| ctrlgraph_core::files::Input::of(&f.path, f.text.as_bytes()))
+                .collect(),
         }
+    }
+
+    /// The source of a loaded diagram: its files and every file its blocks read.
+    pub fn of_loaded(l: &crate::load::Loaded) -> DiagramSource {
+        DiagramSource {
+            inputs: l.inputs().to_vec(),
+            ..DiagramSource::of(&l.flat, &l.sha256)
+        }
+    }
+
+    /// Adds files the run read beside the diagram (a scenario, an adapter file).
+    pub fn with(
+        mut self,
+        more: impl IntoIterator<Item = ctrlgraph_core::files::Input>,
+    ) -> DiagramSource {
+        for i in more {
+            if !self.inputs.contains(&i) {
+                self.inputs.push(i);
+            }
+        }
+        self
     }
 }
 
@@ -364,6 +393,14 @@ impl McapRecorder {
             })
             .map_err(&e)?;
         }
+        w.attach(&mcap::Attachment {
+            log_time: 0,
+            create_time: 0,
+            name: "inputs.json".into(),
+            media_type: "application/json".into(),
+            data: Cow::Owned(serde_json::to_vec(&source.inputs).expect("json")),
+        })
+        .map_err(&e)?;
         w.attach(&mcap::Attachment {
             log_time: 0,
             create_time: 0,

@@ -54,6 +54,9 @@ pub struct Summary {
     pub error: Option<String>,
     /// The diagram file as given on the command line.
     pub file: String,
+    /// Every file the run read, with the SHA-256 of its bytes: the diagram and its parts, the files its blocks
+    /// read (models, tables, linearised diagrams), the scenario.
+    pub inputs: Vec<ctrlgraph_core::files::Input>,
     /// The world: `sim` (the simulated Bebop) or `none` (a diagram without an `Io` block).
     pub io: String,
     /// Metrics, aggregated over the runs as docs/model.md S9 says (`mae_m`, `peak_m`, `max_abs_cmd`, …).
