@@ -493,6 +493,7 @@ fn master_with_ros2_is_refused() {
     ]);
     assert_eq!(status, 2, "{out}");
     assert!(out.contains("ROS 2 has no master"), "{out}");
+}
 
 /// Optimisation files that cannot be searched: `bad-optimize` at the key or field (file:line:col), exit 1, the
 /// output folder untouched; a parameter the diagram lacks is the loader's own error with its did-you-mean, located
