@@ -311,15 +311,29 @@ fn ticks_of(duration: f64, period: f64) -> Result<usize, RunError> {
             .hint("e.g. --duration 25"),
         ));
     }
-    let ticks_f = (duration / period).round();
+    ticks_within_limit("--duration", duration, period).map_err(load_err)
+}
+
+/// The ticks of `seconds` (finite, ≥ 0) at `period`, refused (`bad-duration`, naming `flag`) beyond
+/// [`MAX_TICKS`]: every command that runs a diagram for a time given on the command line (`run --duration`,
+/// `linearize`/`analyze --at`) has the same bound, so none of them runs for ever.
+pub fn ticks_within_limit(flag: &str, seconds: f64, period: f64) -> Result<usize, Diagnostic> {
+    let ticks_f = (seconds / period).round();
     if ticks_f > MAX_TICKS {
-        return Err(load_err(
-            Diagnostic::new(
-                Code::BadDuration,
-                format!("{duration} s at a period of {period} s is {ticks_f:e} ticks, more than the limit of {MAX_TICKS:e}"),
-            )
-            .hint("shorten --duration or lengthen the diagram's period"),
-        ));
+        // 1e300 as `1e300`, not three hundred digits; ordinary times as written (2e7 as 20000000).
+        let seconds = if seconds < 1e15 {
+            format!("{seconds}")
+        } else {
+            format!("{seconds:e}")
+        };
+        return Err(Diagnostic::new(
+            Code::BadDuration,
+            format!(
+                "{flag} {seconds}: {seconds} s at a period of {period} s is {ticks_f:e} ticks, more than the \
+                 limit of {MAX_TICKS:e}"
+            ),
+        )
+        .hint(format!("shorten {flag} or lengthen the diagram's period")));
     }
     Ok(ticks_f as usize)
 }

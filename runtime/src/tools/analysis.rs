@@ -39,12 +39,18 @@ pub fn operating_point(
     scenario_name: Option<&str>,
     seed: u64,
 ) -> Result<Plan, AnalysisError> {
+    if !(at.is_finite() && at >= 0.0) {
+        return Err(format!(
+            "--at {at}: give a time ≥ 0 in seconds, finite and at most {:e} ticks of the diagram's period",
+            crate::run::MAX_TICKS
+        )
+        .into());
+    }
     let l = load(file, sets, seed).map_err(AnalysisError::Load)?;
     let mut plan = l.plan;
-    if !(at.is_finite() && at >= 0.0) {
-        return Err(format!("--at {at}: give a time ≥ 0 in seconds").into());
-    }
-    let ticks = (at / plan.period()).round() as usize;
+    // The run to the operating point is a run: the same tick limit as `run --duration`.
+    let ticks = crate::run::ticks_within_limit("--at", at, plan.period())
+        .map_err(|d| AnalysisError::Load(Diagnostics(vec![d])))?;
     if plan.io().is_empty() {
         if let Some(s) = scenario_name {
             return Err(format!(
