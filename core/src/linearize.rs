@@ -605,7 +605,7 @@ fn resolve_inputs(
     let mut seen = std::collections::HashSet::new();
     if let Some(dup) = labels.iter().find(|l| !seen.insert(l.as_str())) {
         return Err(format!(
-            "--input names `{dup}` twice: give each port (or element) once"
+            "{flag} names `{dup}` twice: give each port (or element) once"
         ));
     }
     Ok((entries, labels))

@@ -85,7 +85,13 @@ impl Args {
                         "--loop {at} has {} elements; margins are for one loop",
                         l.inputs.len()
                     ),
-                    format!("select one element, e.g. --loop {at}[0]"),
+                    // The element names the model gives (`plant.u[0]`): a selection of a selection
+                    // (`plant.u[0..2][0]`) does not parse.
+                    format!(
+                        "select one element, e.g. --loop {} (the elements: {})",
+                        l.inputs[0],
+                        l.inputs.join(", ")
+                    ),
                 ));
             }
             margins = Some(analysis::margins(&l, 0, 0));
