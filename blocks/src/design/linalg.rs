@@ -312,17 +312,10 @@ pub fn place(a: &M, b: &M, poles: &[(f64, f64)]) -> Result<M, String> {
     let phi = char_poly_of(a, poles);
     let mut directions = vec![M::from_fn(m, 1, |_, _| 1.0)];
     directions.extend((0..m).map(|k| M::from_fn(m, 1, |i, _| if i == k { 1.0 } else { 0.0 })));
+    // The singular values of the best-conditioned direction's controllability matrix, for the error.
+    let mut best: Option<Vec<f64>> = None;
     for f in directions {
-        let bf = b * &f;
-        // Controllability matrix [b, Ab, …, Aⁿ⁻¹b].
-        let mut ctrb = M::zeros(n, n);
-        let mut col = bf.clone();
-        for j in 0..n {
-            for i in 0..n {
-                ctrb[(i, j)] = col[(i, 0)];
-            }
-            col = a * &col;
-        }
+        let ctrb = controllability(a, &(b * &f));
         let sv = ctrb
             .singular_values()
             .map_err(|e| format!("SVD failed: {e:?}"))?;
@@ -330,7 +323,10 @@ pub fn place(a: &M, b: &M, poles: &[(f64, f64)]) -> Result<M, String> {
             sv.first().copied().unwrap_or(0.0),
             sv.last().copied().unwrap_or(0.0),
         );
-        if smax == 0.0 || smin <= 1e-12 * smax {
+        if best.as_ref().is_none_or(|b| ratio(&sv) > ratio(b)) {
+            best = Some(sv.clone());
+        }
+        if smax == 0.0 || smin <= PLACE_RTOL * smax {
             continue;
         }
         // k = e_nᵀ C⁻¹ φ(A): the last row of C⁻¹ φ(A).
@@ -341,8 +337,69 @@ pub fn place(a: &M, b: &M, poles: &[(f64, f64)]) -> Result<M, String> {
             return Ok(k);
         }
     }
-    Err("(A, B) is not controllable: no input direction reaches every state, so the poles cannot all be placed"
-        .into())
+    Err(rank_deficient(n, &best.unwrap_or_default()))
+}
+
+/// Ackermann's formula solves with the controllability matrix C: below σ_min/σ_max = 1e-12 the gain's error
+/// (about cond(C)·ε relative) is no longer small, so the poles would not be where asked.
+const PLACE_RTOL: f64 = 1e-12;
+
+/// σ_min/σ_max of singular values sorted largest first (0 for none or all zero).
+fn ratio(sv: &[f64]) -> f64 {
+    match (sv.first(), sv.last()) {
+        (Some(&hi), Some(&lo)) if hi > 0.0 => lo / hi,
+        _ => 0.0,
+    }
+}
+
+/// [b, Ab, …, Aⁿ⁻¹b] of one input column `bf`.
+fn controllability(a: &M, bf: &M) -> M {
+    let n = a.nrows();
+    let mut ctrb = M::zeros(n, n);
+    let mut col = bf.clone();
+    for j in 0..n {
+        for i in 0..n {
+            ctrb[(i, j)] = col[(i, 0)];
+        }
+        col = a * &col;
+    }
+    ctrb
+}
+
+/// Why no direction was usable, in numbers: the numerical rank of the controllability matrix at the tolerance
+/// Ackermann needs, and whether it still has full rank above rounding (n·ε·σ_max, numpy's `matrix_rank`): a
+/// pair such as 13 distinct real modes driven by one input is controllable, only too ill-conditioned here.
+fn rank_deficient(n: usize, sv: &[f64]) -> String {
+    let smax = sv.first().copied().unwrap_or(0.0);
+    let smin = sv.last().copied().unwrap_or(0.0);
+    let tol = PLACE_RTOL * smax;
+    let round = n as f64 * f64::EPSILON * smax;
+    let rank = |t: f64| sv.iter().filter(|&&s| s > t).count();
+    let cond = if smin > 0.0 {
+        format!("{:.3e}", smax / smin)
+    } else {
+        "infinite".to_string()
+    };
+    let numbers = format!(
+        "the controllability matrix [b, Ab, …, Aⁿ⁻¹b] (best input direction) is numerically rank-deficient: \
+         numerical rank {} of {n} at the tolerance 1e-12·σ_max = {tol:.3e} (singular values σ_max = {smax:.3e} \
+         to σ_min = {smin:.3e}, condition {cond})",
+        rank(tol)
+    );
+    if smax > 0.0 && rank(round) == n {
+        format!(
+            "{numbers}; above rounding (n·ε·σ_max = {round:.3e}) it has full rank {n}, so (A, B) is controllable \
+             but too ill-conditioned for Ackermann's formula to place the poles accurately: use a smaller model \
+             (n ≲ 10), rescale the states, or design the gain with Dlqr"
+        )
+    } else {
+        format!(
+            "{numbers}; its rank above rounding (n·ε·σ_max = {round:.3e}) is {} of {n}: (A, B) is not \
+             controllable, or so ill-conditioned that rounding hides a mode; no input direction reaches every \
+             state, so the poles cannot all be placed",
+            rank(round)
+        )
+    }
 }
 
 fn check_conjugate_pairs(poles: &[(f64, f64)]) -> Result<(), String> {
