@@ -92,7 +92,8 @@ pub fn zoh(a: &DMatrix<f64>, b: &DMatrix<f64>, t: f64) -> Option<(DMatrix<f64>, 
 
 /// Tustin (bilinear) discretisation at period `t`, as scipy's `cont2discrete(method="bilinear")`: with
 /// M = I − A t/2, A_d = M⁻¹(I + A t/2), B_d = M⁻¹ B t, C_d = C M⁻¹, D_d = D + C B_d / 2. The discrete transfer
-/// function is num/den with s = (2/t)(z − 1)/(z + 1). `None` when M is singular (a pole at s = 2/t).
+/// function is num/den with s = (2/t)(z − 1)/(z + 1). Refused, with the cause, when M is singular to working
+/// precision: A then has an eigenvalue at s = 2/t, which Tustin maps to z = ∞.
 #[allow(clippy::type_complexity)]
 pub fn tustin(
     a: &DMatrix<f64>,
@@ -100,16 +101,67 @@ pub fn tustin(
     c: &DMatrix<f64>,
     d: f64,
     t: f64,
-) -> Option<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, f64)> {
+) -> Result<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, f64), String> {
     let n = a.nrows();
     let id = DMatrix::<f64>::identity(n, n);
     let m = &id - a * (t / 2.0);
+    singular_for_tustin(a, &m, t)?;
     let lu = m.clone().lu();
-    let ad = lu.solve(&(&id + a * (t / 2.0)))?;
-    let bd = lu.solve(&(b * t))?;
-    let cd = m.transpose().lu().solve(&c.transpose())?.transpose();
+    let cause = || singular_message(a, t, 0.0);
+    let ad = lu.solve(&(&id + a * (t / 2.0))).ok_or_else(cause)?;
+    let bd = lu.solve(&(b * t)).ok_or_else(cause)?;
+    let cd = m
+        .transpose()
+        .lu()
+        .solve(&c.transpose())
+        .ok_or_else(cause)?
+        .transpose();
     let dd = d + (c * &bd)[(0, 0)] / 2.0;
-    Some((ad, bd, cd, dd))
+    Ok((ad, bd, cd, dd))
+}
+
+/// M = I − A t/2 with σ_min ≤ 1e-10·σ_max: solving with it would lose more than ten digits, and the pole that
+/// makes it so maps to a huge (or infinite) z, so the "discretisation" is not one.
+fn singular_for_tustin(a: &DMatrix<f64>, m: &DMatrix<f64>, t: f64) -> Result<(), String> {
+    let sv = m.clone().svd(false, false).singular_values;
+    let smax = sv.max();
+    let smin = sv.min();
+    if sv.is_empty() || smin > 1e-10 * smax {
+        return Ok(());
+    }
+    Err(singular_message(
+        a,
+        t,
+        if smax > 0.0 { smin / smax } else { 0.0 },
+    ))
+}
+
+/// The cause, in numbers: the eigenvalue of A (a pole of the transfer function) nearest 2/t.
+fn singular_message(a: &DMatrix<f64>, t: f64, ratio: f64) -> String {
+    let at = 2.0 / t;
+    let pole = a
+        .complex_eigenvalues()
+        .iter()
+        .copied()
+        .min_by(|p, q| {
+            let dist = |z: &nalgebra::Complex<f64>| (z.re - at).hypot(z.im);
+            dist(p).total_cmp(&dist(q))
+        })
+        .map(|z| {
+            // Nine decimals: the root finder's last bits (100.00000000000001) say nothing.
+            let r = |x: f64| (x * 1e9).round() / 1e9;
+            if r(z.im) == 0.0 {
+                format!("{}", r(z.re))
+            } else {
+                let sign = if z.im < 0.0 { '-' } else { '+' };
+                format!("{} {sign} {}i", r(z.re), r(z.im.abs()))
+            }
+        })
+        .unwrap_or_else(|| "?".into());
+    format!(
+        "the matrix (I − T/2·A) is singular (σ_min/σ_max = {ratio:.1e}) because A has an eigenvalue at s = {pole}, \
+         a pole of the transfer function at 2/T = {at} for T = {t} s: Tustin maps s = 2/T to z = ∞"
+    )
 }
 
 /// Checks `num` and `den` and returns them with `num`'s leading zeros dropped.
@@ -222,7 +274,21 @@ impl TransferFunction {
                 let discrete = if m == "zoh" {
                     zoh(&a, &b, period).map(|(ad, bd)| (ad, bd, c, d))
                 } else {
-                    tustin(&a, &b, &c, d, period)
+                    match tustin(&a, &b, &c, d, period) {
+                        Ok(disc) => Some(disc),
+                        Err(cause) => {
+                            return Err(vec![ParamError::new(
+                                "c2d",
+                                format!(
+                                    "`tustin` discretisation at the block's period {period} s failed: {cause}"
+                                ),
+                            )
+                            .hint(
+                                "move that pole (check `den`), change the period so 2/T is not a pole, or use \
+                                 c2d: \"zoh\"",
+                            )]);
+                        }
+                    }
                 };
                 let Some(disc) = discrete.filter(|(a, b, c, d)| {
                     a.iter()
