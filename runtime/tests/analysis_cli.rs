@@ -171,7 +171,7 @@ fn bad_requests_are_named() {
         (
             &["linearize", "graphs/analysis/margins_loop.ron", "--at=-1"],
             1,
-            "--at -1: give a time ≥ 0 in seconds",
+            "--at -1: give a time ≥ 0 in seconds, finite and at most 1e9 ticks",
         ),
         (
             &[
@@ -220,5 +220,169 @@ fn bad_requests_are_named() {
         let (c, _, err) = ctrlgraph(args);
         assert_eq!(c, *code, "{args:?}: {err}");
         assert!(err.contains(msg), "{args:?}: {err}");
+    }
+}
+
+/// stderr with miette's wrapping undone: the frame's `│` dropped and runs of white space made one space, so a
+/// message can be matched whatever the terminal width.
+fn flat(text: &str) -> String {
+    text.replace('│', " ")
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// `ctrlgraph ARGS` killed after 30 s (the old code ran `--at 1e300` for ever): `None` when it was.
+fn ctrlgraph_within_30_s(args: &[&str]) -> Option<(i32, String)> {
+    use std::io::Read;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ctrlgraph"))
+        .args(args)
+        .current_dir(root())
+        .env("NO_COLOR", "1")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if t.elapsed().as_secs() >= 30 {
+            child.kill().ok();
+            child.wait().ok();
+            return None;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    let mut text = String::new();
+    child.stdout.take().unwrap().read_to_string(&mut text).ok();
+    child.stderr.take().unwrap().read_to_string(&mut text).ok();
+    Some((status.code().unwrap_or(-1), text))
+}
+
+/// Asserts that `ctrlgraph ARGS` ends within 30 s with exit status `code` and every one of `says` in its
+/// (unwrapped) output; returns that output.
+fn refused(args: &[&str], code: i32, says: &[&str]) -> String {
+    let Some((c, text)) = ctrlgraph_within_30_s(args) else {
+        panic!("{args:?}: still running after 30 s");
+    };
+    let text = flat(&text);
+    assert_eq!(c, code, "{args:?}: {text}");
+    for s in says {
+        assert!(text.contains(s), "{args:?}: `{s}` missing in\n{text}");
+    }
+    text
+}
+
+#[test]
+fn at_past_the_run_tick_limit_is_refused_at_once() {
+    // margins_loop.ron runs at 0.1 s: 1e300 s is 1e301 ticks, 1e8 s + 0.1 s is 10⁹ + 1, each over the 10⁹ of `run`.
+    for cmd in ["linearize", "analyze"] {
+        for (at, ticks) in [("1e300", "1e301"), ("100000000.1", "1.000000001e9")] {
+            let arg = format!("--at={at}");
+            refused(
+                &[cmd, "graphs/analysis/margins_loop.ron", &arg],
+                1,
+                &[
+                    "error[bad-duration]",
+                    &format!("--at {at}: {at} s at a period of 0.1 s is {ticks} ticks, more than the limit of 1e9"),
+                    "shorten --at or lengthen the diagram's period",
+                ],
+            );
+        }
+        for at in ["NaN", "inf", "-inf", "-1"] {
+            let arg = format!("--at={at}");
+            refused(
+                &[cmd, "graphs/analysis/margins_loop.ron", &arg],
+                1,
+                &[&format!(
+                    "--at {at}: give a time ≥ 0 in seconds, finite and at most 1e9 ticks of the diagram's period"
+                )],
+            );
+        }
+    }
+}
+
+#[test]
+fn loop_errors_name_loop_and_suggest_an_accepted_form() {
+    let text = refused(
+        &[
+            "analyze",
+            "graphs/analysis/lqr_loop.ron",
+            "--loop",
+            "plant.u[5]",
+        ],
+        1,
+        &["--loop plant.u[5]: `plant.u[5]` selects past the end of a signal of 4 elements"],
+    );
+    assert!(!text.contains("--input"), "{text}");
+    refused(
+        &[
+            "analyze",
+            "graphs/analysis/lqr_loop.ron",
+            "--loop",
+            "plant.u[2..4]",
+        ],
+        2,
+        &[
+            "--loop plant.u[2..4] has 2 elements; margins are for one loop",
+            "select one element, e.g. --loop plant.u[2] (the elements: plant.u[2], plant.u[3])",
+        ],
+    );
+    // The suggested form is accepted (the old hint, `plant.u[2..4][0]`, did not parse).
+    let (c, out, err) = ctrlgraph(&[
+        "analyze",
+        "graphs/analysis/lqr_loop.ron",
+        "--loop",
+        "plant.u[2]",
+    ]);
+    assert_eq!(c, 0, "{err}");
+    assert!(
+        out.contains("loop broken at plant.u[2]: gain margin"),
+        "{out}"
+    );
+}
+
+#[test]
+fn pole_placement_on_an_ill_conditioned_pair_says_numerically_rank_deficient() {
+    // 13 distinct modes 0.3 … 0.95 on one input: controllable (a Vandermonde controllability matrix, numpy's
+    // matrix_rank 13), σ_max = 5.219, σ_min = 1.472e-12 (numpy), condition 3.545e12 > 1e12.
+    let file = "tests/fixtures/analysis/pole_placement_13_states.ron";
+    let text = refused(
+        &["analyze", file],
+        1,
+        &[
+            "error[bad-param]",
+            "block `pp` (PolePlacement)",
+            "is numerically rank-deficient: numerical rank 12 of 13 at the tolerance 1e-12·σ_max = 5.219e-12",
+            "σ_max = 5.219e0 to σ_min = 1.472e-12, condition 3.545e12",
+            "it has full rank 13, so (A, B) is controllable but too ill-conditioned",
+        ],
+    );
+    assert!(!text.contains("is not controllable"), "{text}");
+}
+
+#[test]
+fn tustin_with_a_pole_at_2_over_t_names_the_cause() {
+    // 1/((s − 1)(s − 100)) at T = 0.02 s: 2/T = 100. Rounding leaves (I − T/2·A) not exactly singular, which
+    // the old code accepted; den [1, −100] makes it exactly singular, which it refused without the cause.
+    let file = "tests/fixtures/analysis/tustin_pole_at_2_over_t.ron";
+    for set in [None, Some("lag.den=[1, -100]")] {
+        let mut args = vec!["analyze", file];
+        if let Some(s) = set {
+            args.extend(["--set", s]);
+        }
+        refused(
+            &args,
+            1,
+            &[
+                "error[bad-param]",
+                "block `lag` (TransferFunction): `tustin` discretisation at the block's period 0.02 s failed",
+                "the matrix (I − T/2·A) is singular",
+                "because A has an eigenvalue at s = 100, a pole of the transfer function at 2/T = 100 for T = 0.02 s",
+                "change the period so 2/T is not a pole, or use c2d: \"zoh\"",
+            ],
+        );
     }
 }
