@@ -3,39 +3,15 @@
 //! and a message that names the option or file and says what is allowed. The input files are in
 //! `tests/fixtures/codes/`, each headed by the command that shows its error.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
+mod common;
+
+use common::{ctrlgraph, root, scratch};
 
 fn fixture(name: &str) -> String {
     format!("tests/fixtures/codes/{name}")
-}
-
-/// A fresh, empty folder for one case's output (a refused command must leave it as it was).
-fn scratch(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("cg-codes-{}-{tag}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// Runs `ctrlgraph ARGS` from the repository root, without colours: (exit code, stdout + stderr).
-fn ctrlgraph(args: &[&str]) -> (i32, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_ctrlgraph"))
-        .args(args)
-        .current_dir(root())
-        .env("NO_COLOR", "1")
-        .output()
-        .unwrap();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    (o.status.code().unwrap_or(-1), text)
 }
 
 /// Asserts exit status 1 and `error[code]` in the output, and that every one of `says` is in it; returns the output.

@@ -5,40 +5,12 @@
 //! threads; and Ctrl-C, which writes the history and exits 130.
 
 use ctrlgraph::run::{run, RunOptions};
-use serde_json::Value;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
-}
+mod common;
 
-fn scratch(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("cg-optimize-{}-{tag}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-/// `ctrlgraph ARGS` from the repository root: (exit code, stdout + stderr).
-fn ctrlgraph(args: &[&str]) -> (i32, String) {
-    let o = Command::new(env!("CARGO_BIN_EXE_ctrlgraph"))
-        .args(args)
-        .current_dir(root())
-        .env("NO_COLOR", "1")
-        .output()
-        .unwrap();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-    (o.status.code().unwrap_or(-1), text)
-}
-
-fn summary(dir: &Path) -> Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
-}
+use common::{ctrlgraph, root, scratch, summary};
 
 /// MAE of mass_spring_pid over 5 s with `sets`, through `ctrlgraph::run` (seed 1).
 fn mae(file: &Path, sets: &[String], tag: &str) -> f64 {
