@@ -24,16 +24,11 @@ use ctrlgraph_core::Code;
 use std::fmt;
 use std::path::PathBuf;
 
-/// The adapter file of a real flight, fingerprinted for the summary's `inputs` (read again: it was checked at
-/// start-up, this is its content as flown).
+/// The adapter file of a real flight, fingerprinted from the text its loader parsed (the summary's `inputs`).
 #[cfg(any(feature = "ros1", feature = "ros2"))]
-pub(crate) fn adapter_input(
-    path: Option<&std::path::Path>,
-) -> Option<ctrlgraph_core::files::Input> {
-    let p = path?;
-    let bytes =
-        ctrlgraph_core::files::read_bounded(p, ctrlgraph_core::files::MAX_TEXT_BYTES).ok()?;
-    Some(ctrlgraph_core::files::Input::of(p, &bytes).as_role(ctrlgraph_core::files::Role::Adapter))
+pub(crate) fn adapter_input(path: &std::path::Path, text: &str) -> ctrlgraph_core::files::Input {
+    ctrlgraph_core::files::Input::of(path, text.as_bytes())
+        .as_role(ctrlgraph_core::files::Role::Adapter)
 }
 
 /// How a flight ended, as a pilot would say it.

@@ -46,6 +46,9 @@ pub struct Ros1Config {
     pub land_topic: String,
     /// Timing and safety.
     pub safety: Safety,
+    /// The file it was read from, fingerprinted as it was parsed (the summary's `inputs`).
+    #[serde(skip)]
+    pub source: Option<ctrlgraph_core::files::Input>,
 }
 
 impl Default for Ros1Config {
@@ -58,6 +61,7 @@ impl Default for Ros1Config {
             takeoff_topic: "/bebop/takeoff".into(),
             land_topic: "/bebop/land".into(),
             safety: Safety::default(),
+            source: None,
         }
     }
 }
@@ -67,13 +71,15 @@ pub fn load_config(path: &Path) -> Result<Ros1Config, String> {
     let text = ctrlgraph_core::files::read_text(path)
         .map_err(|e| format!("cannot read adapter file {}: {e}", path.display()))?;
     let src = ctrlgraph_core::source::SourceFile::new(path, text);
-    ron::Options::default()
+    let mut cfg = ron::Options::default()
         .from_str::<Ros1Config>(&src.text)
         .map_err(|e| {
             use ctrlgraph_core::SourceFileExt;
             src.ron_error(&e, "see docs/adapters.md for the adapter file's fields")
                 .to_string()
-        })
+        })?;
+    cfg.source = Some(super::adapter_input(path, &src.text));
+    Ok(cfg)
 }
 
 /// How long the master has to answer one `getPid` call, at start-up and in the watchdog (s). rosmaster answers in
@@ -406,10 +412,8 @@ pub fn run(r: &Ros1Run) -> Result<FlightOutcome, String> {
         }
     };
     let mut options = r.options.clone();
-    options.source = Some(
-        crate::record::DiagramSource::of_loaded(&loaded)
-            .with(super::adapter_input(r.adapter.as_deref())),
-    );
+    options.source =
+        Some(crate::record::DiagramSource::of_loaded(&loaded).with(cfg.source.clone()));
     let flight = Flight {
         plan: loaded.plan,
         metrics: &loaded.flat.metrics,

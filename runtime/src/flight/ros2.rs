@@ -183,10 +183,8 @@ pub fn run(r: &Ros2Run) -> Result<FlightOutcome, String> {
         }
     }
     let mut options = r.options.clone();
-    options.source = Some(
-        crate::record::DiagramSource::of_loaded(&loaded)
-            .with(super::adapter_input(r.adapter.as_deref())),
-    );
+    options.source =
+        Some(crate::record::DiagramSource::of_loaded(&loaded).with(resolved.cfg.source.clone()));
     let flight = Flight {
         plan: loaded.plan,
         metrics: &loaded.flat.metrics,

@@ -36,6 +36,9 @@ pub struct Ros2Config {
     pub land: Topic,
     /// Timing and safety (the same fields as ROS 1 and the simulated flight).
     pub safety: Safety,
+    /// The file it was read from, fingerprinted as it was parsed (the summary's `inputs`).
+    #[serde(skip)]
+    pub source: Option<ctrlgraph_core::files::Input>,
 }
 
 /// Where DDS looks for peers.
@@ -217,6 +220,7 @@ impl Default for Ros2Config {
                 qos: Qos::DEFAULT,
             },
             safety: Safety::default(),
+            source: None,
         }
     }
 }
@@ -250,9 +254,10 @@ pub fn load(path: &Path) -> Result<Resolved, Diagnostic> {
         )
     })?;
     let src = SourceFile::new(path, text);
-    let cfg = ron::Options::default()
+    let mut cfg = ron::Options::default()
         .from_str::<Ros2Config>(&src.text)
         .map_err(|e| src.ron_error(&e, HINT))?;
+    cfg.source = Some(crate::flight::adapter_input(path, &src.text));
     resolve(cfg, Some(&src))
 }
 
