@@ -322,6 +322,14 @@ pub trait Block: DynClone + Send {
         None
     }
 
+    /// The exact Jacobians of the continuous part at the current continuous state and inputs `u`, for blocks
+    /// that know them: A = ∂ẋ/∂x and B = ∂ẋ/∂u of [`Block::derivatives`], C = ∂y/∂x and D = ∂y/∂u of `output`,
+    /// with x the [`Block::cont_len`] continuous states. `None` makes `linearize` use central differences.
+    fn cont_jacobian(&self, tick: &Tick, u: &Inputs) -> Option<Jacobian> {
+        let _ = (tick, u);
+        None
+    }
+
     /// Number of continuous state elements (Drake's continuous state, Simulink's `NumContStates`): values the
     /// diagram's solver integrates between base ticks from [`Block::derivatives`]. The block keeps them itself;
     /// the solver reads them with [`Block::read_cont`] and sets them before every stage with

@@ -4,7 +4,7 @@ use crate::generic::values::{check_input_shape, common_shape, Array, Dense};
 use crate::ports::ports;
 use crate::validate::limits;
 use ctrlgraph_core::{
-    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
+    Block, BlockSpec, Inputs, Jacobian, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
 
 ctrlgraph_core::params! {
@@ -181,6 +181,19 @@ impl Block for Integrator {
                 v
             };
         }
+    }
+    /// ẋ = u and y = x, with ∂ẋ/∂u = 0 for an element held at a limit that u pushes against (as `derivatives`);
+    /// the `reset` input (edges at ticks) has no derivative.
+    fn cont_jacobian(&self, _: &Tick, u: &Inputs) -> Option<Jacobian> {
+        let n = self.x.len();
+        let m: usize = (0..u.len()).map(|i| u.get(i).len()).sum();
+        let mut j = Jacobian::zeros(n, m, n);
+        for (i, &v) in u.get(Self::IN_U).iter().enumerate() {
+            let held = (self.mode[i] > 0 && v > 0.0) || (self.mode[i] < 0 && v < 0.0);
+            j.b[i * m + i] = if held { 0.0 } else { 1.0 };
+            j.c[i * n + i] = 1.0;
+        }
+        Some(j)
     }
     fn project_cont(&mut self, x: &mut [f64]) {
         for (i, v) in x.iter_mut().enumerate() {

@@ -5,7 +5,6 @@
 //! run as a discrete system (a `TransferFunction` with `dt` or `c2d`), its state then advanced in `update`.
 
 pub mod derivative;
-pub mod expm;
 pub mod integrator;
 pub mod ode;
 pub mod state_space;

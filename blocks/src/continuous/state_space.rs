@@ -3,7 +3,7 @@
 use crate::generic::state_space::Lti;
 use crate::ports::ports;
 use ctrlgraph_core::{
-    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
+    Block, BlockSpec, Inputs, Jacobian, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
 
 ctrlgraph_core::params! {
@@ -76,6 +76,9 @@ impl Block for StateSpace {
     }
     fn derivatives(&self, _tick: &Tick, u: &Inputs, dx: &mut [f64]) {
         self.lti.state_eq(&self.x, u.get(Self::IN_U), dx);
+    }
+    fn cont_jacobian(&self, _: &Tick, _: &Inputs) -> Option<Jacobian> {
+        Some(self.lti.jacobian())
     }
 }
 

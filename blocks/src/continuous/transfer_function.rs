@@ -2,10 +2,10 @@
 //! diagram's solver, or run as a discrete system (coefficients in z, or discretised by zero-order hold or
 //! Tustin at the block's period).
 
-use super::expm::expm;
 use crate::generic::values::check_numbers;
 use crate::ports::ports;
 use crate::validate::positive;
+use ctrlgraph_core::linearize::expm::zoh;
 use ctrlgraph_core::{
     Block, BlockSpec, BuildCtx, Inputs, Jacobian, Outputs, ParamError, PortSpec, Registry, Shape,
     Tick,
@@ -75,19 +75,6 @@ pub fn canonical(num: &[f64], den: &[f64]) -> (DMatrix<f64>, DMatrix<f64>, DMatr
     }
     let cm = DMatrix::from_fn(1, n, |_, j| b[j + 1] - a[j + 1] * b[0]);
     (am, bm, cm, b[0])
-}
-
-/// Zero-order-hold discretisation at period `t`: the top blocks of exp([[A, B], [0, 0]]·t) are A_d and B_d.
-pub fn zoh(a: &DMatrix<f64>, b: &DMatrix<f64>, t: f64) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
-    let (n, m) = (a.nrows(), b.ncols());
-    let mut aug = DMatrix::zeros(n + m, n + m);
-    aug.view_mut((0, 0), (n, n)).copy_from(&(a * t));
-    aug.view_mut((0, n), (n, m)).copy_from(&(b * t));
-    let e = expm(&aug)?;
-    Some((
-        e.view((0, 0), (n, n)).into_owned(),
-        e.view((0, n), (n, m)).into_owned(),
-    ))
 }
 
 /// Tustin (bilinear) discretisation at period `t`, as scipy's `cont2discrete(method="bilinear")`: with
@@ -327,6 +314,16 @@ impl TransferFunction {
         Ok(tf)
     }
 
+    /// A, B, C, D as a [`Jacobian`] (the block's own, discrete or continuous).
+    fn realisation(&self) -> Jacobian {
+        let mut j = Jacobian::zeros(self.x.len(), 1, 1);
+        j.a.copy_from_slice(&self.a);
+        j.b.copy_from_slice(&self.b);
+        j.c.copy_from_slice(&self.c);
+        j.d[0] = self.d;
+        j
+    }
+
     /// out = A x + B u.
     #[inline]
     fn dynamics(&self, x: &[f64], u: f64, out: &mut [f64]) {
@@ -400,16 +397,11 @@ impl Block for TransferFunction {
     }
     /// The discrete forms' own A, B, C, D. The continuous form has no discrete state to show (`None`).
     fn jacobian(&self, _: &Tick, _: &Inputs) -> Option<Jacobian> {
-        if self.form != Form::Discrete {
-            return None;
-        }
-        let n = self.x.len();
-        let mut j = Jacobian::zeros(n, 1, 1);
-        j.a.copy_from_slice(&self.a);
-        j.b.copy_from_slice(&self.b);
-        j.c.copy_from_slice(&self.c);
-        j.d[0] = self.d;
-        Some(j)
+        (self.form == Form::Discrete).then(|| self.realisation())
+    }
+    /// The continuous form's A, B, C, D (the realisation it integrates).
+    fn cont_jacobian(&self, _: &Tick, _: &Inputs) -> Option<Jacobian> {
+        (self.form == Form::Continuous).then(|| self.realisation())
     }
     fn cont_len(&self) -> usize {
         match self.form {

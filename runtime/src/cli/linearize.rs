@@ -167,6 +167,12 @@ pub fn describe(m: &LinearModel) -> String {
         ctrlgraph_core::linearize::FD_STEP,
         list(&m.numeric)
     );
+    if !m.continuous.is_empty() {
+        s += &format!(
+            "\n  continuous, discretised over the tick by a zero-order hold (exp of [[F, G], [0, 0]]·dt): {}",
+            list(&m.continuous)
+        );
+    }
     if !m.held.is_empty() {
         s += &format!(
             "\n  held at the operating point (state not shown to analysis): {}",

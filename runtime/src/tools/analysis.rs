@@ -136,6 +136,8 @@ pub struct ModelFile<'a> {
     pub numeric: &'a [String],
     /// Blocks whose hidden state is held.
     pub held: &'a [String],
+    /// Blocks with continuous states, discretised over the tick by a zero-order hold.
+    pub continuous: &'a [String],
 }
 
 impl<'a> ModelFile<'a> {
@@ -158,6 +160,7 @@ impl<'a> ModelFile<'a> {
             exact: &m.exact,
             numeric: &m.numeric,
             held: &m.held,
+            continuous: &m.continuous,
         }
     }
 }
@@ -445,6 +448,7 @@ mod tests {
             exact: vec![],
             numeric: vec![],
             held: vec![],
+            continuous: vec![],
         }
     }
 

@@ -1,6 +1,6 @@
 //! Linearisation of a plan around its operating point: the discrete model x⁺ = A x + B w, z = C x + D w of one base
-//! tick, where x is the state every block shows ([`Block::state_len`]), w perturbations injected at named ports and
-//! z named signals.
+//! tick, where x is the state every block shows ([`Block::state_len`]) and the continuous states
+//! ([`Block::cont_len`]), w perturbations injected at named ports and z named signals.
 //!
 //! Each block contributes its local Jacobians at the operating point: exact ones when it reports them
 //! ([`Block::jacobian`]: the linear blocks), otherwise central finite differences of a clone's `output` and
@@ -8,15 +8,23 @@
 //! through the wires in the output phase's topological order, so no matrix is inverted: a feedthrough path is a
 //! chain of products, and an algebraic loop cannot exist (the planner rejected it).
 //!
+//! A continuous part is linearised in continuous time (ẋ = F x + G z over the tick, with the discrete signals z
+//! held as the solver holds them) and discretised exactly at the tick by the matrix exponential: see
+//! [`continuous`].
+//!
 //! Ports named as inputs take an additive perturbation: at an input port only that block sees it, at an output
 //! port every reader does. With `open`, an input port is cut from its driver instead (the loop opened there), which
 //! is what a loop transfer function needs.
 //!
 //! [`Block::state_len`]: crate::Block::state_len
+//! [`Block::cont_len`]: crate::Block::cont_len
 //! [`Block::jacobian`]: crate::Block::jacobian
 
-use crate::block::{Inputs, Jacobian, Outputs, Slot, Tick};
+use crate::block::{Block, Inputs, Jacobian, Outputs, Slot, Tick};
 use crate::plan::Plan;
+
+mod continuous;
+pub mod expm;
 
 /// Relative step of the central differences: ∛ε of f64, which balances the O(h²) truncation error against the
 /// O(ε/h) rounding error (the derivative of a smooth block comes out to about ε^⅔ ≈ 4e-11 relative).
@@ -108,6 +116,8 @@ pub struct LinearModel {
     pub numeric: Vec<String>,
     /// Blocks with an internal state they do not show (held at its operating value in the model).
     pub held: Vec<String>,
+    /// Blocks with continuous states, discretised over the tick by the zero-order hold of the continuous part.
+    pub continuous: Vec<String>,
 }
 
 /// Where one element of the perturbation vector w enters.
@@ -128,7 +138,7 @@ enum PortRef {
 /// Linearises `plan` at its current tick. The `Io` blocks' outputs are taken as they are in the buffer (an adapter
 /// has sensed them, or they are zero) and are constant in the model unless named in `inputs`.
 pub fn linearize(plan: &Plan, req: &Request) -> Result<LinearModel, String> {
-    check_single_rate(plan)?;
+    check_rates(plan)?;
     let (entries, input_names) = resolve_inputs(plan, &req.inputs, req.open, req.label)?;
     let (out_offsets, output_names) = resolve_outputs(plan, &req.outputs)?;
 
@@ -139,9 +149,10 @@ pub fn linearize(plan: &Plan, req: &Request) -> Result<LinearModel, String> {
     let t = tick as f64 * plan.base_period;
 
     let nb = plan.blocks.len();
+    // A block shows discrete or continuous states (check_rates refused both), in block order.
     let mut xo = vec![0; nb + 1];
     for b in 0..nb {
-        xo[b + 1] = xo[b] + plan.blocks[b].state_len();
+        xo[b + 1] = xo[b] + plan.blocks[b].state_len() + plan.blocks[b].cont_len();
     }
     let n = xo[nb];
     let k = entries.len();
@@ -150,6 +161,7 @@ pub fn linearize(plan: &Plan, req: &Request) -> Result<LinearModel, String> {
     let mut exact = Vec::new();
     let mut numeric = Vec::new();
     let mut held = Vec::new();
+    let mut continuous = Vec::new();
     let mut jac = Vec::with_capacity(nb);
     for b in 0..nb {
         let ti = Tick {
@@ -157,34 +169,53 @@ pub fn linearize(plan: &Plan, req: &Request) -> Result<LinearModel, String> {
             t,
             dt: plan.base_period,
         };
+        let blk = &plan.blocks[b];
+        let part = if blk.cont_len() > 0 {
+            continuous.push(plan.ids[b].clone());
+            Part::Continuous
+        } else {
+            Part::Discrete
+        };
         let (i0, i1) = plan.in_range[b];
         let u = Inputs::new(&op.buf, &plan.in_slots[i0..i1]);
-        let j = match plan.blocks[b].jacobian(&ti, &u) {
+        let reported = match part {
+            Part::Discrete => blk.jacobian(&ti, &u),
+            Part::Continuous => blk.cont_jacobian(&ti, &u),
+        };
+        let j = match reported {
             Some(j) => {
                 exact.push(plan.ids[b].clone());
                 j
             }
             None => {
-                let j = finite_differences(plan, &op.buf, b, &ti);
+                let j = finite_differences(plan, &op.buf, b, &ti, part);
                 let m: usize = plan.in_slots[i0..i1].iter().map(|s| s.len).sum();
-                if m + plan.blocks[b].state_len() > 0 {
+                if m + part.len(&**blk) > 0 {
                     numeric.push(plan.ids[b].clone());
                 }
                 j
             }
         };
-        check_jacobian(plan, b, &j)?;
-        if plan.blocks[b].has_update() && plan.blocks[b].state_len() == 0 {
+        check_jacobian(plan, b, &j, part)?;
+        if blk.has_update() && blk.state_len() == 0 && part == Part::Discrete {
             held.push(plan.ids[b].clone());
         }
         jac.push(j);
     }
+    let model = Local {
+        plan,
+        jac: &jac,
+        entries: &entries,
+        open: req.open,
+        xo: &xo,
+        n,
+    };
 
     // Each signal of the buffer as a row over [x; w], filled in the output phase's order. With neither states nor
     // inputs every row is empty and there is nothing to propagate.
     let mut y = vec![0.0; plan.buf.len() * cols];
     for &b in plan.order.iter().filter(|_| cols > 0) {
-        let u = block_inputs(plan, b, &y, cols, &entries, req.open, n);
+        let u = model.inputs(b, &y, cols, n);
         let (o0, o1) = plan.out_region[b];
         let p = o1 - o0;
         let m = u.len() / cols;
@@ -211,14 +242,15 @@ pub fn linearize(plan: &Plan, req: &Request) -> Result<LinearModel, String> {
         }
     }
 
-    // x⁺ from the complete signal rows (inputs without feedthrough may come from later blocks).
+    // x⁺ from the complete signal rows (inputs without feedthrough may come from later blocks); the continuous
+    // states' rows come from the zero-order hold of the continuous part.
     let mut xp = vec![0.0; n * cols];
     for b in (0..nb).filter(|_| cols > 0) {
         let nbk = xo[b + 1] - xo[b];
-        if nbk == 0 {
+        if nbk == 0 || plan.blocks[b].cont_len() > 0 {
             continue;
         }
-        let u = block_inputs(plan, b, &y, cols, &entries, req.open, n);
+        let u = model.inputs(b, &y, cols, n);
         let m = u.len() / cols;
         let j = &jac[b];
         for r in 0..nbk {
@@ -233,6 +265,10 @@ pub fn linearize(plan: &Plan, req: &Request) -> Result<LinearModel, String> {
                 }
             }
         }
+    }
+
+    if cols > 0 {
+        continuous::discretise(&model, &y, &mut xp)?;
     }
 
     let split = |rows: &[f64], nrows: usize| {
@@ -280,6 +316,7 @@ pub fn linearize(plan: &Plan, req: &Request) -> Result<LinearModel, String> {
         exact,
         numeric,
         held,
+        continuous,
     })
 }
 
@@ -336,14 +373,14 @@ pub fn set_states(plan: &mut Plan, names: &[String], values: &[f64]) -> Result<(
 }
 
 /// The model is of one base tick: a block running every N > 1 ticks would make it periodic, not time-invariant.
-fn check_single_rate(plan: &Plan) -> Result<(), String> {
-    // A continuous block's state moves between ticks by the solver, not by `update`, so the per-block discrete
-    // models connected here would miss it: refuse rather than return a model without those states.
-    if let Some(b) = plan.blocks.iter().position(|b| b.cont_len() > 0) {
+/// A block with both discrete and continuous states would need its two parts told apart by every kind.
+fn check_rates(plan: &Plan) -> Result<(), String> {
+    if let Some(b) = (0..plan.blocks.len())
+        .find(|&b| plan.blocks[b].cont_len() > 0 && plan.blocks[b].state_len() > 0)
+    {
         return Err(format!(
-            "block `{}` ({}) has continuous state: linearize gives the discrete model of one tick of a \
-             discrete-time diagram; model the plant with DiscreteStateSpace (or its discretisation, \
-             TransferFunction(c2d: \"zoh\")) to linearise this loop",
+            "block `{}` ({}) shows both discrete and continuous states: linearize handles a block with one kind \
+             of state; split it into a discrete and a continuous block",
             plan.ids[b], plan.kinds[b]
         ));
     }
@@ -360,21 +397,29 @@ fn check_single_rate(plan: &Plan) -> Result<(), String> {
 /// State names, values and x⁺ − x.
 type StatesAt = (Vec<String>, Vec<f64>, Vec<f64>);
 
-/// Every state element's name and value, and x⁺ − x at the operating point (the blocks' own update on copies).
+/// Every state element's name and value, and x⁺ − x at the operating point: one tick of a copy of the plan (its
+/// discrete updates and the solver's integration), as a run would take it.
 fn states_at(plan: &Plan, op: &Plan, xo: &[usize]) -> Result<StatesAt, String> {
     let n = *xo.last().unwrap_or(&0);
     let (mut names, mut x0, mut residual) = (Vec::with_capacity(n), vec![0.0; n], vec![0.0; n]);
-    let ti = Tick {
-        index: plan.tick,
-        t: plan.tick as f64 * plan.base_period,
-        dt: plan.base_period,
-    };
+    let mut next = op.clone();
+    next.update_phase();
+    if let Some(f) = next.cont.as_ref().and_then(|c| c.fault.as_ref()) {
+        return Err(format!(
+            "integrating one tick from the operating point failed: {f}; move the operating point with --at"
+        ));
+    }
     for (b, blk) in plan.blocks.iter().enumerate() {
         let nbk = xo[b + 1] - xo[b];
         if nbk == 0 {
             continue;
         }
-        let local = blk.state_names();
+        let part = if blk.cont_len() > 0 {
+            Part::Continuous
+        } else {
+            Part::Discrete
+        };
+        let local = part.names(&**blk);
         if local.len() != nbk {
             return Err(format!(
                 "block `{}` names {} state elements but shows {}: a bug in its kind",
@@ -384,11 +429,8 @@ fn states_at(plan: &Plan, op: &Plan, xo: &[usize]) -> Result<StatesAt, String> {
             ));
         }
         names.extend(local.iter().map(|s| format!("{}.{s}", plan.ids[b])));
-        blk.read_state(&mut x0[xo[b]..xo[b + 1]]);
-        let mut c = dyn_clone::clone_box(&**blk);
-        let (i0, i1) = plan.in_range[b];
-        c.update(&ti, &Inputs::new(&op.buf, &plan.in_slots[i0..i1]));
-        c.read_state(&mut residual[xo[b]..xo[b + 1]]);
+        part.read(&**blk, &mut x0[xo[b]..xo[b + 1]]);
+        part.read(&*next.blocks[b], &mut residual[xo[b]..xo[b + 1]]);
         for i in xo[b]..xo[b + 1] {
             residual[i] -= x0[i];
         }
@@ -396,46 +438,90 @@ fn states_at(plan: &Plan, op: &Plan, xo: &[usize]) -> Result<StatesAt, String> {
     Ok((names, x0, residual))
 }
 
-/// Rows over [x; w] of block `b`'s input elements, in port order, read from the signal rows `y`.
-fn block_inputs(
-    plan: &Plan,
-    b: usize,
-    y: &[f64],
-    cols: usize,
-    entries: &[Entry],
+/// Which of a block's states a local model is about: the discrete ones `update` advances, or the continuous ones
+/// the solver integrates (then the model's A and B are ∂ẋ/∂x and ∂ẋ/∂u).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Part {
+    Discrete,
+    Continuous,
+}
+
+impl Part {
+    fn len(self, blk: &dyn Block) -> usize {
+        match self {
+            Part::Discrete => blk.state_len(),
+            Part::Continuous => blk.cont_len(),
+        }
+    }
+    fn names(self, blk: &dyn Block) -> Vec<String> {
+        match self {
+            Part::Discrete => blk.state_names(),
+            Part::Continuous => blk.cont_names(),
+        }
+    }
+    fn read(self, blk: &dyn Block, x: &mut [f64]) {
+        match self {
+            Part::Discrete => blk.read_state(x),
+            Part::Continuous => blk.read_cont(x),
+        }
+    }
+    fn write(self, blk: &mut dyn Block, x: &[f64]) {
+        match self {
+            Part::Discrete => blk.write_state(x),
+            Part::Continuous => blk.write_cont(x),
+        }
+    }
+}
+
+/// The local models and the perturbation entries, shared by the output phase and the continuous part.
+struct Local<'a> {
+    plan: &'a Plan,
+    jac: &'a [Jacobian],
+    entries: &'a [Entry],
     open: bool,
+    /// Offsets of each block's states in x.
+    xo: &'a [usize],
+    /// Number of states.
     n: usize,
-) -> Vec<f64> {
-    let (i0, i1) = plan.in_range[b];
-    let mut u = Vec::new();
-    for (port, s) in plan.in_slots[i0..i1].iter().enumerate() {
-        for e in 0..s.len {
-            let start = u.len();
-            u.extend_from_slice(&y[(s.offset + e) * cols..(s.offset + e + 1) * cols]);
-            for (w, en) in entries.iter().enumerate() {
-                if let Entry::Input {
-                    block,
-                    port: p,
-                    e: el,
-                } = *en
-                {
-                    if block == b && p == port && el == e {
-                        if open {
-                            u[start..start + cols].fill(0.0);
+}
+
+impl Local<'_> {
+    /// Rows (of `cols` columns, w's first at column `wcol`) of block `b`'s input elements, in port order, read
+    /// from the signal rows `y`; an entry at one of them adds its column (or, open, replaces the signal).
+    fn inputs(&self, b: usize, y: &[f64], cols: usize, wcol: usize) -> Vec<f64> {
+        let plan = self.plan;
+        let (i0, i1) = plan.in_range[b];
+        let mut u = Vec::new();
+        for (port, s) in plan.in_slots[i0..i1].iter().enumerate() {
+            for e in 0..s.len {
+                let start = u.len();
+                u.extend_from_slice(&y[(s.offset + e) * cols..(s.offset + e + 1) * cols]);
+                for (w, en) in self.entries.iter().enumerate() {
+                    if let Entry::Input {
+                        block,
+                        port: p,
+                        e: el,
+                    } = *en
+                    {
+                        if block == b && p == port && el == e {
+                            if self.open {
+                                u[start..start + cols].fill(0.0);
+                            }
+                            u[start + wcol + w] += 1.0;
                         }
-                        u[start + n + w] += 1.0;
                     }
                 }
             }
         }
+        u
     }
-    u
 }
 
-/// Central differences of block `b`'s `output` and `update` with respect to its state and each input element.
-fn finite_differences(plan: &Plan, buf: &[f64], b: usize, ti: &Tick) -> Jacobian {
+/// Central differences of block `b`'s `output` and `update` (or, for its continuous part, `derivatives`) with
+/// respect to its state and each input element.
+fn finite_differences(plan: &Plan, buf: &[f64], b: usize, ti: &Tick, part: Part) -> Jacobian {
     let blk = &plan.blocks[b];
-    let nbk = blk.state_len();
+    let nbk = part.len(&**blk);
     let (i0, i1) = plan.in_range[b];
     let slots = &plan.in_slots[i0..i1];
     // The block's inputs copied into a buffer of its own, so one element moves without moving another port that
@@ -455,19 +541,25 @@ fn finite_differences(plan: &Plan, buf: &[f64], b: usize, ti: &Tick) -> Jacobian
     let (r0, r1) = plan.out_range[b];
     let out_rel = &plan.out_rel[r0..r1];
     let mut x0 = vec![0.0; nbk];
-    blk.read_state(&mut x0);
+    part.read(&**blk, &mut x0);
 
+    // (x⁺ or ẋ, y) at state x and inputs u.
     let eval = |x: &[f64], u: &[f64]| -> (Vec<f64>, Vec<f64>) {
         let mut c = dyn_clone::clone_box(&**blk);
         if nbk > 0 {
-            c.write_state(x);
+            part.write(&mut *c, x);
         }
         let mut y = buf[o0..o1].to_vec();
         let inputs = Inputs::new(u, &local);
         c.output(ti, &inputs, &mut Outputs::new(&mut y, out_rel));
-        c.update(ti, &inputs);
         let mut xp = vec![0.0; nbk];
-        c.read_state(&mut xp);
+        match part {
+            Part::Discrete => {
+                c.update(ti, &inputs);
+                c.read_state(&mut xp);
+            }
+            Part::Continuous => c.derivatives(ti, &inputs, &mut xp),
+        }
         (xp, y)
     };
 
@@ -513,8 +605,8 @@ fn finite_differences(plan: &Plan, buf: &[f64], b: usize, ti: &Tick) -> Jacobian
 
 /// A Jacobian of the wrong size is a bug in a block kind; a non-finite one means the model is not differentiable
 /// at this point (or a parameter is NaN): both are reported with the block named.
-fn check_jacobian(plan: &Plan, b: usize, j: &Jacobian) -> Result<(), String> {
-    let n = plan.blocks[b].state_len();
+fn check_jacobian(plan: &Plan, b: usize, j: &Jacobian, part: Part) -> Result<(), String> {
+    let n = part.len(&*plan.blocks[b]);
     let (i0, i1) = plan.in_range[b];
     let m: usize = plan.in_slots[i0..i1].iter().map(|s| s.len).sum();
     let (o0, o1) = plan.out_region[b];

@@ -1,4 +1,5 @@
-//! The matrix exponential, for zero-order-hold discretisation at planning time (never per tick).
+//! The matrix exponential and the zero-order-hold discretisation built on it, at planning and analysis time
+//! (never per tick): `TransferFunction(c2d: "zoh")` and the continuous part of a linearised diagram.
 //!
 //! Scaling and squaring with a diagonal Padé approximant of degree 6 (Moler & Van Loan, "Nineteen dubious ways",
 //! method 3; MATLAB's `expmdemo1`): A is scaled by 2⁻ˢ until ‖A/2ˢ‖∞ ≤ ½, where the [6/6] approximant's relative
@@ -50,6 +51,19 @@ pub fn expm(a: &DMatrix<f64>) -> Option<DMatrix<f64>> {
         e = &e * &e;
     }
     e.iter().all(|v| v.is_finite()).then_some(e)
+}
+
+/// Zero-order-hold discretisation at period `t`: the top blocks of exp([[A, B], [0, 0]]·t) are A_d and B_d.
+pub fn zoh(a: &DMatrix<f64>, b: &DMatrix<f64>, t: f64) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
+    let (n, m) = (a.nrows(), b.ncols());
+    let mut aug = DMatrix::zeros(n + m, n + m);
+    aug.view_mut((0, 0), (n, n)).copy_from(&(a * t));
+    aug.view_mut((0, n), (n, m)).copy_from(&(b * t));
+    let e = expm(&aug)?;
+    Some((
+        e.view((0, 0), (n, n)).into_owned(),
+        e.view((0, n), (n, m)).into_owned(),
+    ))
 }
 
 #[cfg(test)]
