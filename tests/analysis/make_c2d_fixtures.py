@@ -11,6 +11,10 @@ in CI: SciPy and python-control are not installed there; rerun it after changing
   closed loop Ad − Bd K, and, for the same gain re-evaluated at every solver stage (no hold), exp((A − B K) T).
 - `tf_loop`: a continuous TransferFunction 1/(s (s + 1)) sampled at T = 0.1 s behind a proportional gain and a
   hold: the margins of L(z) = kp · ZOH{P}(z) by both of python-control's methods.
+- `mass_spring_pid`: graphs/examples/mass_spring_cont_pid.ron, a continuous mass-spring-damper at 100 Hz under a
+  PID part run `every: 2` (a multi-rate diagram, lifted over 2 ticks): the closed loop of the PID (forward-Euler
+  integrator at T = 0.02 s, derivative on the measured rate) on the plant's zero-order hold at 0.02 s, and the
+  margins of the loop broken where the position enters the PID's error (`pid/err.in1`).
 - `pendulum`: a damped pendulum written as an `Ode` (θ'' = −(g/l) sin θ − c θ' + u/(m l²)) linearised at rest
   and at θ = 0.5 rad with the torque that holds it there; the zero-order hold of the analytic Jacobians.
 """
@@ -71,6 +75,34 @@ def tf_loop():
     return out
 
 
+def mass_spring_pid():
+    m, k, c = 1.0, 4.0, 0.4
+    kp, ki, kd = 16.0, 16.0, 6.0
+    dt = 0.02
+    a = np.array([[0.0, 1.0], [-k / m, -c / m]])
+    bm = np.array([[0.0], [1.0 / m]])
+    ad, bd = zoh(a, bm, dt)
+    # States [x, v, I]: u = kp (r − x) + I − kd v, I⁺ = I + ki T (r − x), r = 0 (the step comes later).
+    acl = np.zeros((3, 3))
+    acl[:2, :2] = ad - bd @ np.array([[kp, kd]])
+    acl[:2, 2:] = bd
+    acl[2] = [-ki * dt, 0.0, 1.0]
+    # Broken at pid/err.in1: w replaces the measured position in the error; L = −(position)/w.
+    aol = np.zeros((3, 3))
+    aol[:2, :2] = ad - bd @ np.array([[0.0, kd]])
+    aol[:2, 2:] = bd
+    aol[2, 2] = 1.0
+    bol = np.vstack([-kp * bd, [[-ki * dt]]])
+    col = np.array([[1.0, 0.0, 0.0]])
+    loop = -control.ss(aol, bol, col, np.zeros((1, 1)), dt)
+    gm, pm, sm, wpc, wgc, wms = control.stability_margins(loop, method="poly")
+    return {
+        "dt": dt,
+        "closed_loop": rows(acl),
+        "margins": {"gm": float(gm), "pm": float(pm), "wpc": float(wpc), "wgc": float(wgc)},
+    }
+
+
 def pendulum():
     g, l, c, m, dt = 9.81, 1.0, 0.5, 1.0, 0.01
     out = {"dt": dt, "g": g, "l": l, "c": c, "m": m, "points": []}
@@ -90,6 +122,7 @@ def main():
         "control": control.__version__,
         "dc_motor": dc_motor(),
         "tf_loop": tf_loop(),
+        "mass_spring_pid": mass_spring_pid(),
         "pendulum": pendulum(),
     }
     OUT.write_text(json.dumps(data, indent=1) + "\n")

@@ -122,24 +122,36 @@ fn a_stateless_law_without_a_hold_is_continuous_feedback() {
     );
 }
 
-/// x_k of the simulation against A^k x_0 of the model, over `ticks` ticks.
-fn prediction_error(mut plan: Plan, ticks: usize) -> f64 {
+/// The state of the simulation at the model's steps (`signals` read in the output phase, in the model's state
+/// order) against A^k x_0 of the model, over `steps` steps of the model.
+fn prediction_error_of(mut plan: Plan, signals: &[&str], steps: usize) -> f64 {
     let m = lin(&plan, &[], false);
     let n = m.states.len();
     let mut x = m.x0.clone();
     let mut worst: f64 = 0.0;
-    for _ in 0..ticks {
+    for _ in 0..steps {
         plan.output_phase();
-        let sim = plan.signal("plant.x").unwrap();
+        let sim: Vec<f64> = signals
+            .iter()
+            .flat_map(|s| plan.signal(s).unwrap().to_vec())
+            .collect();
+        assert_eq!(sim.len(), n);
         for i in 0..n {
             worst = worst.max((sim[i] - x[i]).abs());
         }
         plan.update_phase();
+        for _ in 1..m.ticks {
+            plan.step();
+        }
         x = (0..n)
             .map(|i| (0..n).map(|j| m.a.get(i, j) * x[j]).sum())
             .collect();
     }
     worst
+}
+
+fn prediction_error(plan: Plan, ticks: usize) -> f64 {
+    prediction_error_of(plan, &["plant.x"], ticks)
 }
 
 #[test]
@@ -275,4 +287,73 @@ fn a_perturbation_of_a_continuous_output_reaches_its_readers_inside_the_tick() {
         "B = {}",
         m.b.get(0, 0)
     );
+}
+
+#[test]
+fn a_multi_rate_diagram_is_lifted_over_the_period_of_its_rates() {
+    // The PID part runs every 2 ticks of 0.01 s on a continuous plant: the model spans 2 ticks, and is the PID
+    // (its integrator at its own period, 0.02 s) on the plant's zero-order hold at 0.02 s.
+    let f = &fixture()["mass_spring_pid"];
+    let rel = "graphs/examples/mass_spring_cont_pid.ron";
+    let m = lin(&plan_file(rel), &[], false);
+    assert_eq!((m.ticks, m.dt), (2, 0.02));
+    assert_eq!(m.states, ["pid/i.x[0]", "plant.x[0]", "plant.x[1]"]);
+    // The fixture's order is [x, v, I].
+    let want = rows(&f["closed_loop"]);
+    let order = [2, 0, 1];
+    let permuted: Vec<Vec<f64>> = order
+        .iter()
+        .map(|&i| order.iter().map(|&j| want[i][j]).collect())
+        .collect();
+    close("A of the lifted loop", &m.a, &permuted, 1e-12);
+
+    let l = linearize(
+        &plan_file(rel),
+        &Request {
+            inputs: vec!["pid/err.in1".into()],
+            outputs: vec!["pid/err.in1".into()],
+            open: true,
+            label: "--loop",
+        },
+    )
+    .unwrap();
+    let g = ctrlgraph::tools::analysis::margins(&l, 0, 0);
+    for (name, got, key) in [
+        ("gain margin", g.gain_margin, "gm"),
+        ("phase crossover", g.phase_crossover, "wpc"),
+        ("phase margin", g.phase_margin_deg, "pm"),
+        ("gain crossover", g.gain_crossover, "wgc"),
+    ] {
+        let want = f["margins"][key].as_f64().unwrap();
+        let got = got.unwrap_or_else(|| panic!("no {name}"));
+        assert!(
+            (got - want).abs() <= 1e-8 * want.abs(),
+            "{name} {got}, python-control {want}"
+        );
+    }
+
+    // The lifted model predicts the simulation at every other tick, from a displaced mass (the reference step
+    // moved past the horizon: the model holds the reference).
+    let text = std::fs::read_to_string(root().join(rel))
+        .unwrap()
+        .replace("x0: [0.0, 0.0]", "x0: [0.1, -0.2]")
+        .replace("Step(time: 0.5,", "Step(time: 100.0,");
+    let err = prediction_error_of(plan_text(rel, &text), &["pid/i.y", "plant.y"], 100);
+    assert!(err < 1e-9, "simulation − lifted model up to {err:e}");
+}
+
+#[test]
+fn a_lifted_model_starts_where_every_block_runs() {
+    let rel = "graphs/examples/mass_spring_cont_pid.ron";
+    let mut plan = plan_file(rel);
+    plan.step();
+    let e = linearize(&plan, &Request::default()).unwrap_err();
+    assert!(
+        e.contains("t = 0.01 s (tick 1) is not a tick where every block runs")
+            && e.contains("repeats every 2 ticks (0.02 s)")
+            && e.contains("choose --at a multiple of 0.02 s, e.g. 0.02 s"),
+        "{e}"
+    );
+    plan.step();
+    assert_eq!(linearize(&plan, &Request::default()).unwrap().t, 0.02);
 }

@@ -348,18 +348,6 @@ fn linearised(p: &LqrDesignParams, ctx: &BuildCtx) -> Result<(M, M), ParamError>
     for input in plan.inputs() {
         ctx.inputs.record(input.clone());
     }
-    if (plan.period() - ctx.period).abs() > 1e-12 * ctx.period {
-        return Err(ParamError::new(
-            "from",
-            format!(
-                "`{}` runs every {} s but this block every {} s: a discrete design needs the model at its own \
-                 period",
-                p.from,
-                plan.period(),
-                ctx.period
-            ),
-        ));
-    }
     let lin = ctrlgraph_core::linearize::linearize(
         &plan,
         &ctrlgraph_core::linearize::Request {
@@ -370,6 +358,24 @@ fn linearised(p: &LqrDesignParams, ctx: &BuildCtx) -> Result<(M, M), ParamError>
         },
     )
     .map_err(|e| ParamError::new("input", format!("linearising `{}`: {e}", p.from)))?;
+    // A multi-rate model is lifted over the period of its rates: its step is what the design's period must be.
+    if (lin.dt - ctx.period).abs() > 1e-12 * ctx.period {
+        return Err(ParamError::new(
+            "from",
+            format!(
+                "`{}` has a model step of {} s{} but this block runs every {} s: a discrete design needs the \
+                 model at its own period",
+                p.from,
+                lin.dt,
+                if lin.ticks > 1 {
+                    format!(" ({} ticks of its multi-rate diagram)", lin.ticks)
+                } else {
+                    String::new()
+                },
+                ctx.period
+            ),
+        ));
+    }
     let to = |m: &ctrlgraph_core::linearize::Matrix| M::from_fn(m.rows, m.cols, |i, j| m.get(i, j));
     if lin.a.rows == 0 {
         return Err(ParamError::new(

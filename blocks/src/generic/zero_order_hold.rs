@@ -2,7 +2,7 @@
 
 use crate::ports::ports;
 use ctrlgraph_core::{
-    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
+    Block, BlockSpec, Inputs, Jacobian, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
 };
 
 ctrlgraph_core::params! {
@@ -81,6 +81,17 @@ impl Block for ZeroOrderHold {
         if self.samples(tick) {
             self.held.copy_from_slice(u.get(Self::IN_U));
         }
+    }
+    /// y = u on a sampling tick (D = I), the held sample otherwise (D = 0, its state held by analysis).
+    fn jacobian(&self, tick: &Tick, _: &Inputs) -> Option<Jacobian> {
+        let n = self.held.len();
+        let mut j = Jacobian::zeros(0, n, n);
+        if self.samples(tick) {
+            for i in 0..n {
+                j.d[i * n + i] = 1.0;
+            }
+        }
+        Some(j)
     }
     fn reset(&mut self) {
         self.held.fill(0.0);

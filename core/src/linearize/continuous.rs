@@ -3,28 +3,28 @@
 //! Over one tick the solver integrates ẋ_c = f(x_c, u) from t to t + T with every signal outside the continuous
 //! part held at its value of the output phase (a zero-order hold; see `plan::continuous`), while the blocks of the
 //! continuous part are re-evaluated at every stage. Linearised, with ξ the continuous states inside the tick and
-//! z = [x; w] the model's state and perturbations at the tick (constant over it):
+//! z the held signals, rows over [x₀; w] like every signal of the model (constant over the tick):
 //!
 //! ξ' = F ξ + G z, so ξ(t + T) = Φ ξ(t) + Γ z, with [[Φ, Γ], [0, I]] = exp([[F, G], [0, 0]]·T),
 //!
 //! the zero-order-hold discretisation (scipy's `cont2discrete(method="zoh")`), exact for the linear model; ξ(t)
-//! is the continuous part of x. F includes the loops closed inside the continuous part (a gain feeding an
+//! is the continuous part of the state rows at the tick. F includes the loops closed inside the continuous part (a gain feeding an
 //! integrator back on itself), which the held signals of a discrete model would miss.
 
 use super::expm::expm;
-use super::{Entry, Local};
+use super::local::{axpy, state_row, Local};
+use super::Entry;
 use nalgebra::DMatrix;
 
-/// Fills the rows of `xp` (over [x; w], `n + k` columns) of the continuous states, from the output phase's signal
-/// rows `y` over the same columns.
-pub(super) fn discretise(m: &Local, y: &[f64], xp: &mut [f64]) -> Result<(), String> {
+/// Fills the rows of `xn` (over [x₀; w]) of the continuous states after the tick, from their rows `x` at the tick
+/// and the output phase's signal rows `y`.
+pub(super) fn discretise(m: &Local, y: &[f64], x: &[f64], xn: &mut [f64]) -> Result<(), String> {
     let plan = m.plan;
     let Some(c) = plan.cont.as_deref() else {
         return Ok(());
     };
     let nc = c.states.last().map_or(0, |s| s.x0 + s.n);
-    let k = m.entries.len();
-    let cols = m.n + k;
+    let cols = m.cols();
     // Signal rows inside the tick over [ξ; x; w]: held signals are the output phase's rows.
     let wide = nc + cols;
     let mut yc = vec![0.0; plan.buf.len() * wide];
@@ -92,19 +92,22 @@ pub(super) fn discretise(m: &Local, y: &[f64], xp: &mut [f64]) -> Result<(), Str
              pole faster than f64 can hold over a tick, or a non-finite Jacobian); shorten the period"
         )
     })?;
-    // x⁺ rows of ξ(t + T) = Φ ξ(t) + Γ z, with ξ(t) the continuous states' columns of x.
+    // ξ(t + T) = Φ ξ(t) + Γ z, with ξ(t) the continuous states' rows at the tick.
     for s in &c.states {
         for r in 0..s.n {
             let i = s.x0 + r;
-            let row = &mut xp[(m.xo[s.block] + r) * cols..(m.xo[s.block] + r + 1) * cols];
-            for (col, o) in row.iter_mut().enumerate() {
-                *o = e[(i, nc + col)];
-            }
+            let at = m.xo[s.block] + r;
+            let mut row: Vec<f64> = (0..cols).map(|col| e[(i, nc + col)]).collect();
             for s2 in &c.states {
                 for q in 0..s2.n {
-                    row[m.xo[s2.block] + q] += e[(i, s2.x0 + q)];
+                    axpy(
+                        &mut row,
+                        e[(i, s2.x0 + q)],
+                        state_row(x, m.xo[s2.block] + q, cols),
+                    );
                 }
             }
+            xn[at * cols..(at + 1) * cols].copy_from_slice(&row);
         }
     }
     Ok(())

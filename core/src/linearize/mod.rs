@@ -20,11 +20,13 @@
 //! [`Block::cont_len`]: crate::Block::cont_len
 //! [`Block::jacobian`]: crate::Block::jacobian
 
-use crate::block::{Block, Inputs, Jacobian, Outputs, Slot, Tick};
 use crate::plan::Plan;
 
 mod continuous;
 pub mod expm;
+mod local;
+
+use local::{Local, Part};
 
 /// Relative step of the central differences: ∛ε of f64, which balances the O(h²) truncation error against the
 /// O(ε/h) rounding error (the derivative of a smooth block comes out to about ε^⅔ ≈ 4e-11 relative).
@@ -84,8 +86,10 @@ pub struct Request {
 /// The linear model of one base tick around the operating point.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LinearModel {
-    /// Sample time: the plan's base period.
+    /// Sample time: the plan's base period, or N of them for a multi-rate diagram lifted over N ticks.
     pub dt: f64,
+    /// Base ticks one step of the model spans (1 unless the diagram is multi-rate).
+    pub ticks: u64,
     /// Time of the operating point.
     pub t: f64,
     /// n × n.
@@ -137,19 +141,18 @@ enum PortRef {
 
 /// Linearises `plan` at its current tick. The `Io` blocks' outputs are taken as they are in the buffer (an adapter
 /// has sensed them, or they are zero) and are constant in the model unless named in `inputs`.
+///
+/// A multi-rate diagram (blocks with `every`) is periodic: its model is lifted over one period of its rates, N
+/// base ticks (the least common multiple of the `every`s), from a tick where every block runs, with w held over
+/// the period and z read at its first tick; `dt` is then N base periods.
 pub fn linearize(plan: &Plan, req: &Request) -> Result<LinearModel, String> {
-    check_rates(plan)?;
+    check_states(plan)?;
+    let ticks = lifted_ticks(plan)?;
     let (entries, input_names) = resolve_inputs(plan, &req.inputs, req.open, req.label)?;
     let (out_offsets, output_names) = resolve_outputs(plan, &req.outputs)?;
 
-    // The operating point: the signals of this tick's output phase, computed on a copy so the plan is untouched.
-    let mut op = plan.clone();
-    op.output_phase();
-    let tick = plan.tick;
-    let t = tick as f64 * plan.base_period;
-
     let nb = plan.blocks.len();
-    // A block shows discrete or continuous states (check_rates refused both), in block order.
+    // A block shows discrete or continuous states (check_states refused both), in block order.
     let mut xo = vec![0; nb + 1];
     for b in 0..nb {
         xo[b + 1] = xo[b] + plan.blocks[b].state_len() + plan.blocks[b].cont_len();
@@ -158,117 +161,61 @@ pub fn linearize(plan: &Plan, req: &Request) -> Result<LinearModel, String> {
     let k = entries.len();
     let cols = n + k;
 
-    let mut exact = Vec::new();
-    let mut numeric = Vec::new();
-    let mut held = Vec::new();
-    let mut continuous = Vec::new();
-    let mut jac = Vec::with_capacity(nb);
-    for b in 0..nb {
-        let ti = Tick {
-            index: tick,
-            t,
-            dt: plan.base_period,
-        };
-        let blk = &plan.blocks[b];
-        let part = if blk.cont_len() > 0 {
-            continuous.push(plan.ids[b].clone());
-            Part::Continuous
-        } else {
-            Part::Discrete
-        };
-        let (i0, i1) = plan.in_range[b];
-        let u = Inputs::new(&op.buf, &plan.in_slots[i0..i1]);
-        let reported = match part {
-            Part::Discrete => blk.jacobian(&ti, &u),
-            Part::Continuous => blk.cont_jacobian(&ti, &u),
-        };
-        let j = match reported {
-            Some(j) => {
-                exact.push(plan.ids[b].clone());
-                j
-            }
-            None => {
-                let j = finite_differences(plan, &op.buf, b, &ti, part);
-                let m: usize = plan.in_slots[i0..i1].iter().map(|s| s.len).sum();
-                if m + part.len(&**blk) > 0 {
-                    numeric.push(plan.ids[b].clone());
-                }
-                j
-            }
-        };
-        check_jacobian(plan, b, &j, part)?;
-        if blk.has_update() && blk.state_len() == 0 && part == Part::Discrete {
-            held.push(plan.ids[b].clone());
-        }
-        jac.push(j);
+    // Rows over [x₀; w]: of the states (x₀ itself at the start) and of every signal of the buffer. With neither
+    // states nor inputs every row is empty and there is nothing to propagate.
+    let mut x = vec![0.0; n * cols];
+    for i in 0..n {
+        x[i * cols + i] = 1.0;
     }
-    let model = Local {
-        plan,
-        jac: &jac,
-        entries: &entries,
-        open: req.open,
-        xo: &xo,
-        n,
-    };
-
-    // Each signal of the buffer as a row over [x; w], filled in the output phase's order. With neither states nor
-    // inputs every row is empty and there is nothing to propagate.
     let mut y = vec![0.0; plan.buf.len() * cols];
-    for &b in plan.order.iter().filter(|_| cols > 0) {
-        let u = model.inputs(b, &y, cols, n);
-        let (o0, o1) = plan.out_region[b];
-        let p = o1 - o0;
-        let m = u.len() / cols;
-        let nbk = xo[b + 1] - xo[b];
-        let j = &jac[b];
-        for r in 0..p {
-            let row = &mut y[(o0 + r) * cols..(o0 + r + 1) * cols];
-            for s in 0..nbk {
-                row[xo[b] + s] += j.c[r * nbk + s];
-            }
-            for (q, urow) in u.chunks(cols).enumerate().take(m) {
-                let d = j.d[r * m + q];
-                if d != 0.0 {
-                    row.iter_mut().zip(urow).for_each(|(o, v)| *o += d * v);
-                }
-            }
+    let mut zrows = Vec::new();
+    let mut kinds = local::Kinds::default();
+    // The operating point moves along a copy, so the plan is untouched.
+    let mut op = plan.clone();
+    let (mut u0, mut y0) = (Vec::new(), Vec::new());
+    for i in 0..ticks {
+        op.output_phase();
+        let active: Vec<bool> = plan.every.iter().map(|&e| op.tick % e == 0).collect();
+        let jac = local::jacobians(&op, &active, (i == 0).then_some(&mut kinds))?;
+        let model = Local {
+            plan: &op,
+            jac: &jac,
+            active: &active,
+            entries: &entries,
+            open: req.open,
+            xo: &xo,
+            n,
+        };
+        if cols > 0 {
+            model.outputs(&mut y, &x);
+            let mut xn = x.clone();
+            model.updates(&y, &x, &mut xn);
+            continuous::discretise(&model, &y, &x, &mut xn)?;
+            x = xn;
         }
-        for (w, e) in entries.iter().enumerate() {
-            if let Entry::Output { offset } = *e {
-                if (o0..o1).contains(&offset) {
-                    y[offset * cols + n + w] += 1.0;
-                }
-            }
+        if i == 0 {
+            zrows = out_offsets
+                .iter()
+                .flat_map(|&o| y[o * cols..(o + 1) * cols].iter().copied())
+                .collect();
+            u0 = entries
+                .iter()
+                .map(|e| match *e {
+                    Entry::Input { block, port, e } => {
+                        let s = plan.in_slots[plan.in_range[block].0 + port];
+                        op.buf[s.offset + e]
+                    }
+                    Entry::Output { offset } => op.buf[offset],
+                })
+                .collect();
+            y0 = out_offsets.iter().map(|&o| op.buf[o]).collect();
         }
-    }
-
-    // x⁺ from the complete signal rows (inputs without feedthrough may come from later blocks); the continuous
-    // states' rows come from the zero-order hold of the continuous part.
-    let mut xp = vec![0.0; n * cols];
-    for b in (0..nb).filter(|_| cols > 0) {
-        let nbk = xo[b + 1] - xo[b];
-        if nbk == 0 || plan.blocks[b].cont_len() > 0 {
-            continue;
+        op.update_phase();
+        if let Some(f) = op.cont.as_ref().and_then(|c| c.fault.as_ref()) {
+            return Err(format!(
+                "integrating from the operating point failed: {f}; move the operating point with --at"
+            ));
         }
-        let u = model.inputs(b, &y, cols, n);
-        let m = u.len() / cols;
-        let j = &jac[b];
-        for r in 0..nbk {
-            let row = &mut xp[(xo[b] + r) * cols..(xo[b] + r + 1) * cols];
-            for s in 0..nbk {
-                row[xo[b] + s] += j.a[r * nbk + s];
-            }
-            for (q, urow) in u.chunks(cols).enumerate().take(m) {
-                let bb = j.b[r * m + q];
-                if bb != 0.0 {
-                    row.iter_mut().zip(urow).for_each(|(o, v)| *o += bb * v);
-                }
-            }
-        }
-    }
-
-    if cols > 0 {
-        continuous::discretise(&model, &y, &mut xp)?;
     }
 
     let split = |rows: &[f64], nrows: usize| {
@@ -280,28 +227,13 @@ pub fn linearize(plan: &Plan, req: &Request) -> Result<LinearModel, String> {
         }
         (l, r)
     };
-    let (a, bm) = split(&xp, n);
-    let zrows: Vec<f64> = out_offsets
-        .iter()
-        .flat_map(|&o| y[o * cols..(o + 1) * cols].iter().copied())
-        .collect();
+    let (a, bm) = split(&x, n);
     let (c, d) = split(&zrows, out_offsets.len());
-
     let (states, x0, residual) = states_at(plan, &op, &xo)?;
-    let u0 = entries
-        .iter()
-        .map(|e| match *e {
-            Entry::Input { block, port, e } => {
-                let s = plan.in_slots[plan.in_range[block].0 + port];
-                op.buf[s.offset + e]
-            }
-            Entry::Output { offset } => op.buf[offset],
-        })
-        .collect();
-    let y0 = out_offsets.iter().map(|&o| op.buf[o]).collect();
     Ok(LinearModel {
-        dt: plan.base_period,
-        t,
+        dt: plan.base_period * ticks as f64,
+        ticks,
+        t: plan.tick as f64 * plan.base_period,
         a,
         b: bm,
         c,
@@ -313,10 +245,10 @@ pub fn linearize(plan: &Plan, req: &Request) -> Result<LinearModel, String> {
         u0,
         y0,
         residual,
-        exact,
-        numeric,
-        held,
-        continuous,
+        exact: kinds.exact,
+        numeric: kinds.numeric,
+        held: kinds.held,
+        continuous: kinds.continuous,
     })
 }
 
@@ -372,53 +304,77 @@ pub fn set_states(plan: &mut Plan, names: &[String], values: &[f64]) -> Result<(
     Ok(())
 }
 
-/// The model is of one base tick: a block running every N > 1 ticks would make it periodic, not time-invariant.
 /// A block with both discrete and continuous states would need its two parts told apart by every kind.
-fn check_rates(plan: &Plan) -> Result<(), String> {
-    if let Some(b) = (0..plan.blocks.len())
+fn check_states(plan: &Plan) -> Result<(), String> {
+    match (0..plan.blocks.len())
         .find(|&b| plan.blocks[b].cont_len() > 0 && plan.blocks[b].state_len() > 0)
     {
-        return Err(format!(
+        Some(b) => Err(format!(
             "block `{}` ({}) shows both discrete and continuous states: linearize handles a block with one kind \
              of state; split it into a discrete and a continuous block",
             plan.ids[b], plan.kinds[b]
-        ));
-    }
-    match plan.every.iter().position(|&e| e != 1) {
-        Some(b) => Err(format!(
-            "block `{}` runs every {} ticks: linearize handles single-rate diagrams; remove `every` (or give the \
-             block the base period) to linearise this diagram",
-            plan.ids[b], plan.every[b]
         )),
         None => Ok(()),
     }
 }
 
+/// Most base ticks a lifted model spans: the rates of a diagram whose `every`s have a larger common multiple
+/// would make a model of minutes of propagation, and such a period is rarely meant.
+pub const MAX_LIFTED_TICKS: u64 = 10_000;
+
+/// The period of the diagram's rates in base ticks (1 when single-rate), checked to start at the operating point.
+fn lifted_ticks(plan: &Plan) -> Result<u64, String> {
+    let gcd = |mut a: u64, mut b: u64| {
+        while b != 0 {
+            (a, b) = (b, a % b);
+        }
+        a
+    };
+    let mut ticks: u64 = 1;
+    for (b, &e) in plan.every.iter().enumerate() {
+        ticks = (ticks / gcd(ticks, e))
+            .checked_mul(e)
+            .filter(|&t| t <= MAX_LIFTED_TICKS)
+            .ok_or_else(|| {
+                format!(
+                    "the blocks' rates repeat only after more than {MAX_LIFTED_TICKS} ticks (block `{}` runs \
+                     every {e}): linearize lifts a multi-rate diagram over one period of its rates; give the \
+                     blocks `every`s with a smaller common multiple",
+                    plan.ids[b]
+                )
+            })?;
+    }
+    if plan.tick % ticks != 0 {
+        let at = |k: u64| k as f64 * plan.base_period;
+        let next = plan.tick.div_ceil(ticks) * ticks;
+        return Err(format!(
+            "the operating point t = {} s (tick {}) is not a tick where every block runs: this multi-rate diagram \
+             repeats every {ticks} ticks ({} s), and its model is lifted over that period from such a tick; \
+             choose --at a multiple of {} s, e.g. {} s",
+            at(plan.tick),
+            plan.tick,
+            at(ticks),
+            at(ticks),
+            at(next)
+        ));
+    }
+    Ok(ticks)
+}
+
 /// State names, values and x⁺ − x.
 type StatesAt = (Vec<String>, Vec<f64>, Vec<f64>);
 
-/// Every state element's name and value, and x⁺ − x at the operating point: one tick of a copy of the plan (its
-/// discrete updates and the solver's integration), as a run would take it.
-fn states_at(plan: &Plan, op: &Plan, xo: &[usize]) -> Result<StatesAt, String> {
+/// Every state element's name and value at the operating point, and x⁺ − x: `next` is the copy of the plan
+/// advanced over the model's step (its discrete updates and the solver's integration), as a run takes it.
+fn states_at(plan: &Plan, next: &Plan, xo: &[usize]) -> Result<StatesAt, String> {
     let n = *xo.last().unwrap_or(&0);
     let (mut names, mut x0, mut residual) = (Vec::with_capacity(n), vec![0.0; n], vec![0.0; n]);
-    let mut next = op.clone();
-    next.update_phase();
-    if let Some(f) = next.cont.as_ref().and_then(|c| c.fault.as_ref()) {
-        return Err(format!(
-            "integrating one tick from the operating point failed: {f}; move the operating point with --at"
-        ));
-    }
     for (b, blk) in plan.blocks.iter().enumerate() {
         let nbk = xo[b + 1] - xo[b];
         if nbk == 0 {
             continue;
         }
-        let part = if blk.cont_len() > 0 {
-            Part::Continuous
-        } else {
-            Part::Discrete
-        };
+        let part = Part::of(&**blk);
         let local = part.names(&**blk);
         if local.len() != nbk {
             return Err(format!(
@@ -436,204 +392,6 @@ fn states_at(plan: &Plan, op: &Plan, xo: &[usize]) -> Result<StatesAt, String> {
         }
     }
     Ok((names, x0, residual))
-}
-
-/// Which of a block's states a local model is about: the discrete ones `update` advances, or the continuous ones
-/// the solver integrates (then the model's A and B are ∂ẋ/∂x and ∂ẋ/∂u).
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Part {
-    Discrete,
-    Continuous,
-}
-
-impl Part {
-    fn len(self, blk: &dyn Block) -> usize {
-        match self {
-            Part::Discrete => blk.state_len(),
-            Part::Continuous => blk.cont_len(),
-        }
-    }
-    fn names(self, blk: &dyn Block) -> Vec<String> {
-        match self {
-            Part::Discrete => blk.state_names(),
-            Part::Continuous => blk.cont_names(),
-        }
-    }
-    fn read(self, blk: &dyn Block, x: &mut [f64]) {
-        match self {
-            Part::Discrete => blk.read_state(x),
-            Part::Continuous => blk.read_cont(x),
-        }
-    }
-    fn write(self, blk: &mut dyn Block, x: &[f64]) {
-        match self {
-            Part::Discrete => blk.write_state(x),
-            Part::Continuous => blk.write_cont(x),
-        }
-    }
-}
-
-/// The local models and the perturbation entries, shared by the output phase and the continuous part.
-struct Local<'a> {
-    plan: &'a Plan,
-    jac: &'a [Jacobian],
-    entries: &'a [Entry],
-    open: bool,
-    /// Offsets of each block's states in x.
-    xo: &'a [usize],
-    /// Number of states.
-    n: usize,
-}
-
-impl Local<'_> {
-    /// Rows (of `cols` columns, w's first at column `wcol`) of block `b`'s input elements, in port order, read
-    /// from the signal rows `y`; an entry at one of them adds its column (or, open, replaces the signal).
-    fn inputs(&self, b: usize, y: &[f64], cols: usize, wcol: usize) -> Vec<f64> {
-        let plan = self.plan;
-        let (i0, i1) = plan.in_range[b];
-        let mut u = Vec::new();
-        for (port, s) in plan.in_slots[i0..i1].iter().enumerate() {
-            for e in 0..s.len {
-                let start = u.len();
-                u.extend_from_slice(&y[(s.offset + e) * cols..(s.offset + e + 1) * cols]);
-                for (w, en) in self.entries.iter().enumerate() {
-                    if let Entry::Input {
-                        block,
-                        port: p,
-                        e: el,
-                    } = *en
-                    {
-                        if block == b && p == port && el == e {
-                            if self.open {
-                                u[start..start + cols].fill(0.0);
-                            }
-                            u[start + wcol + w] += 1.0;
-                        }
-                    }
-                }
-            }
-        }
-        u
-    }
-}
-
-/// Central differences of block `b`'s `output` and `update` (or, for its continuous part, `derivatives`) with
-/// respect to its state and each input element.
-fn finite_differences(plan: &Plan, buf: &[f64], b: usize, ti: &Tick, part: Part) -> Jacobian {
-    let blk = &plan.blocks[b];
-    let nbk = part.len(&**blk);
-    let (i0, i1) = plan.in_range[b];
-    let slots = &plan.in_slots[i0..i1];
-    // The block's inputs copied into a buffer of its own, so one element moves without moving another port that
-    // reads the same signal.
-    let mut local = Vec::with_capacity(slots.len());
-    let mut u0 = Vec::new();
-    for s in slots {
-        local.push(Slot {
-            offset: u0.len(),
-            len: s.len,
-        });
-        u0.extend_from_slice(&buf[s.offset..s.offset + s.len]);
-    }
-    let m = u0.len();
-    let (o0, o1) = plan.out_region[b];
-    let p = o1 - o0;
-    let (r0, r1) = plan.out_range[b];
-    let out_rel = &plan.out_rel[r0..r1];
-    let mut x0 = vec![0.0; nbk];
-    part.read(&**blk, &mut x0);
-
-    // (x⁺ or ẋ, y) at state x and inputs u.
-    let eval = |x: &[f64], u: &[f64]| -> (Vec<f64>, Vec<f64>) {
-        let mut c = dyn_clone::clone_box(&**blk);
-        if nbk > 0 {
-            part.write(&mut *c, x);
-        }
-        let mut y = buf[o0..o1].to_vec();
-        let inputs = Inputs::new(u, &local);
-        c.output(ti, &inputs, &mut Outputs::new(&mut y, out_rel));
-        let mut xp = vec![0.0; nbk];
-        match part {
-            Part::Discrete => {
-                c.update(ti, &inputs);
-                c.read_state(&mut xp);
-            }
-            Part::Continuous => c.derivatives(ti, &inputs, &mut xp),
-        }
-        (xp, y)
-    };
-
-    let mut j = Jacobian::zeros(nbk, m, p);
-    for col in 0..nbk + m {
-        let (mut xa, mut xb, mut ua, mut ub) = (x0.clone(), x0.clone(), u0.clone(), u0.clone());
-        let v = if col < nbk { x0[col] } else { u0[col - nbk] };
-        let h = FD_STEP * v.abs().max(1.0);
-        if col < nbk {
-            xa[col] += h;
-            xb[col] -= h;
-        } else {
-            ua[col - nbk] += h;
-            ub[col - nbk] -= h;
-        }
-        // The step actually taken, after rounding of v ± h.
-        let width = if col < nbk {
-            xa[col] - xb[col]
-        } else {
-            ua[col - nbk] - ub[col - nbk]
-        };
-        let (xpa, ya) = eval(&xa, &ua);
-        let (xpb, yb) = eval(&xb, &ub);
-        for r in 0..nbk {
-            let v = (xpa[r] - xpb[r]) / width;
-            if col < nbk {
-                j.a[r * nbk + col] = v;
-            } else {
-                j.b[r * m + col - nbk] = v;
-            }
-        }
-        for r in 0..p {
-            let v = (ya[r] - yb[r]) / width;
-            if col < nbk {
-                j.c[r * nbk + col] = v;
-            } else {
-                j.d[r * m + col - nbk] = v;
-            }
-        }
-    }
-    j
-}
-
-/// A Jacobian of the wrong size is a bug in a block kind; a non-finite one means the model is not differentiable
-/// at this point (or a parameter is NaN): both are reported with the block named.
-fn check_jacobian(plan: &Plan, b: usize, j: &Jacobian, part: Part) -> Result<(), String> {
-    let n = part.len(&*plan.blocks[b]);
-    let (i0, i1) = plan.in_range[b];
-    let m: usize = plan.in_slots[i0..i1].iter().map(|s| s.len).sum();
-    let (o0, o1) = plan.out_region[b];
-    let p = o1 - o0;
-    let id = &plan.ids[b];
-    for (name, mat, len) in [
-        ("A", &j.a, n * n),
-        ("B", &j.b, n * m),
-        ("C", &j.c, p * n),
-        ("D", &j.d, p * m),
-    ] {
-        if mat.len() != len {
-            return Err(format!(
-                "block `{id}` reported a local {name} of {} entries where {len} were expected: a bug in its kind",
-                mat.len()
-            ));
-        }
-        if let Some(i) = mat.iter().position(|v| !v.is_finite()) {
-            return Err(format!(
-                "block `{id}`: its local {name} has {} at entry {i}: the model is not differentiable at this \
-                 operating point (a NaN in its signals or parameters, or a kink exactly here); move the \
-                 operating point with --at",
-                mat[i]
-            ));
-        }
-    }
-    Ok(())
 }
 
 /// A port, its element selection and its `block.port` label.

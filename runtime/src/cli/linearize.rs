@@ -155,8 +155,17 @@ pub fn describe(m: &LinearModel) -> String {
             v.join(", ")
         }
     };
+    let lifted = if m.ticks > 1 {
+        format!(
+            " ({} ticks of {} s: the multi-rate diagram lifted over the period of its rates)",
+            m.ticks,
+            m.dt / m.ticks as f64
+        )
+    } else {
+        String::new()
+    };
     let mut s = format!(
-        "linear model at t = {} s, dt = {} s: {} states, {} inputs, {} outputs\n  exact: {}\n  central \
+        "linear model at t = {} s, dt = {} s{lifted}: {} states, {} inputs, {} outputs\n  exact: {}\n  central \
          differences (step {:.3e}·max(1, |v|)): {}",
         m.t,
         m.dt,
@@ -188,8 +197,8 @@ pub fn describe(m: &LinearModel) -> String {
             .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
             .unwrap_or((0, &0.0));
         s += &format!(
-            "\n  note: not an equilibrium: |x⁺ − x| up to {r:.3e} (state {} moves by {v:.3e} per tick); the model \
-             holds for perturbations around this moving point",
+            "\n  note: not an equilibrium: |x⁺ − x| up to {r:.3e} (state {} moves by {v:.3e} per step of dt); the \
+             model holds for perturbations around this moving point",
             m.states.get(i).map_or("?", |s| s.as_str())
         );
     }

@@ -106,6 +106,8 @@ pub fn to_faer(m: &Matrix) -> M {
 pub struct ModelFile<'a> {
     /// Sample time, s.
     pub dt: f64,
+    /// Base ticks one step of the model spans (a multi-rate diagram is lifted over its period).
+    pub ticks: u64,
     /// Time of the operating point, s.
     pub t: f64,
     /// State names.
@@ -145,6 +147,7 @@ impl<'a> ModelFile<'a> {
     pub fn of(m: &'a LinearModel) -> Self {
         ModelFile {
             dt: m.dt,
+            ticks: m.ticks,
             t: m.t,
             states: &m.states,
             inputs: &m.inputs,
@@ -433,6 +436,7 @@ mod tests {
     fn first_order(a: f64, c: f64) -> LinearModel {
         LinearModel {
             dt: 0.02,
+            ticks: 1,
             t: 0.0,
             a: m(1, 1, &[a]),
             b: m(1, 1, &[1.0]),
