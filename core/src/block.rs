@@ -330,6 +330,21 @@ pub trait Block: DynClone + Send {
         None
     }
 
+    /// The parameters that may change between ticks (gains, limits, set-points, weights of an online design), with
+    /// their current values; structural ones (sizes, models, modes) are never listed. Asked at a tick boundary,
+    /// never per tick: may allocate.
+    fn tunables(&self) -> Vec<Tunable> {
+        Vec::new()
+    }
+
+    /// Sets tunable parameter `name` (one of [`Block::tunables`], `value` of its length and finite: the caller
+    /// checked both) at a tick boundary, before the next output phase; the state is kept. `Err` (the reason) when
+    /// the value is not acceptable to the block, which then keeps its old value. May allocate.
+    fn tune(&mut self, name: &str, value: &[f64]) -> Result<(), String> {
+        let _ = value;
+        Err(format!("`{name}` is not tunable"))
+    }
+
     /// Number of continuous state elements (Drake's continuous state, Simulink's `NumContStates`): values the
     /// diagram's solver integrates between base ticks from [`Block::derivatives`]. The block keeps them itself;
     /// the solver reads them with [`Block::read_cont`] and sets them before every stage with
@@ -379,6 +394,25 @@ pub trait Block: DynClone + Send {
     /// not allocate.
     fn surface(&self, tick: &Tick, u: &Inputs, g: &mut [f64]) {
         let _ = (tick, u, g);
+    }
+}
+
+/// A parameter a block lets change between ticks ([`Block::tunables`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Tunable {
+    /// Its name, as the diagram writes it (`kp`).
+    pub name: &'static str,
+    /// Its current value, flattened (a matrix row after row); its length is fixed.
+    pub value: Vec<f64>,
+}
+
+impl Tunable {
+    /// Parameter `name` at `value`.
+    pub fn new(name: &'static str, value: &[f64]) -> Self {
+        Tunable {
+            name,
+            value: value.to_vec(),
+        }
     }
 }
 

@@ -122,6 +122,8 @@ codes! {
     BadOptimize = "bad-optimize", tested: "`runtime/tests/codes.rs` on `tests/fixtures/codes/optimize_*.ron`";
     /// an experiment file without configurations, scenarios or seeds, or with a configuration twice
     BadExperiment = "bad-experiment", tested: "`runtime/tests/codes.rs` on `tests/fixtures/codes/experiment_*.ron`";
+    /// a `--changes` file whose change names no tunable parameter, has the wrong length, a non-finite value or a negative time
+    BadChanges = "bad-changes", tested: "`runtime/tests/codes.rs` on `tests/fixtures/codes/changes_*.ron`";
     /// a scenario's injected fault with invalid settings
     BadFault = "bad-fault", tested: "`runtime/tests/codes.rs` on `tests/fixtures/codes/scenario_fault_*.ron`";
     /// a signal became NaN or infinite during a run: names `block.port[i]` and the tick; the log up to it is kept

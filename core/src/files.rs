@@ -82,6 +82,8 @@ pub enum Role {
     Scenario,
     /// The adapter file of a real flight.
     Adapter,
+    /// A `--changes` file of timed parameter changes.
+    Changes,
 }
 
 impl Input {

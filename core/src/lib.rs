@@ -35,10 +35,11 @@ pub mod shape;
 pub mod solver;
 pub mod source;
 pub mod suggest;
+pub mod tune;
 
 pub use block::{
-    Block, BlockSpec, Inputs, Jacobian, Outputs, PortShape, PortSpec, Slot, Tick, MAX_BUFFER,
-    MAX_PORTS, MAX_WIDTH,
+    Block, BlockSpec, Inputs, Jacobian, Outputs, PortShape, PortSpec, Slot, Tick, Tunable,
+    MAX_BUFFER, MAX_PORTS, MAX_WIDTH,
 };
 pub use code::Code;
 pub use diag::{Diagnostic, Diagnostics, SourceFileExt};

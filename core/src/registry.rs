@@ -81,6 +81,15 @@ impl KindInfo {
             .map_err(|e| format!("{e:?}"))?;
         Ok(b.spec())
     }
+
+    /// The names of the parameters the kind lets change between ticks ([`Block::tunables`] of its example).
+    pub fn tunable_names(&self) -> Vec<&'static str> {
+        parse_param_text(self.example)
+            .ok()
+            .and_then(|p| self.build(&p, &BuildCtx::for_tests(0.01)).ok())
+            .map(|b| b.tunables().into_iter().map(|t| t.name).collect())
+            .unwrap_or_default()
+    }
 }
 
 /// Parses `a: 1.0, b: [1, 2]` (the inside of a block's parentheses) into a [`ParamMap`].

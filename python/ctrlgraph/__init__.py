@@ -212,6 +212,34 @@ class Sim:
         select elements)."""
         return dict(self._s.signals)
 
+    @property
+    def tunables(self):
+        """``{"block.param": float64 array}`` of every parameter ``set`` accepts, at its current value."""
+        return {n: _np.array(v, dtype=_np.float64) for n, v in self._s.tunables}
+
+    def set(self, name, value):
+        """Sets tunable parameter ``name`` (``"ctrl.kp"``) before the next tick, with the checks of a
+        ``--changes`` file: the name, the length, finite values and the block's own check (``ValueError``
+        naming the parameter otherwise; the old value stays). A number sets a one-element parameter. Returns
+        the value applied, as a float64 array."""
+        if not isinstance(name, str):
+            raise TypeError(f"name= must be a str, got {type(name).__name__}")
+        if isinstance(value, bool):
+            raise TypeError("value= must be a number or a sequence of numbers, got bool")
+        if isinstance(value, _numbers.Real):
+            value = [value]
+        try:
+            value = [float(v) for v in _np.asarray(value, dtype=_np.float64).ravel()]
+        except (TypeError, ValueError):
+            raise TypeError("value= must be a number or a sequence of numbers") from None
+        return _np.array(self._s.set(name, value), dtype=_np.float64)
+
+    def get(self, name):
+        """The current value of tunable parameter ``name``, as a float64 array."""
+        if not isinstance(name, str):
+            raise TypeError(f"name= must be a str, got {type(name).__name__}")
+        return _np.array(self._s.get(name), dtype=_np.float64)
+
     def signal(self, name):
         """The current value of a signal as a new float64 array (a copy: later ticks do not change it)."""
         if not isinstance(name, str):
@@ -266,12 +294,13 @@ def _read_log(path):
     return _np.ascontiguousarray(flat).view(dtype).reshape(rows)
 
 
-def run(path, scenario=None, runs=1, set=None, duration=None, seed=0, out=None, probes=None, log=True):
+def run(path, scenario=None, runs=1, set=None, duration=None, seed=0, out=None, probes=None, log=True, changes=None):
     """Runs a diagram as ``ctrlgraph run`` does (same numbers, same summary.json) and returns a :class:`RunResult`.
 
     ``scenario``: name or path (default ``gusts_turbulence``); ``runs``: seeds ``seed .. seed+runs-1``, metrics
     aggregated as the CLI; ``duration`` (s) overrides the scenario's; ``out``: the output folder (default: a
-    temporary one, removed after the log is read); ``probes``: extra signals to log; ``log=False`` writes no log."""
+    temporary one, removed after the log is read); ``probes``: extra signals to log; ``log=False`` writes no log;
+    ``changes``: a file of timed parameter changes, as ``--changes`` (docs/tuning.md)."""
     path = _path("path", path)
     scenario = _opt_str("scenario", scenario)
     runs = _int("runs", runs, 1, 2**32 - 1)
@@ -289,6 +318,8 @@ def run(path, scenario=None, runs=1, set=None, duration=None, seed=0, out=None, 
         raise TypeError("probes= must be a list of signal names")
     if not isinstance(log, bool):
         raise TypeError(f"log= must be a bool, got {type(log).__name__}")
+    if changes is not None:
+        changes = _path("changes", changes)
     tmp = None
     if out is None:
         tmp = _tempfile.mkdtemp(prefix="ctrlgraph-run-")
@@ -297,7 +328,7 @@ def run(path, scenario=None, runs=1, set=None, duration=None, seed=0, out=None, 
         out_dir = _path("out", out)
     try:
         text, out_dir, line = _ctrlgraph.run(
-            path, scenario, seed, runs, sets, duration, out_dir, log, list(probes)
+            path, scenario, seed, runs, sets, duration, out_dir, log, list(probes), changes
         )
         summary = _json.loads(text)
         logs = {}

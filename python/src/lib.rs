@@ -413,6 +413,37 @@ impl Sim {
         probeable(&self.lock().plan)
     }
 
+    /// `[(name, value)]` of every tunable parameter (`block.param`), at its current value.
+    #[getter]
+    fn tunables(&self) -> Vec<(String, Vec<f64>)> {
+        self.lock()
+            .plan
+            .tunables()
+            .into_iter()
+            .map(|p| (p.name, p.value))
+            .collect()
+    }
+
+    /// Sets tunable parameter `name` before the next tick, with the checks of a `--changes` file (name, length,
+    /// finite values, the block's own); returns the value applied. `ValueError` names the parameter and why.
+    fn set(&self, name: &str, value: Vec<f64>) -> PyResult<Vec<f64>> {
+        let mut sim = self.lock();
+        sim.plan
+            .tune(name, &value)
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        sim.plan
+            .tunable(name)
+            .map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+
+    /// The current value of tunable parameter `name`.
+    fn get(&self, name: &str) -> PyResult<Vec<f64>> {
+        self.lock()
+            .plan
+            .tunable(name)
+            .map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+
     /// The current value of a signal (`block.port`, `[i]` or `[a..b]`), as a list of floats.
     fn signal(&self, name: &str) -> PyResult<Vec<f64>> {
         let sim = self.lock();
@@ -469,7 +500,7 @@ impl Sim {
 
 /// `run(...)`: what `ctrlgraph run` does; returns `(summary.json text, out dir, the CLI's one-line result)`.
 #[pyfunction]
-#[pyo3(signature = (path, scenario, seed, runs, sets, duration, out, record, probes))]
+#[pyo3(signature = (path, scenario, seed, runs, sets, duration, out, record, probes, changes))]
 #[allow(clippy::too_many_arguments)]
 fn run(
     py: Python<'_>,
@@ -482,6 +513,7 @@ fn run(
     out: PathBuf,
     record: bool,
     probes: Vec<String>,
+    changes: Option<PathBuf>,
 ) -> PyResult<(String, String, String)> {
     // `..default()`: fields added to RunOptions later keep their defaults here.
     #[allow(clippy::needless_update)]
@@ -495,6 +527,7 @@ fn run(
         out: Some(out),
         record,
         probes,
+        changes,
         ..RunOptions::default()
     };
     let r = interruptible(py, || ctrlgraph::run::run(&opts))?;

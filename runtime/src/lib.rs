@@ -21,4 +21,5 @@ pub mod scenario;
 pub mod stats;
 pub mod testing;
 pub mod tools;
+pub mod tuning;
 pub mod world;

@@ -46,6 +46,8 @@ pub struct RunOptions {
     pub record: bool,
     /// Extra probes from the command line.
     pub probes: Vec<String>,
+    /// A file of timed parameter changes (`--changes`, docs/tuning.md).
+    pub changes: Option<PathBuf>,
 }
 
 /// Why a run failed.
@@ -127,6 +129,7 @@ pub fn run_with(opts: &RunOptions, mcap: bool) -> Result<RunResult, RunError> {
         ticks,
         runs,
         mut metrics,
+        changes,
     } = prepare(opts)?;
     let out_dir = opts
         .out
@@ -136,7 +139,8 @@ pub fn run_with(opts: &RunOptions, mcap: bool) -> Result<RunResult, RunError> {
     let fresh = plan.clone();
     let source = DiagramSource::of(&flat, &sha256)
         .with(plan.inputs().iter().cloned())
-        .with(scenario.as_ref().and_then(|s| s.source.clone()));
+        .with(scenario.as_ref().and_then(|s| s.source.clone()))
+        .with(changes.as_ref().map(|c| c.input.clone()));
     let mut acc = Runs {
         mcaps: vec![],
         per_run: vec![],
@@ -144,6 +148,7 @@ pub fn run_with(opts: &RunOptions, mcap: bool) -> Result<RunResult, RunError> {
         failure: None,
         ticks_done: ticks,
         solver: None,
+        outcomes: None,
     };
     let wall = Instant::now();
     for r in 0..runs {
@@ -170,6 +175,7 @@ pub fn run_with(opts: &RunOptions, mcap: bool) -> Result<RunResult, RunError> {
             runs,
             ticks,
             mcap,
+            changes: changes.as_ref().map_or(&[][..], |c| &c.changes[..]),
         };
         one.run(&mut plan, &mut metrics, &mut acc)?;
         if acc.failure.is_some() {
@@ -178,7 +184,34 @@ pub fn run_with(opts: &RunOptions, mcap: bool) -> Result<RunResult, RunError> {
     }
     let wall_s = wall.elapsed().as_secs_f64();
     let agg = metrics.aggregate();
+    let changes_summary = match (&opts.changes, &acc.outcomes) {
+        (Some(file), Some(outcomes)) => {
+            std::fs::write(
+                out_dir.join("changes.ron"),
+                crate::tuning::record(outcomes, plan.period()),
+            )
+            .map_err(|e| RunError::Io(format!("cannot write changes.ron: {e}")))?;
+            Some(crate::record::summary::ChangesSummary {
+                applied: outcomes
+                    .iter()
+                    .filter(|o| matches!(o, crate::tuning::Outcome::Applied(_)))
+                    .count(),
+                file: file.display().to_string(),
+                refused: outcomes
+                    .iter()
+                    .filter_map(|o| match o {
+                        crate::tuning::Outcome::Refused(c, reason) => {
+                            Some(format!("tick {}: {reason}", c.tick))
+                        }
+                        crate::tuning::Outcome::Applied(_) => None,
+                    })
+                    .collect(),
+            })
+        }
+        _ => None,
+    };
     let summary = Summary {
+        changes: changes_summary,
         diagram: flat.name.clone(),
         file: opts.file.display().to_string(),
         diagram_sha256: sha256,
@@ -244,6 +277,13 @@ struct Prepared {
     ticks: usize,
     runs: u32,
     metrics: Metrics,
+    changes: Option<LoadedChanges>,
+}
+
+/// A `--changes` file, checked against the plan, and its fingerprint.
+struct LoadedChanges {
+    changes: Vec<crate::tuning::Change>,
+    input: ctrlgraph_core::files::Input,
 }
 
 /// Loads the diagram, adds the `--probe`s, loads the scenario (only for a diagram with an `Io` block) and checks
@@ -292,6 +332,18 @@ fn prepare(opts: &RunOptions) -> Result<Prepared, RunError> {
         metrics = Metrics::new(&flat.metrics, &plan, ticks)
             .map_err(|d| RunError::Load(Diagnostics(d)))?;
     }
+    let changes = match &opts.changes {
+        Some(path) => {
+            let changes = crate::tuning::load(path, &plan).map_err(load_err)?;
+            let bytes = std::fs::read(path).map_err(|e| RunError::Io(e.to_string()))?;
+            Some(LoadedChanges {
+                changes,
+                input: ctrlgraph_core::files::Input::of(path, &bytes)
+                    .as_role(ctrlgraph_core::files::Role::Changes),
+            })
+        }
+        None => None,
+    };
     Ok(Prepared {
         flat,
         plan,
@@ -300,6 +352,7 @@ fn prepare(opts: &RunOptions) -> Result<Prepared, RunError> {
         ticks,
         runs,
         metrics,
+        changes,
     })
 }
 
@@ -351,6 +404,8 @@ struct Runs {
     /// Ticks per run, as written to the summary: the failing run's count when a signal became non-finite.
     ticks_done: usize,
     solver: Option<SolverSummary>,
+    /// With `--changes`: what happened to each change in the first run.
+    outcomes: Option<Vec<crate::tuning::Outcome>>,
 }
 
 /// One seed's run.
@@ -364,6 +419,8 @@ struct One<'a> {
     runs: u32,
     ticks: usize,
     mcap: bool,
+    /// Timed parameter changes (none without `--changes`).
+    changes: &'a [crate::tuning::Change],
 }
 
 impl One<'_> {
@@ -401,9 +458,20 @@ impl One<'_> {
             mcap: mc.as_mut(),
         };
         let timing = Timing::Ticks(&mut acc.tick_ns);
-        let ran = match world.as_mut() {
-            Some(w) => episode::run(plan, w, self.ticks, &mut observer, timing),
-            None => episode::run(plan, &mut NoWorld, self.ticks, &mut observer, timing),
+        let ran = match (world.as_mut(), self.opts.changes.is_some()) {
+            (Some(w), false) => episode::run(plan, w, self.ticks, &mut observer, timing),
+            (None, false) => episode::run(plan, &mut NoWorld, self.ticks, &mut observer, timing),
+            (w, true) => {
+                let mut none = NoWorld;
+                let inner: &mut dyn crate::world::Adapter = match w {
+                    Some(w) => w,
+                    None => &mut none,
+                };
+                let mut tuned = crate::tuning::Tuned::new(inner, self.changes);
+                let ran = episode::run(plan, &mut tuned, self.ticks, &mut observer, timing);
+                acc.outcomes.get_or_insert(tuned.outcomes);
+                ran
+            }
         };
         match ran.stop {
             None => {}

@@ -554,3 +554,40 @@ fn optimize_bounds_seeds_budget_and_names_out_of_bounds_are_refused() {
         untouched(&out);
     }
 }
+
+#[test]
+fn changes_files_naming_no_tunable_parameter_or_bad_values_are_bad_changes() {
+    let pid = "graphs/standalone/pid.ron";
+    for (file, says) in [
+        (
+            "changes_unknown_param.ron",
+            "change 0 (t = 1 s): `ctrl.kq` is not a tunable parameter; did you mean `ctrl.kp`? (tunable: \
+             ctrl.kp, ctrl.ki, ctrl.kd)",
+        ),
+        (
+            "changes_wrong_length.ron",
+            "`ctrl.kp` has 4 elements but 2 were given",
+        ),
+        ("changes_nan.ron", "`ctrl.kp` element 1 is NaN: give finite values"),
+        ("changes_negative_time.ron", "change 0: `t` is -1; give a time ≥ 0 in seconds"),
+        ("changes_structural.ron", "`ctrl.mode` is not a tunable parameter"),
+    ] {
+        let out = scratch(file);
+        let f = fixture(file);
+        fails_with(
+            &[
+                "run",
+                pid,
+                "--scenario",
+                "gusts",
+                "--changes",
+                &f,
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            "bad-changes",
+            &[says, &f],
+        );
+        untouched(&out);
+    }
+}

@@ -512,6 +512,7 @@ fn replay_reproduces_the_recorded_commands() {
         out: Some(rec.clone()),
         record: true,
         probes: vec!["drone.vel".into(), "drone.cmd".into()],
+        changes: None,
     };
     run(&opts).unwrap();
     // The same controller on its own recorded pose and velocity commands exactly what it commanded in flight.

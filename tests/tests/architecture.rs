@@ -27,6 +27,7 @@ const CORE_LAYERS: &[(&str, u8)] = &[
     ("plan", 4),
     ("exec", 5),
     ("linearize", 6),
+    ("tune", 6),
 ];
 
 /// Layer of each top-level module of runtime/src, bottom first. `cli` is `main.rs` and `cli/`.
@@ -35,6 +36,7 @@ const LAYERS: &[(&str, u8)] = &[
     ("scenario", 0),
     ("stats", 0),
     ("world", 1),
+    ("tuning", 1),
     ("record", 1),
     ("episode", 2),
     ("run", 3),

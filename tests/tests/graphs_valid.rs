@@ -6,9 +6,9 @@ fn diagrams(dir: &Path, out: &mut Vec<PathBuf>) {
     for e in std::fs::read_dir(dir).unwrap() {
         let p = e.unwrap().path();
         if p.is_dir() {
-            // Scenarios and experiments are not diagrams; they have their own tests.
+            // Scenarios, experiments and changes files (`tuning`) are not diagrams; they have their own tests.
             let name = p.file_name().unwrap().to_string_lossy();
-            if name != "scenarios" && name != "experiments" && name != "models" {
+            if !["scenarios", "experiments", "models", "tuning"].contains(&name.as_ref()) {
                 diagrams(&p, out);
             }
         } else if p.extension().is_some_and(|e| e == "ron") {

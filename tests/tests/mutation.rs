@@ -834,6 +834,7 @@ fn run_crashes_never_panic() {
             out: Some(out.clone()),
             record: false,
             probes: vec![],
+            changes: None,
         };
         // Each reproducer is a period outside the accepted range: the run must refuse it as `bad-period`, not
         // panic and not run.

@@ -8,7 +8,7 @@ use crate::ports::ports;
 use crate::quad::model::{discretise, gd_matrix, v4, xi_diag, M4, M48, M8, M84, V4};
 use crate::validate::{disc_param, finish, finite, gamma_param, positive, row, row_count};
 use ctrlgraph_core::{
-    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
+    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick, Tunable,
 };
 
 ctrlgraph_core::params! {
@@ -185,6 +185,20 @@ impl Compensator {
 }
 
 impl Block for Compensator {
+    /// The law's weights α and ϱ.
+    fn tunables(&self) -> Vec<Tunable> {
+        vec![
+            Tunable::new("alpha", &[self.alpha]),
+            Tunable::new("rho", &[self.rho]),
+        ]
+    }
+    fn tune(&mut self, name: &str, value: &[f64]) -> Result<(), String> {
+        match name {
+            "alpha" => self.alpha = value[0],
+            _ => self.rho = value[0],
+        }
+        Ok(())
+    }
     fn spec(&self) -> BlockSpec {
         BlockSpec {
             inputs: ports![

@@ -6,7 +6,7 @@ use crate::ports::ports;
 use crate::quad::model::{eq4_nu, v4, v8, V4};
 use crate::validate::{finish, fixed, gamma_param, positive};
 use ctrlgraph_core::{
-    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
+    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick, Tunable,
 };
 
 ctrlgraph_core::params! {
@@ -103,6 +103,23 @@ impl Pid {
 }
 
 impl Block for Pid {
+    /// The gains, one per axis (x, y, z, ψ).
+    fn tunables(&self) -> Vec<Tunable> {
+        vec![
+            Tunable::new("kp", self.kp.as_slice()),
+            Tunable::new("ki", self.ki.as_slice()),
+            Tunable::new("kd", self.kd.as_slice()),
+        ]
+    }
+    fn tune(&mut self, name: &str, value: &[f64]) -> Result<(), String> {
+        let g = match name {
+            "kp" => self.kp.as_mut_slice(),
+            "ki" => self.ki.as_mut_slice(),
+            _ => self.kd.as_mut_slice(),
+        };
+        g.copy_from_slice(value);
+        Ok(())
+    }
     fn spec(&self) -> BlockSpec {
         let w_unit = match self.mode {
             PidMode::Direct => "cmd",

@@ -3,7 +3,7 @@
 use super::values::Array;
 use crate::ports::ports;
 use ctrlgraph_core::{
-    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
+    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick, Tunable,
 };
 
 ctrlgraph_core::params! {
@@ -56,6 +56,21 @@ impl Block for Constant {
     /// `update` is the default no-op: the executor skips it.
     fn has_update(&self) -> bool {
         false
+    }
+    /// `value`, a matrix row after row.
+    fn tunables(&self) -> Vec<Tunable> {
+        let (r, c) = (self.shape.rows, self.shape.cols);
+        let rows: Vec<f64> = (0..r * c)
+            .map(|i| self.value[(i % c) * r + i / c])
+            .collect();
+        vec![Tunable::new("value", &rows)]
+    }
+    fn tune(&mut self, _name: &str, value: &[f64]) -> Result<(), String> {
+        let (r, c) = (self.shape.rows, self.shape.cols);
+        for (i, v) in value.iter().enumerate() {
+            self.value[(i % c) * r + i / c] = *v;
+        }
+        Ok(())
     }
 }
 

@@ -5,6 +5,7 @@ use super::values::Array;
 use crate::ports::ports;
 use ctrlgraph_core::{
     Block, BlockSpec, Inputs, Jacobian, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
+    Tunable,
 };
 
 ctrlgraph_core::params! {
@@ -109,6 +110,35 @@ impl Block for Gain {
     /// `update` is the default no-op: the executor skips it.
     fn has_update(&self) -> bool {
         false
+    }
+    /// `k` in the form it was written (a number, a list, a matrix row after row).
+    fn tunables(&self) -> Vec<Tunable> {
+        let k = match &self.mode {
+            Mode::Scalar(k) => vec![*k],
+            Mode::Elementwise(k) => k.clone(),
+            Mode::Matrix(k) => {
+                let mut rows = vec![0.0; k.rows * k.cols];
+                k.write_rows(&mut rows);
+                rows
+            }
+        };
+        vec![Tunable::new("k", &k)]
+    }
+    fn tune(&mut self, _name: &str, value: &[f64]) -> Result<(), String> {
+        match &mut self.mode {
+            Mode::Scalar(k) => *k = value[0],
+            Mode::Elementwise(k) => k.copy_from_slice(value),
+            Mode::Matrix(k) => {
+                // Mat keeps column-major entries (and its product plan, rebuilt for the new zeros).
+                let (r, c) = (k.rows, k.cols);
+                *k = Mat::new(
+                    r,
+                    c,
+                    (0..r * c).map(|i| value[(i % r) * c + i / r]).collect(),
+                );
+            }
+        }
+        Ok(())
     }
     /// D = K (diag(k) or k I for the element-wise forms).
     fn jacobian(&self, _: &Tick, u: &Inputs) -> Option<Jacobian> {

@@ -4,7 +4,7 @@ use super::values::{check_input_shape, common_shape, Array, Dense};
 use crate::ports::ports;
 use crate::validate::limits;
 use ctrlgraph_core::{
-    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick,
+    Block, BlockSpec, Inputs, Outputs, ParamError, PortSpec, Registry, Shape, Tick, Tunable,
 };
 
 ctrlgraph_core::params! {
@@ -102,6 +102,32 @@ impl Block for Saturation {
     /// `update` is the default no-op: the executor skips it.
     fn has_update(&self) -> bool {
         false
+    }
+    /// The limits, one per element.
+    fn tunables(&self) -> Vec<Tunable> {
+        vec![
+            Tunable::new("lower", &self.lo),
+            Tunable::new("upper", &self.hi),
+        ]
+    }
+    fn tune(&mut self, name: &str, value: &[f64]) -> Result<(), String> {
+        let (lo, hi) = match name {
+            "lower" => (value, &self.hi[..]),
+            _ => (&self.lo[..], value),
+        };
+        if let Some(i) = (0..lo.len()).find(|&i| lo[i] > hi[i]) {
+            return Err(format!(
+                "`lower` ({}) would be above `upper` ({}) at element {i}",
+                lo[i], hi[i]
+            ));
+        }
+        let to = if name == "lower" {
+            &mut self.lo
+        } else {
+            &mut self.hi
+        };
+        to.copy_from_slice(value);
+        Ok(())
     }
     /// Two per element, u_i − lower_i and u_i − upper_i, element after element; an open side (infinite limit)
     /// never switches and reads a constant 1.

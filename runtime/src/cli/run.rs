@@ -95,6 +95,10 @@ pub struct Args {
     /// Override a parameter or constant: `--set ctrl.alpha=0.3`, `--set alpha=0.3`.
     #[arg(long = "set", value_name = "ID.PARAM=VALUE")]
     sets: Vec<String>,
+    /// Apply the timed parameter changes of FILE (`Changes([(t: 2.0, set: {"ctrl.kp": [...]}), ...])`) at tick
+    /// boundaries; the applied ones are recorded in OUT/changes.ron, which replays them (docs/tuning.md).
+    #[arg(long, value_name = "FILE")]
+    changes: Option<PathBuf>,
     /// Record an extra signal (`block.port`), in addition to the diagram's probes.
     #[arg(long = "probe", value_name = "BLOCK.PORT")]
     probes: Vec<String>,
@@ -205,6 +209,13 @@ impl Args {
                 "add `--io simflight --realtime`, `--io ros1` or `--io ros2`",
             ));
         }
+        if self.changes.is_some() && self.io != Io::Sim {
+            return Err(Failure::usage(
+                "`--changes` applies timed changes to a simulated run (`--io sim`); flights and replays do not take \
+                 them yet",
+                "drop `--io`, or drop `--changes`",
+            ));
+        }
         let rt_asked = self.rt_priority.is_some() || self.mlockall;
         match &self.io {
             Io::Ros1 => return self.ros1(),
@@ -232,6 +243,7 @@ impl Args {
             out: self.out,
             record: !self.no_log && self.record.formats().csv,
             probes: self.probes,
+            changes: self.changes,
         };
         let line = match &self.io {
             Io::Replay(dir) => {
@@ -265,6 +277,13 @@ impl Args {
         };
         if !asked && sc.faults.is_empty() {
             return Ok(None);
+        }
+        if self.changes.is_some() {
+            return Err(Failure::usage(
+                "`--changes` applies to a plain simulated run, and this scenario's faults fly it through the \
+                 real-flight loop",
+                "choose a scenario without faults, or drop `--changes`",
+            ));
         }
         if self.runs > 1 {
             return Err(Failure::usage(

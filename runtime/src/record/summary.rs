@@ -39,10 +39,25 @@ pub struct SolverSummary {
     pub steps: u64,
 }
 
+/// What a run's `--changes` did (docs/tuning.md).
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+#[serde(default)]
+pub struct ChangesSummary {
+    /// Changes applied (in the first run), as recorded in `changes.ron`.
+    pub applied: usize,
+    /// The changes file as given.
+    pub file: String,
+    /// Each change a block refused when its tick came, with the reason (the run went on with the old value).
+    pub refused: Vec<String>,
+}
+
 /// The content of `summary.json` (docs/quickstart.md lists every key).
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 #[serde(default)]
 pub struct Summary {
+    /// With `--changes`: how many were applied and which were refused.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub changes: Option<ChangesSummary>,
     /// The diagram's `name`.
     pub diagram: String,
     /// SHA-256 of every file the diagram is made of, in load order.

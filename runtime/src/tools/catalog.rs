@@ -99,6 +99,15 @@ pub fn markdown(reg: &Registry) -> String {
                 }
                 s.push('\n');
             }
+            let tunable = k.tunable_names();
+            if !tunable.is_empty() {
+                let names: Vec<String> = tunable.iter().map(|n| format!("`{n}`")).collect();
+                let _ = writeln!(
+                    s,
+                    "Tunable while it runs ([tuning.md](tuning.md)): {}.\n",
+                    names.join(", ")
+                );
+            }
         }
     }
     s

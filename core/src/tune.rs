@@ -1,0 +1,177 @@
+//! Tunable parameters of a running plan: what its blocks let change between ticks ([`Block::tunables`]), named
+//! `block.param` (a part's block `part/block.param`), read and set at a tick boundary. Every change goes through
+//! the same checks, whoever asks (a `--changes` file, Python, the live view): the name, the length, finite
+//! values, then the block's own check; a refused change leaves the block as it was.
+//!
+//! [`Block::tunables`]: crate::Block::tunables
+
+use crate::plan::Plan;
+
+/// One tunable parameter and its current value.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Param {
+    /// `block.param`.
+    pub name: String,
+    /// Its value, flattened (a matrix row after row).
+    pub value: Vec<f64>,
+}
+
+/// Why a change was refused.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TuneError {
+    /// No tunable parameter of that name.
+    Unknown {
+        /// The name asked for.
+        name: String,
+        /// The closest tunable name, if one is close.
+        suggestion: Option<String>,
+        /// The tunable parameters of the block named, or of the whole plan when no block has that name.
+        known: Vec<String>,
+    },
+    /// The value has the wrong number of elements.
+    Length {
+        /// `block.param`.
+        name: String,
+        /// Elements given.
+        got: usize,
+        /// Elements the parameter has.
+        want: usize,
+    },
+    /// An element is NaN or infinite.
+    NonFinite {
+        /// `block.param`.
+        name: String,
+        /// Which element.
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// The block refused the value (e.g. a lower limit above the upper one).
+    Refused {
+        /// `block.param`.
+        name: String,
+        /// The block's reason.
+        reason: String,
+    },
+}
+
+impl std::fmt::Display for TuneError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TuneError::Unknown {
+                name,
+                suggestion,
+                known,
+            } => {
+                write!(f, "`{name}` is not a tunable parameter")?;
+                if let Some(s) = suggestion {
+                    write!(f, "; did you mean `{s}`?")?;
+                }
+                if known.is_empty() {
+                    write!(f, " (the diagram has no tunable parameter)")
+                } else {
+                    write!(f, " (tunable: {})", known.join(", "))
+                }
+            }
+            TuneError::Length { name, got, want } => write!(
+                f,
+                "`{name}` has {want} element{} but {got} were given",
+                if *want == 1 { "" } else { "s" }
+            ),
+            TuneError::NonFinite { name, index, value } => {
+                write!(f, "`{name}` element {index} is {value}: give finite values")
+            }
+            TuneError::Refused { name, reason } => write!(f, "`{name}`: {reason}"),
+        }
+    }
+}
+
+impl std::error::Error for TuneError {}
+
+impl Plan {
+    /// Every tunable parameter with its current value, in block order.
+    pub fn tunables(&self) -> Vec<Param> {
+        self.blocks
+            .iter()
+            .zip(&self.ids)
+            .flat_map(|(blk, id)| {
+                blk.tunables().into_iter().map(move |t| Param {
+                    name: format!("{id}.{}", t.name),
+                    value: t.value,
+                })
+            })
+            .collect()
+    }
+
+    /// The current value of tunable parameter `name` (`block.param`).
+    pub fn tunable(&self, name: &str) -> Result<Vec<f64>, TuneError> {
+        let (b, local) = self.tunable_of(name)?;
+        Ok(self.blocks[b]
+            .tunables()
+            .into_iter()
+            .find(|t| t.name == local)
+            .map(|t| t.value)
+            .unwrap_or_default())
+    }
+
+    /// Checks a change of `name` to `value` without applying it: the name, the length, finite values.
+    pub fn check_tune(&self, name: &str, value: &[f64]) -> Result<(), TuneError> {
+        let want = self.tunable(name)?.len();
+        if value.len() != want {
+            return Err(TuneError::Length {
+                name: name.into(),
+                got: value.len(),
+                want,
+            });
+        }
+        match value.iter().position(|v| !v.is_finite()) {
+            Some(index) => Err(TuneError::NonFinite {
+                name: name.into(),
+                index,
+                value: value[index],
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// Sets tunable parameter `name` to `value` before the next output phase, after [`Plan::check_tune`] and
+    /// the block's own check; a refused value leaves the block unchanged.
+    pub fn tune(&mut self, name: &str, value: &[f64]) -> Result<(), TuneError> {
+        self.check_tune(name, value)?;
+        let (b, local) = self.tunable_of(name)?;
+        self.blocks[b]
+            .tune(&local, value)
+            .map_err(|reason| TuneError::Refused {
+                name: name.into(),
+                reason,
+            })
+    }
+
+    /// The block and the local name of tunable parameter `name`.
+    fn tunable_of(&self, name: &str) -> Result<(usize, String), TuneError> {
+        let split = name.rsplit_once('.');
+        let block = split.and_then(|(id, _)| self.ids.iter().position(|i| i == id));
+        if let (Some(b), Some((_, local))) = (block, split) {
+            if self.blocks[b].tunables().iter().any(|t| t.name == local) {
+                return Ok((b, local.to_string()));
+            }
+        }
+        // The block's own list when the block exists, else every tunable name of the plan.
+        let known: Vec<String> = match block {
+            Some(b) => self.blocks[b]
+                .tunables()
+                .iter()
+                .map(|t| format!("{}.{}", self.ids[b], t.name))
+                .collect(),
+            None => self.tunables().into_iter().map(|p| p.name).collect(),
+        };
+        let all: Vec<String> = self.tunables().into_iter().map(|p| p.name).collect();
+        let suggestion =
+            crate::suggest::closest(name, all.iter().map(String::as_str)).map(str::to_string);
+        Err(TuneError::Unknown {
+            name: name.into(),
+            suggestion,
+            known,
+        })
+    }
+}

@@ -1,0 +1,150 @@
+//! `run --changes` (docs/tuning.md): timed parameter changes applied at tick boundaries, recorded in
+//! `changes.ron`, replayed bit for bit; refusals at load (`bad-changes`, the file and the parameter named) and at
+//! run time (the block's reason recorded, the run going on with the old value).
+
+mod common;
+
+use common::{ctrlgraph, scratch, summary};
+use std::path::Path;
+
+const PID: &str = "graphs/standalone/pid.ron";
+const CHANGES: &str = "graphs/tuning/pid_gains.ron";
+
+fn run(args: &[&str]) -> String {
+    let (status, out) = ctrlgraph(args);
+    assert_eq!(status, 0, "ctrlgraph {}:\n{out}", args.join(" "));
+    out
+}
+
+fn log(dir: &Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("log.csv"))
+        .unwrap()
+        .lines()
+        .map(String::from)
+        .collect()
+}
+
+#[test]
+fn changes_apply_at_their_tick_and_the_record_replays_bit_for_bit() {
+    let d = scratch("replay");
+    let (plain, tuned, replayed) = (d.join("plain"), d.join("tuned"), d.join("replayed"));
+    let base = [PID, "--scenario", "gusts", "--duration", "8"];
+    run(&[&["run"], &base[..], &["--out", plain.to_str().unwrap()]].concat());
+    run(&[
+        &["run"],
+        &base[..],
+        &["--changes", CHANGES, "--out", tuned.to_str().unwrap()],
+    ]
+    .concat());
+    let record = std::fs::read_to_string(tuned.join("changes.ron")).unwrap();
+    assert!(
+        record.contains("(t: 2.0, tick: 200, set: {\"ctrl.kp\": [0.6, 0.6, 3.0, 1.0]}),")
+            && record.contains(
+                "(t: 5.0, tick: 500, set: {\"ctrl.kd\": [0.8, 0.8, 0.4, 1.0], \"ctrl.kp\": [0.8, 0.8, 3.0, 1.0]}),"
+            ),
+        "{record}"
+    );
+    let s = summary(&tuned);
+    assert_eq!(s["changes"]["applied"], 3);
+    assert_eq!(s["changes"]["refused"].as_array().unwrap().len(), 0);
+    // The changes file is one of the run's inputs.
+    assert!(s["inputs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|i| i["path"] == CHANGES && i["role"] == "changes"));
+
+    let (p, t) = (log(&plain), log(&tuned));
+    // Row k + 1 is tick k (after the header): identical before tick 200, different from it on.
+    assert_eq!(p[..201], t[..201]);
+    assert_ne!(p[201], t[201]);
+
+    let rec = tuned.join("changes.ron");
+    run(&[
+        &["run"],
+        &base[..],
+        &[
+            "--changes",
+            rec.to_str().unwrap(),
+            "--out",
+            replayed.to_str().unwrap(),
+        ],
+    ]
+    .concat());
+    assert_eq!(
+        t,
+        log(&replayed),
+        "replaying changes.ron gives the same log"
+    );
+}
+
+#[test]
+fn a_change_the_block_refuses_is_recorded_and_the_run_goes_on() {
+    let d = scratch("refused");
+    let diagram = d.join("sat.ron");
+    std::fs::write(
+        &diagram,
+        "Diagram(name: \"sat\", period: 0.1, blocks: { \"src\": Sine(amplitude: 2.0, frequency_hz: 1.0), \
+         \"sat\": Saturation(lower: -1.0, upper: 1.0) }, wires: [(\"src.y\", \"sat.u\")], probes: [\"sat.y\"])",
+    )
+    .unwrap();
+    let changes = d.join("changes.ron");
+    // At 0.3 s: a lower limit above the upper one, refused. At 0.5 s: both limits raised together; the lower one
+    // alone would be above the old upper, and is applied after it.
+    std::fs::write(
+        &changes,
+        "Changes([(t: 0.3, set: {\"sat.lower\": 1.5}), (t: 0.5, set: {\"sat.lower\": 1.5, \"sat.upper\": 2.0})])",
+    )
+    .unwrap();
+    let out = d.join("out");
+    run(&[
+        "run",
+        diagram.to_str().unwrap(),
+        "--duration",
+        "1",
+        "--changes",
+        changes.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let s = summary(&out);
+    let refused = s["changes"]["refused"].as_array().unwrap();
+    assert_eq!(refused.len(), 1, "{s}");
+    assert_eq!(
+        refused[0],
+        "tick 3: `sat.lower`: `lower` (1.5) would be above `upper` (1) at element 0"
+    );
+    assert_eq!(s["changes"]["applied"], 2);
+    let rows = log(&out);
+    let y = |k: usize| -> f64 { rows[k + 1].split(',').nth(1).unwrap().parse().unwrap() };
+    // Tick 3 kept the old limits; from tick 5 the output is held in [1.5, 2].
+    assert!(y(3) <= 1.0);
+    for k in 5..10 {
+        assert!((1.5..=2.0).contains(&y(k)), "tick {k}: {}", y(k));
+    }
+    let record = std::fs::read_to_string(out.join("changes.ron")).unwrap();
+    assert!(
+        record.contains(
+            "// refused at tick 3: `sat.lower`: `lower` (1.5) would be above `upper` (1)"
+        ) && record.contains("(t: 0.5, tick: 5, set: {\"sat.lower\": 1.5, \"sat.upper\": 2.0}),"),
+        "{record}"
+    );
+}
+
+#[test]
+fn changes_are_refused_for_flights() {
+    let (status, out) = ctrlgraph(&[
+        "run",
+        PID,
+        "--io",
+        "simflight",
+        "--changes",
+        CHANGES,
+        "--no-log",
+    ]);
+    assert_eq!(status, 2, "{out}");
+    assert!(
+        out.contains("`--changes` applies timed changes to a simulated run (`--io sim`)"),
+        "{out}"
+    );
+}
