@@ -46,6 +46,19 @@ pub enum TuneError {
         /// Its value.
         value: f64,
     },
+    /// An element is outside the diagram's `tunable:` bounds.
+    OutOfBounds {
+        /// `block.param`.
+        name: String,
+        /// Which element.
+        index: usize,
+        /// Its value.
+        value: f64,
+        /// The bounds of that element.
+        min: f64,
+        /// The bounds of that element.
+        max: f64,
+    },
     /// The block refused the value (e.g. a lower limit above the upper one).
     Refused {
         /// `block.param`.
@@ -81,6 +94,16 @@ impl std::fmt::Display for TuneError {
             TuneError::NonFinite { name, index, value } => {
                 write!(f, "`{name}` element {index} is {value}: give finite values")
             }
+            TuneError::OutOfBounds {
+                name,
+                index,
+                value,
+                min,
+                max,
+            } => write!(
+                f,
+                "`{name}` element {index} is {value}, outside the diagram's bounds [{min}, {max}]"
+            ),
             TuneError::Refused { name, reason } => write!(f, "`{name}`: {reason}"),
         }
     }
@@ -124,14 +147,27 @@ impl Plan {
                 want,
             });
         }
-        match value.iter().position(|v| !v.is_finite()) {
-            Some(index) => Err(TuneError::NonFinite {
+        if let Some(index) = value.iter().position(|v| !v.is_finite()) {
+            return Err(TuneError::NonFinite {
                 name: name.into(),
                 index,
                 value: value[index],
-            }),
-            None => Ok(()),
+            });
         }
+        if let Some(b) = self.bounds.iter().find(|b| b.name == name) {
+            if let Some(index) =
+                (0..value.len()).find(|&i| !(b.min[i]..=b.max[i]).contains(&value[i]))
+            {
+                return Err(TuneError::OutOfBounds {
+                    name: name.into(),
+                    index,
+                    value: value[index],
+                    min: b.min[index],
+                    max: b.max[index],
+                });
+            }
+        }
+        Ok(())
     }
 
     /// Sets tunable parameter `name` to `value` before the next output phase, after [`Plan::check_tune`] and

@@ -148,3 +148,55 @@ fn changes_are_refused_for_flights() {
         "{out}"
     );
 }
+
+#[test]
+fn a_change_outside_the_diagrams_bounds_is_refused_at_load() {
+    let d = scratch("bounds");
+    let text = std::fs::read_to_string(common::root().join(PID))
+        .unwrap()
+        .replace(
+            "    probes: [",
+            "    tunable: {\"ctrl.kp\": (min: 0.0, max: [1.0, 1.0, 5.0, 2.0])},\n    probes: [",
+        );
+    assert!(text.contains("tunable:"));
+    let diagram = d.join("pid_bounded.ron");
+    std::fs::write(&diagram, text).unwrap();
+    let changes = d.join("too_high.ron");
+    std::fs::write(
+        &changes,
+        "Changes([(t: 1.0, set: {\"ctrl.kp\": [1.5, 0.6, 3.0, 1.0]})])",
+    )
+    .unwrap();
+    let out = d.join("out");
+    let (status, text) = ctrlgraph(&[
+        "run",
+        diagram.to_str().unwrap(),
+        "--scenario",
+        "gusts",
+        "--changes",
+        changes.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(status, 1, "{text}");
+    assert!(
+        text.contains("error[bad-changes]")
+            && text.contains("`ctrl.kp` element 0 is 1.5, outside the diagram's bounds [0, 1]"),
+        "{text}"
+    );
+    assert!(!out.exists());
+    // The shipped changes stay inside the bounds.
+    run(&[
+        "run",
+        diagram.to_str().unwrap(),
+        "--scenario",
+        "gusts",
+        "--duration",
+        "6",
+        "--changes",
+        CHANGES,
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(summary(&out)["changes"]["applied"], 3);
+}

@@ -132,6 +132,49 @@ struct RawDiagram {
     metrics: Vec<KindDecl>,
     #[serde(default)]
     solver: SolverDecl,
+    #[serde(default)]
+    tunable: Ordered<Bounds>,
+}
+
+/// Bounds a diagram puts on a tunable parameter (`tunable: {"ctrl.kp": (min: [0, 0, 0, 0], max: 5.0)}`): every
+/// change must stay inside them. A number bounds every element; a side left out is open.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Bounds {
+    /// Lowest value, per element or for all (default −inf).
+    #[serde(default = "BoundValue::below")]
+    pub min: BoundValue,
+    /// Highest value, per element or for all (default inf).
+    #[serde(default = "BoundValue::above")]
+    pub max: BoundValue,
+}
+
+/// One side of [`Bounds`]: a number for every element, or one per element.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum BoundValue {
+    /// Every element.
+    All(f64),
+    /// One per element.
+    Each(Vec<f64>),
+}
+
+impl BoundValue {
+    fn below() -> Self {
+        BoundValue::All(f64::NEG_INFINITY)
+    }
+    fn above() -> Self {
+        BoundValue::All(f64::INFINITY)
+    }
+
+    /// The bound for `n` elements (`None` when a list has another length).
+    pub fn expand(&self, n: usize) -> Option<Vec<f64>> {
+        match self {
+            BoundValue::All(v) => Some(vec![*v; n]),
+            BoundValue::Each(v) if v.len() == n => Some(v.clone()),
+            BoundValue::Each(_) => None,
+        }
+    }
 }
 
 /// One block declaration.
@@ -164,6 +207,8 @@ pub struct Diagram {
     pub metrics: Vec<KindDecl>,
     /// How continuous states are integrated between ticks (`solver: Rk4(step: 0.001)`); `Auto` when not written.
     pub solver: SolverDecl,
+    /// Bounds on tunable parameters (`tunable:`), in source order.
+    pub tunable: Vec<(String, Bounds)>,
     /// The text it came from.
     pub source: SourceFile,
     /// Where names appear in the text.
@@ -196,6 +241,7 @@ impl Diagram {
             probes: raw.probes,
             metrics: raw.metrics,
             solver: raw.solver,
+            tunable: raw.tunable.0,
             source,
             locations,
         })
@@ -225,7 +271,7 @@ fn syntax_diagnostic(source: &SourceFile, e: &ron::error::SpannedError) -> Diagn
         "a diagram needs at least `name`, `period` and `blocks`; see docs/diagram-language.md"
             .to_string()
     } else if msg.contains("unknown field") || msg.contains("Unexpected field") {
-        "diagram fields are: name, period, description, consts, blocks, wires, probes, metrics, solver"
+        "diagram fields are: name, period, description, consts, blocks, wires, probes, metrics, solver, tunable"
             .to_string()
     } else if msg.contains("Unexpected end") || msg.contains("Eof") {
         "the file ends early: check for a missing `)` `]` or `}`".to_string()

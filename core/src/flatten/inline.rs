@@ -109,6 +109,7 @@ pub(super) fn inline(
     }
     level.wires(cx);
     level.probes(cx);
+    level.tunable(cx);
     cx.out.locations[file] = level.d.locations;
 }
 
@@ -354,6 +355,28 @@ impl Level<'_> {
                     }
                 }
             }
+        }
+    }
+
+    /// `tunable:` bounds, named with this level's prefix; the planner checks them against the blocks.
+    fn tunable(&self, cx: &mut Ctx) {
+        for (name, b) in &self.d.tunable {
+            let quoted = format!("\"{name}\"");
+            let sp = self
+                .d
+                .source
+                .text
+                .find(&quoted)
+                .map(|offset| crate::source::Span {
+                    offset,
+                    len: quoted.len(),
+                });
+            let full = if self.prefix.is_empty() {
+                name.clone()
+            } else {
+                format!("{}/{name}", self.prefix)
+            };
+            cx.out.tunable.push((full, b.clone(), self.origin_of(sp)));
         }
     }
 

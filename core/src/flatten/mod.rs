@@ -109,6 +109,9 @@ pub struct Flat {
     pub probe_labels: Vec<String>,
     /// Metrics of the top-level diagram.
     pub metrics: Vec<KindDecl>,
+    /// Bounds on tunable parameters (`tunable:` of every level, names with their part's prefix), and where each
+    /// name was written.
+    pub tunable: Vec<(String, crate::diagram::Bounds, Origin)>,
     /// Every file read, the top level first.
     pub files: Vec<SourceFile>,
     /// Where names appear in each of `files` (scanned once, reused by the planner's diagnostics).
@@ -245,6 +248,7 @@ pub fn load_str(path: &Path, text: &str, overrides: &Overrides) -> Result<Flat, 
             probes: vec![],
             probe_labels: vec![],
             metrics: d.metrics.clone(),
+            tunable: vec![],
             files: vec![],
             locations: vec![],
             subsystems: vec![],

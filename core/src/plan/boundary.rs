@@ -2,7 +2,7 @@
 //! blocks, and the probes.
 
 use super::layout::shape_len;
-use super::{IoBinding, Plan, Probe, ProbeColumn};
+use super::{IoBinding, Plan, Probe, ProbeColumn, TunableBound};
 use crate::block::{Block, BlockSpec, Inputs, Outputs, PortSpec, Tick};
 use crate::code::Code;
 use crate::diag::Diagnostic;
@@ -122,6 +122,89 @@ impl Plan {
     }
 
     /// One column per element of every probe; reports the probes that name no signal.
+    /// The diagram's `tunable:` bounds: each names a tunable parameter, has its length (or one number), min ≤ max,
+    /// and holds the parameter's value as built; then every change is checked against them.
+    pub(super) fn bind_bounds(&mut self, flat: &Flat) -> Result<(), Vec<Diagnostic>> {
+        let mut diags = vec![];
+        for (name, b, o) in &flat.tunable {
+            let bad = |msg: String, hint: &str| {
+                flat.diag_at(Diagnostic::new(Code::BadParam, msg).hint(hint), *o)
+            };
+            let current = self.blocks.iter().zip(&self.ids).find_map(|(blk, id)| {
+                let local = name.strip_prefix(id.as_str())?.strip_prefix('.')?;
+                blk.tunables()
+                    .into_iter()
+                    .find(|t| t.name == local)
+                    .map(|t| t.value)
+            });
+            let Some(value) = current else {
+                let known: Vec<String> = self
+                    .blocks
+                    .iter()
+                    .zip(&self.ids)
+                    .flat_map(|(blk, id)| {
+                        blk.tunables()
+                            .into_iter()
+                            .map(move |t| format!("{id}.{}", t.name))
+                    })
+                    .collect();
+                diags.push(bad(
+                    format!("`tunable:` bounds `{name}`, which is not a tunable parameter"),
+                    &if known.is_empty() {
+                        "the diagram has no tunable parameter (docs/tuning.md lists them)"
+                            .to_string()
+                    } else {
+                        format!("tunable: {}", known.join(", "))
+                    },
+                ));
+                continue;
+            };
+            let n = value.len();
+            let (Some(min), Some(max)) = (b.min.expand(n), b.max.expand(n)) else {
+                diags.push(bad(
+                    format!(
+                        "`tunable:` bounds of `{name}` have the wrong length: it has {n} element{}",
+                        if n == 1 { "" } else { "s" }
+                    ),
+                    "give one number for every element, or a list of one per element",
+                ));
+                continue;
+            };
+            let problem = (0..n).find_map(|i| {
+                if min[i].is_nan() || max[i].is_nan() || min[i] > max[i] {
+                    Some(format!(
+                        "min {} above max {} at element {i}",
+                        min[i], max[i]
+                    ))
+                } else if !(min[i]..=max[i]).contains(&value[i]) {
+                    Some(format!(
+                        "element {i} is {} as the diagram builds it, outside [{}, {}]",
+                        value[i], min[i], max[i]
+                    ))
+                } else {
+                    None
+                }
+            });
+            if let Some(p) = problem {
+                diags.push(bad(
+                    format!("`tunable:` bounds of `{name}`: {p}"),
+                    "bounds must hold the parameter's own value, with min ≤ max",
+                ));
+                continue;
+            }
+            self.bounds.push(TunableBound {
+                name: name.clone(),
+                min,
+                max,
+            });
+        }
+        if diags.is_empty() {
+            Ok(())
+        } else {
+            Err(diags)
+        }
+    }
+
     pub(super) fn bind_probes(&mut self, flat: &Flat) -> Result<(), Vec<Diagnostic>> {
         let mut diags = vec![];
         for (k, (p, o)) in flat.probes.iter().enumerate() {

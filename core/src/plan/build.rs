@@ -402,6 +402,7 @@ impl<'a> Builder<'a> {
             subsystems: flat.subsystems.iter().map(|s| s.prefix.clone()).collect(),
             schedule: Default::default(),
             cont: None,
+            bounds: Vec::new(),
             // The diagram's own files first (in load order), then what its blocks read.
             inputs: flat
                 .files

@@ -107,6 +107,19 @@ pub struct Plan {
     pub(crate) cont: Option<Box<continuous::Continuous>>,
     /// Every file the plan is made of: the diagram's files, then the files its blocks read.
     pub(crate) inputs: Vec<crate::files::Input>,
+    /// The diagram's bounds on tunable parameters (`tunable:`), checked against the blocks.
+    pub(crate) bounds: Vec<TunableBound>,
+}
+
+/// A diagram's bounds on one tunable parameter, expanded to its elements (±inf for an open side).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TunableBound {
+    /// `block.param`.
+    pub name: String,
+    /// Per element.
+    pub min: Vec<f64>,
+    /// Per element.
+    pub max: Vec<f64>,
 }
 
 /// Builds a plan from a flattened diagram. Returns every problem found.
@@ -125,6 +138,7 @@ pub fn build(flat: &Flat, reg: &Registry, seed: u64) -> Result<Plan, Vec<Diagnos
     let mut plan = b.into_plan()?;
     plan.bind_io(flat);
     plan.bind_probes(flat)?;
+    plan.bind_bounds(flat)?;
     debug_assert_eq!(plan.check_layout(), Ok(()), "plan of `{}`", plan.name);
     Ok(plan)
 }
