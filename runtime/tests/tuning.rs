@@ -200,3 +200,44 @@ fn a_change_outside_the_diagrams_bounds_is_refused_at_load() {
     ]);
     assert_eq!(summary(&out)["changes"]["applied"], 3);
 }
+
+#[test]
+fn the_weights_of_the_recursive_lqr_change_its_next_riccati_step() {
+    let d = scratch("lqr");
+    let changes = d.join("r.ron");
+    std::fs::write(
+        &changes,
+        "Changes([(t: 1.0, set: {\"ctrl.r\": [0.05, 0.05, 0.05, 0.05]}), \
+         (t: 2.0, set: {\"ctrl.r\": [0.0, 0.05, 0.05, 0.05]})])",
+    )
+    .unwrap();
+    let (plain, tuned) = (d.join("plain"), d.join("tuned"));
+    let base = [
+        "graphs/standalone/lqr.ron",
+        "--scenario",
+        "gusts",
+        "--duration",
+        "3",
+    ];
+    run(&[&["run"], &base[..], &["--out", plain.to_str().unwrap()]].concat());
+    run(&[
+        &["run"],
+        &base[..],
+        &[
+            "--changes",
+            changes.to_str().unwrap(),
+            "--out",
+            tuned.to_str().unwrap(),
+        ],
+    ]
+    .concat());
+    let (p, t) = (log(&plain), log(&tuned));
+    assert_eq!(p[..101], t[..101]);
+    assert_ne!(p[101], t[101]);
+    let s = summary(&tuned);
+    assert_eq!(s["changes"]["applied"], 1);
+    assert_eq!(
+        s["changes"]["refused"][0],
+        "tick 200: `ctrl.r`: `r` entries must be positive (R ≻ 0)"
+    );
+}

@@ -7,7 +7,7 @@ use crate::quad::model::{discretise, v8, Disc, M4, M48, M8, V4, V8};
 use crate::validate::{
     broadcast_len_ok, disc_param, entries, finish, fixed, fixed_or_scalar, gamma_param, positive,
 };
-use ctrlgraph_core::{Block, BlockSpec, Inputs, Outputs, ParamError, Registry, Tick};
+use ctrlgraph_core::{Block, BlockSpec, Inputs, Outputs, ParamError, Registry, Tick, Tunable};
 
 ctrlgraph_core::params! {
     /// Parameters of `RecursiveLqr`.
@@ -97,6 +97,32 @@ impl RecursiveLqr {
 impl Block for RecursiveLqr {
     fn spec(&self) -> BlockSpec {
         GainPorts::spec()
+    }
+    /// The weights as the Riccati recursion uses them: the diagonals of Q (`q` × `q_scale`) and R. The next step
+    /// of the recursion uses the new ones; with `fixed_gain` the gain is solved again.
+    fn tunables(&self) -> Vec<Tunable> {
+        vec![
+            Tunable::new("q", self.q.diagonal().as_slice()),
+            Tunable::new("r", self.r.diagonal().as_slice()),
+        ]
+    }
+    fn tune(&mut self, name: &str, value: &[f64]) -> Result<(), String> {
+        let (q, r) = match name {
+            "q" if value.iter().any(|v| *v < 0.0) => {
+                return Err("`q` entries must be zero or positive (Q ⪰ 0)".into())
+            }
+            "q" => (M8::from_diagonal(&V8::from_column_slice(value)), self.r),
+            _ if value.iter().any(|v| *v <= 0.0) => {
+                return Err("`r` entries must be positive (R ≻ 0)".into())
+            }
+            _ => (self.q, M4::from_diagonal(&V4::from_column_slice(value))),
+        };
+        if self.fixed_k.is_some() {
+            let (f, g) = discretise(0.0, &self.gamma, self.period, self.disc);
+            self.fixed_k = Some(dare(&f, &g, &q, &r, 1e-14, 1_000_000).0);
+        }
+        (self.q, self.r) = (q, r);
+        Ok(())
     }
 
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
