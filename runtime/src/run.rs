@@ -458,9 +458,15 @@ impl One<'_> {
             mcap: mc.as_mut(),
         };
         let timing = Timing::Ticks(&mut acc.tick_ns);
-        let ran = match (world.as_mut(), self.opts.changes.is_some()) {
-            (Some(w), false) => episode::run(plan, w, self.ticks, &mut observer, timing),
-            (None, false) => episode::run(plan, &mut NoWorld, self.ticks, &mut observer, timing),
+        let (ran, outcomes) = match (world.as_mut(), self.opts.changes.is_some()) {
+            (Some(w), false) => (
+                episode::run(plan, w, self.ticks, &mut observer, timing),
+                None,
+            ),
+            (None, false) => (
+                episode::run(plan, &mut NoWorld, self.ticks, &mut observer, timing),
+                None,
+            ),
             (w, true) => {
                 let mut none = NoWorld;
                 let inner: &mut dyn crate::world::Adapter = match w {
@@ -469,10 +475,31 @@ impl One<'_> {
                 };
                 let mut tuned = crate::tuning::Tuned::new(inner, self.changes);
                 let ran = episode::run(plan, &mut tuned, self.ticks, &mut observer, timing);
-                acc.outcomes.get_or_insert(tuned.outcomes);
-                ran
+                (ran, Some(tuned.outcomes))
             }
         };
+        if let (Some(mc), Some(outcomes)) = (mc.as_mut(), &outcomes) {
+            let events: Vec<crate::record::mcap::ParameterEvent> = outcomes
+                .iter()
+                .map(|o| {
+                    let (c, refused) = match o {
+                        crate::tuning::Outcome::Applied(c) => (c, None),
+                        crate::tuning::Outcome::Refused(c, r) => (c, Some(r.as_str())),
+                    };
+                    crate::record::mcap::ParameterEvent {
+                        tick: c.tick,
+                        name: &c.name,
+                        value: &c.value,
+                        refused,
+                    }
+                })
+                .collect();
+            mc.parameters(&events, plan.period())
+                .map_err(RunError::Io)?;
+        }
+        if let Some(o) = outcomes {
+            acc.outcomes.get_or_insert(o);
+        }
         match ran.stop {
             None => {}
             Some(Stop::NonFinite { error, .. }) => {

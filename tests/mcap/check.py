@@ -24,6 +24,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import sys
 
 from mcap.reader import make_reader
@@ -209,6 +210,38 @@ def check_scene(by_topic, messages, times, rows, col, expected, cut, mcap_path):
     return checked
 
 
+CHANGE_LINE = re.compile(r"^\s*\(t: ([^,]+), tick: (\d+), set: (\{.*\})\),$")
+
+
+def check_parameters(d, summary, by_topic, messages, mcap_path):
+    """/parameters against changes.ron (each applied change, its tick and value) and summary.json (counts)."""
+    ch = by_topic.get("/parameters")
+    if ch is None:
+        raise Mismatch(f"{mcap_path}: a run with --changes without a /parameters channel")
+    msgs = messages.get(ch.id, [])
+    bodies = [json.loads(m.data) for m in msgs]
+    period = summary["period_s"]
+    for m, b in zip(msgs, bodies):
+        if b["t"] != b["tick"] * period or m.log_time != round(b["tick"] * period * 1e9):
+            raise Mismatch(f"/parameters: {b} logged at {m.log_time} ns, not at tick {b['tick']}")
+    applied = [b for b in bodies if b["applied"]]
+    refused = [b for b in bodies if not b["applied"]]
+    if len(applied) != summary["changes"]["applied"] or len(refused) != len(summary["changes"]["refused"]):
+        raise Mismatch(f"/parameters: {len(applied)} applied, {len(refused)} refused; summary.json {summary['changes']}")
+    # changes.ron's entries are JSON inside: `(t: 2.0, tick: 200, set: {"ctrl.kp": [0.6, ...]}),`.
+    recorded = []
+    with open(os.path.join(d, "changes.ron"), encoding="utf-8") as f:
+        for line in f:
+            m = CHANGE_LINE.match(line)
+            if m:
+                for name, v in json.loads(m.group(3)).items():
+                    recorded.append((int(m.group(2)), name, v if isinstance(v, list) else [v]))
+    got = sorted((b["tick"], b["name"], b["value"]) for b in applied)
+    if got != sorted(recorded):
+        raise Mismatch(f"/parameters {got}, changes.ron {sorted(recorded)}")
+    return sum(len(b["value"]) for b in applied)
+
+
 def check_dir(d, cut):
     csv_path = os.path.join(d, "log.csv")
     mcap_path = os.path.join(d, "log.mcap")
@@ -307,6 +340,11 @@ def check_dir(d, cut):
                 top = max(x[key] for x in timing)
                 if top != t[sk]["max"]:
                     raise Mismatch(f"/timing: largest {key} {top!r}, summary.json {sk}.max {t[sk]['max']!r}")
+    # A run with --changes: /parameters holds every change at its tick, as changes.ron and summary.json say.
+    if summary is not None and "changes" in summary:
+        checked += check_parameters(d, summary, by_topic, messages, mcap_path)
+    elif "/parameters" in by_topic:
+        raise Mismatch(f"{mcap_path}: a /parameters channel in a run without --changes")
     # The diagram: its files as attachments, and their hash; inputs.json fingerprints every file the run read.
     files = [a for a in attachments if a.name not in ("diagram.sha256", "inputs.json")]
     sha = [a for a in attachments if a.name == "diagram.sha256"]

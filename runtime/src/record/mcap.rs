@@ -101,6 +101,18 @@ struct Scene {
     scene: Channel,
 }
 
+/// A parameter change for the `/parameters` channel ([`McapRecorder::parameters`]).
+pub struct ParameterEvent<'a> {
+    /// The tick it took effect at (or was refused at).
+    pub tick: u64,
+    /// `block.param`.
+    pub name: &'a str,
+    /// The value asked for.
+    pub value: &'a [f64],
+    /// The block's reason, when it refused it.
+    pub refused: Option<&'a str>,
+}
+
 /// Writes one `log.mcap`.
 pub struct McapRecorder {
     w: mcap::Writer<mcap::write::NoSeek<BufWriter<std::fs::File>>>,
@@ -503,6 +515,57 @@ impl McapRecorder {
     /// that also gets no rows for a while).
     pub fn tick_flush(&mut self) -> Result<(), String> {
         self.maybe_flush()
+    }
+
+    /// The `/parameters` channel: one message per parameter change (`--changes`, docs/tuning.md), logged at the
+    /// time of the tick it took effect at (or was refused at): `{tick, t, name, value, applied, reason}`.
+    pub fn parameters(&mut self, events: &[ParameterEvent], period: f64) -> Result<(), String> {
+        if events.is_empty() {
+            return Ok(());
+        }
+        let e = io_err(&self.path);
+        let schema = json!({
+            "type": "object",
+            "title": "ctrlgraph parameter change",
+            "properties": {
+                "tick": {"type": "integer"},
+                "t": {"type": "number"},
+                "name": {"type": "string"},
+                "value": {"type": "array", "items": {"type": "number"}},
+                "applied": {"type": "boolean"},
+                "reason": {"type": "string"},
+            },
+        });
+        let sid = self
+            .w
+            .add_schema(
+                "ctrlgraph.Parameter",
+                "jsonschema",
+                schema.to_string().as_bytes(),
+            )
+            .map_err(&e)?;
+        let id = self
+            .w
+            .add_channel(sid, "/parameters", "json", &BTreeMap::new())
+            .map_err(&e)?;
+        let mut ch = Channel {
+            id,
+            seq: 0,
+            offsets: vec![],
+        };
+        for ev in events {
+            let t = ev.tick as f64 * period;
+            let body = json!({
+                "tick": ev.tick,
+                "t": t,
+                "name": ev.name,
+                "value": ev.value,
+                "applied": ev.refused.is_none(),
+                "reason": ev.refused.unwrap_or(""),
+            });
+            Self::emit(&mut self.w, &mut ch, ns(t), body.to_string().as_bytes()).map_err(&e)?;
+        }
+        Ok(())
     }
 
     /// Writes the metadata (`summary`: the summary's JSON text; `metrics`: each metric's JSON value), the index
