@@ -9,11 +9,21 @@
 #include MODEL_SOURCE
 #include "engine.h"
 
+/* The message goes as the format string itself, with '%' doubled and no
+ * variadic arguments, so that loggers that do not format (ctypes, Rust
+ * without a C shim) still see the text. */
 static void emit2(Instance *inst, int is_error, const char *msg) {
     const fmi2CallbackFunctions *cb = (const fmi2CallbackFunctions *)inst->callbacks;
+    char buf[1024];
+    size_t i, j = 0;
     if (!cb || !cb->logger) return;
+    for (i = 0; msg[i] && j + 2 < sizeof buf; i++) {
+        if (msg[i] == '%') buf[j++] = '%';
+        buf[j++] = msg[i];
+    }
+    buf[j] = 0;
     cb->logger(cb->componentEnvironment, inst->name, is_error ? fmi2Error : fmi2OK,
-               is_error ? "logStatusError" : "logEvents", "%s", msg);
+               is_error ? "logStatusError" : "logEvents", buf);
 }
 
 /* Check the instance and that the call is allowed in the current state.
