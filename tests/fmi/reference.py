@@ -305,6 +305,35 @@ def check_fail(path):
                        log, 'Fail: failing on purpose at t = ')
 
 
+def check_bad(fmu_dir):
+    """The malformed FMUs are malformed in the intended way (and only that way)."""
+    import zipfile
+    bad = os.path.join(fmu_dir, 'bad')
+    p = os.path.join(bad, 'not_a_zip.fmu')
+    report('bad/not_a_zip.fmu is not a zip', os.path.isfile(p) and not zipfile.is_zipfile(p), '%d bytes' % os.path.getsize(p))
+    with zipfile.ZipFile(os.path.join(bad, 'zip_slip.fmu')) as z:
+        names = z.namelist()
+    report('bad/zip_slip.fmu has an entry escaping the extraction directory', '../../evil.txt' in names, repr(names))
+    try:
+        read_model_description(os.path.join(bad, 'xml_bomb.fmu'))
+        report('bad/xml_bomb.fmu refused by FMPy (lxml)', False, 'parsed')
+    except Exception as e:
+        report('bad/xml_bomb.fmu refused by FMPy (lxml)', 'amplification' in str(e) or 'entit' in str(e).lower(), str(e)[:120])
+    with zipfile.ZipFile(os.path.join(bad, 'no_binary.fmu')) as z:
+        names = z.namelist()
+    md = read_model_description(os.path.join(bad, 'no_binary.fmu'))
+    report('bad/no_binary.fmu: valid description, no binaries/', md.fmiVersion == '2.0' and not any(n.startswith('binaries/') for n in names), repr(names))
+    md = read_model_description(os.path.join(bad, 'fmi1.fmu'))
+    report('bad/fmi1.fmu declares fmiVersion 1.0', md.fmiVersion == '1.0', 'fmiVersion=%s' % md.fmiVersion)
+    p = os.path.join(bad, 'lying.fmu')
+    problems = validate_fmu(p)
+    report('bad/lying.fmu description itself valid', not problems, '%d problems' % len(problems))
+    log = Log(True)
+    expect_failure('bad/lying.fmu: the binary rejects the declared output vr 99',
+                   lambda: simulate_fmu(p, fmi_type='CoSimulation', stop_time=0.1, output_interval=STEP, logger=log.cb),
+                   log, 'invalid value reference 99')
+
+
 def write_fixture(fmu_dir, path):
     out = {
         'generator': 'tests/fmi/reference.py with FMPy %s' % fmpy.__version__,
@@ -356,6 +385,7 @@ def main():
     fail_path = os.path.join(a.fmu_dir, 'fmi2', 'Fail.fmu')
     check_validation('fmi2/Fail', fail_path)
     check_fail(fail_path)
+    check_bad(a.fmu_dir)
     if a.write_fixture:
         write_fixture(a.fmu_dir, a.write_fixture)
     print('reference.py: %d checks, %d failed%s' % (n_checks, len(failures), (': ' + ', '.join(failures)) if failures else ''))
