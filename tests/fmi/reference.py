@@ -334,6 +334,106 @@ def check_bad(fmu_dir):
                    log, 'invalid value reference 99')
 
 
+def raw(fmu, name, *args):
+    """call fmi2<name> / fmi3<name> directly (FMPy offers no wrapper for the wrong interface type);
+    raise like FMPy does when the status is Error"""
+    prefix = 'fmi2' if isinstance(fmu, fmpy.fmi2._FMU2) else 'fmi3'
+    fn = getattr(fmu.dll, prefix + name)
+    fn.restype = ctypes.c_int
+    status = fn(ctypes.c_void_p(fmu.component), *args)
+    if status >= 3:
+        raise fmpy.fmi1.FMICallException(prefix + name, status)
+
+
+def check_state_machine(tag, path):
+    """Invalid value references and calls in the wrong state return Error (FMPy raises), never crash;
+    a saved FMU state restores an instance after an error."""
+    md = read_model_description(path)
+    unzip = extract(path)
+    is2 = md.fmiVersion == '2.0'
+    results = []
+    try:
+        def fresh(kind, init=True):
+            fmu = fmpy.instantiate_fmu(unzip, md, fmi_type=kind, logger=(lambda *a: None))
+            if init:
+                if is2:
+                    fmu.setupExperiment(startTime=0.0)
+                    fmu.enterInitializationMode()
+                else:
+                    fmu.enterInitializationMode(startTime=0.0)
+                fmu.exitInitializationMode()
+            return fmu
+        get = (lambda f, v: f.getReal(v)) if is2 else (lambda f, v: f.getFloat64(v))
+        set_ = (lambda f, v, x: f.setReal(v, x)) if is2 else (lambda f, v, x: f.setFloat64(v, x))
+        buf = lambda n: np.zeros(n).ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        der = (lambda f: f.getDerivatives(buf(2), 2)) if is2 else (lambda f: f.getContinuousStateDerivatives(buf(2), 2))
+        upd = (lambda f: f.newDiscreteStates()) if is2 else (lambda f: f.updateDiscreteStates())
+        step = lambda f: f.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.01)
+        cases = [
+            ('get invalid vr 42', 'CoSimulation', True, lambda f: get(f, [42])),
+            ('set derivative vr 2', 'CoSimulation', False, lambda f: set_(f, [2], [1.0])),
+            ('set fixed mu after initialization', 'CoSimulation', True, lambda f: set_(f, [4], [2.0])),
+            ('set state x0 after initialization', 'CoSimulation', True, lambda f: set_(f, [0], [2.0])),
+            ('doStep before initialization', 'CoSimulation', False, step),
+            ('doStep with a wrong communication point', 'CoSimulation', True,
+             lambda f: f.doStep(currentCommunicationPoint=5.0, communicationStepSize=0.01)),
+            ('doStep with step size 0', 'CoSimulation', True,
+             lambda f: f.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.0)),
+            ('doStep on a Model Exchange instance', 'ModelExchange', True,
+             lambda f: raw(f, 'DoStep', ctypes.c_double(0.0), ctypes.c_double(0.01), ctypes.c_int(0)) if is2 else
+             raw(f, 'DoStep', ctypes.c_double(0.0), ctypes.c_double(0.01), ctypes.c_bool(False),
+                 *[ctypes.byref(ctypes.c_bool()) for _ in range(3)], ctypes.byref(ctypes.c_double()))),
+            ('exit initialization twice', 'CoSimulation', True, lambda f: f.exitInitializationMode()),
+            ('continuous states on a Co-Simulation instance', 'CoSimulation', True,
+             lambda f: raw(f, 'GetContinuousStates', buf(2), ctypes.c_size_t(2))),
+            ('derivatives before initialization', 'ModelExchange', False, der),
+            ('set continuous states before initialization', 'ModelExchange', False,
+             lambda f: f.setContinuousStates(buf(2), 2)),
+            ('wrong number of states', 'ModelExchange', True,
+             lambda f: f.getContinuousStates(buf(3), 3)),
+            ('completed integrator step in event mode', 'ModelExchange', True, lambda f: f.completedIntegratorStep()),
+            ('discrete states update in continuous-time mode', 'ModelExchange', True,
+             lambda f: (f.enterContinuousTimeMode(), upd(f))),
+        ]
+        for name, kind, init, call in cases:
+            fmu = fresh(kind, init)
+            try:
+                call(fmu)
+                results.append((name, False))
+            except fmpy.fmi1.FMICallException:  # the FMU returned Error (not a Python-side failure)
+                results.append((name, True))
+            fmu.freeInstance()
+        # wrong GUID / instantiation token
+        import copy
+        md2 = copy.copy(md)
+        md2.guid = '{wrong}'
+        try:
+            fmpy.instantiate_fmu(unzip, md2, fmi_type='CoSimulation', logger=(lambda *a: None))
+            results.append(('instantiate with a wrong token', False))
+        except Exception:
+            results.append(('instantiate with a wrong token', True))
+        # restore after an error from a saved state
+        fmu = fresh('CoSimulation')
+        state = fmu.getFMUState()
+        try:
+            fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=-1.0)
+        except Exception:
+            pass
+        try:
+            fmu.setFMUState(state)
+            step(fmu)
+            results.append(('SetFMUState after an error, then doStep', True))
+        except Exception:
+            results.append(('SetFMUState after an error, then doStep', False))
+        fmu.freeFMUState(state)
+        fmu.freeInstance()
+    finally:
+        shutil.rmtree(unzip, ignore_errors=True)
+    bad = [n for n, ok in results if not ok]
+    report('%s state machine and value reference errors' % tag, not bad,
+           '%d cases, %d not rejected%s' % (len(results), len(bad), (': ' + ', '.join(bad)) if bad else ''))
+
+
 def write_fixture(fmu_dir, path):
     out = {
         'generator': 'tests/fmi/reference.py with FMPy %s' % fmpy.__version__,
@@ -380,6 +480,8 @@ def main():
             check_validation(tag, path)
             {'VanDerPol': check_vdp, 'MassSpringDamper': check_msd, 'BouncingBall': check_ball}[model](tag, path)
             check_state_roundtrip(tag, path, model)
+            if model == 'VanDerPol':
+                check_state_machine(tag, path)
             if model == 'MassSpringDamper':
                 check_msd_bad_mass(tag, path, version == 'fmi2')
     fail_path = os.path.join(a.fmu_dir, 'fmi2', 'Fail.fmu')

@@ -211,7 +211,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
     Instance *inst = (Instance *)c;
     const Snapshot *snap = (const Snapshot *)state;
-    if (bad_call(c, "fmi2SetFMUstate", ANY_MODE & ~BIT(M_ERROR), 0)) return fmi2Error;
+    if (bad_call(c, "fmi2SetFMUstate", ANY_MODE, 0)) return fmi2Error; /* allowed after an error */
     if (!snap) { log_error(inst, "fmi2SetFMUstate: null state"); return fmi2Error; }
     inst->s = snap->s;
     inst->mode = snap->mode;

@@ -253,7 +253,7 @@ fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *state) {
 fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState state) {
     Instance *inst = (Instance *)c;
     const Snapshot *snap = (const Snapshot *)state;
-    if (bad_call(c, "fmi3SetFMUState", ANY_MODE & ~BIT(M_ERROR), 0)) return fmi3Error;
+    if (bad_call(c, "fmi3SetFMUState", ANY_MODE, 0)) return fmi3Error; /* allowed after an error */
     if (!snap) { log_error(inst, "fmi3SetFMUState: null state"); return fmi3Error; }
     inst->s = snap->s;
     inst->mode = snap->mode;
