@@ -363,8 +363,17 @@ pub trait Block: DynClone + Send {
     /// Called with every state the solver accepts (the end of each step, never a stage): brings it back into
     /// the block's feasible set (an integrator's limits) and lets the block fix its mode for the next step, so a
     /// discontinuity in the derivative switches at a step boundary, not between the stages of one step.
-    fn project_cont(&mut self, x: &mut [f64]) {
-        let _ = x;
+    /// `tick.t` is the time of the accepted state (a model-exchange FMU handles its events there).
+    fn project_cont(&mut self, tick: &Tick, x: &mut [f64]) {
+        let _ = (tick, x);
+    }
+
+    /// Why the block failed, when it did: a block that calls code which can fail at run time (an FMU, an external
+    /// library) writes NaN into its outputs (or derivatives) and returns the reason here. The executor asks only
+    /// after it found a non-finite value or a solver fault ([`crate::Plan::check_finite`]), so the happy path
+    /// costs nothing; the run then stops with [`crate::fault::FaultKind::Block`] and this message.
+    fn error(&self) -> Option<String> {
+        None
     }
 
     /// Number of zero-crossing surfaces (Simulink's zero crossings): functions of time, inputs and state whose

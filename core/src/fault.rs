@@ -15,6 +15,8 @@ pub enum FaultKind {
     StepBudget,
     /// More than [`MAX_EVENTS_PER_TICK`] zero crossings in one tick: a surface chatters (a sliding mode, Zeno).
     Chattering,
+    /// A block failed and said why ([`crate::Block::error`]): an FMU's function returned an error status.
+    Block,
 }
 
 /// Most Dopri5 steps (accepted and rejected) in one base tick before the run stops with
@@ -30,7 +32,8 @@ pub const MAX_EVENTS_PER_TICK: u64 = 1_000;
 /// A non-finite value found in the plan's signals, or a solver failure.
 #[derive(Clone, Debug, PartialEq)]
 pub struct NonFinite {
-    /// `block.port[i]`; for a solver fault, the continuous state `block.name`, or the surface `block.surface[i]`.
+    /// `block.port[i]`; for a solver fault, the continuous state `block.name`, or the surface `block.surface[i]`;
+    /// for [`FaultKind::Block`], the block's id.
     pub signal: String,
     /// Value found (NaN or ±inf); for a step underflow, the step size; for a budget, the count reached.
     pub value: f64,
@@ -40,6 +43,8 @@ pub struct NonFinite {
     pub t: f64,
     /// Which fault.
     pub kind: FaultKind,
+    /// [`FaultKind::Block`]: the block's own message ([`crate::Block::error`]); empty otherwise.
+    pub message: String,
 }
 
 impl std::fmt::Display for NonFinite {
@@ -77,6 +82,11 @@ impl std::fmt::Display for NonFinite {
                  over; add hysteresis or a boundary layer to the switch, or turn events off \
                  (`solver: Dopri5(events: false)`)",
                 self.signal, self.value, self.tick, self.t
+            ),
+            FaultKind::Block => write!(
+                f,
+                "block `{}` failed (stopped in tick {}, t = {:.6} s): {}",
+                self.signal, self.tick, self.t, self.message
             ),
         }
     }

@@ -164,7 +164,9 @@ pub fn tick<W: Adapter + ?Sized, O: Observer + ?Sized>(
             FaultKind::Derivative
             | FaultKind::StepUnderflow
             | FaultKind::StepBudget
-            | FaultKind::Chattering => Ok(()),
+            | FaultKind::Chattering
+            // A failed block's outputs are NaN placeholders, not values: not recorded either.
+            | FaultKind::Block => Ok(()),
         };
         return Err(match recorded {
             Ok(()) => Stop::NonFinite { tick: k, error },

@@ -88,7 +88,11 @@ impl std::fmt::Display for RunError {
                          parameter)",
                     ),
                     // The solver's own message says what to change.
-                    FaultKind::StepUnderflow | FaultKind::StepBudget | FaultKind::Chattering => Ok(()),
+                    // The solver's or the block's own message says what to change.
+                    FaultKind::StepUnderflow
+                    | FaultKind::StepBudget
+                    | FaultKind::Chattering
+                    | FaultKind::Block => Ok(()),
                 }
             }
         }

@@ -111,3 +111,84 @@ fn element_selection_reads_a_slice_of_the_producer() {
     assert_eq!(p.signal("b.y").unwrap(), &[3.0]);
     assert_eq!(p.signal("v.y[1..3]").unwrap(), &[2.0, 3.0]);
 }
+
+ctrlgraph_core::params! {
+    /// Parameters of the test block `FailsAt`.
+    pub struct FailsAtParams {
+        /// First tick whose output is NaN.
+        at: u64 = 3,
+        /// Whether the block says why (`Block::error`).
+        says: bool = true,
+    }
+}
+
+/// Outputs t until tick `at`, then NaN; with `says`, explains why through `Block::error`.
+#[derive(Clone)]
+struct FailsAt {
+    p: FailsAtParams,
+    failed: bool,
+}
+
+impl ctrlgraph_core::Block for FailsAt {
+    fn spec(&self) -> ctrlgraph_core::BlockSpec {
+        ctrlgraph_core::BlockSpec {
+            inputs: vec![],
+            outputs: vec![ctrlgraph_core::PortSpec::output(
+                "y",
+                ctrlgraph_core::Shape::SCALAR,
+            )],
+        }
+    }
+    fn output(
+        &mut self,
+        tick: &ctrlgraph_core::Tick,
+        _: &ctrlgraph_core::Inputs,
+        y: &mut ctrlgraph_core::Outputs,
+    ) {
+        self.failed |= tick.index >= self.p.at;
+        y.set_scalar(0, if self.failed { f64::NAN } else { tick.t });
+    }
+    fn has_update(&self) -> bool {
+        false
+    }
+    fn error(&self) -> Option<String> {
+        (self.failed && self.p.says).then(|| "the library said no".to_string())
+    }
+}
+
+/// The error channel of `Block::error`: a block that wrote NaN and says why stops the run with
+/// `FaultKind::Block`, its id and its message; one that does not say stays a plain non-finite signal.
+#[test]
+fn a_block_that_says_why_it_failed_is_named_with_its_message() {
+    use ctrlgraph_core::fault::FaultKind;
+    let mut reg = ctrlgraph_blocks::registry();
+    reg.register::<FailsAtParams, FailsAt, _>("FailsAt", "test", "test block", "", |p, _| {
+        Ok(FailsAt { p, failed: false })
+    });
+    for (says, kind) in [(true, FaultKind::Block), (false, FaultKind::Signal)] {
+        let text =
+            format!(r#"Diagram(name: "d", period: 0.5, blocks: {{ "f": FailsAt(says: {says}) }})"#);
+        let mut p = load_plan_str(Path::new("mem.ron"), &text, &reg, &Overrides::default(), 0)
+            .unwrap_or_else(|d| panic!("{}", d.render(false)));
+        for _ in 0..3 {
+            p.output_phase();
+            p.check_finite().unwrap();
+            p.update_phase();
+        }
+        p.output_phase();
+        let e = p.check_finite().unwrap_err();
+        assert_eq!((e.kind, e.tick), (kind, 3), "{e}");
+        if says {
+            assert_eq!(
+                (e.signal.as_str(), e.message.as_str()),
+                ("f", "the library said no")
+            );
+            assert_eq!(
+                e.to_string(),
+                "block `f` failed (stopped in tick 3, t = 1.500000 s): the library said no"
+            );
+        } else {
+            assert_eq!(e.signal, "f.y[0]");
+        }
+    }
+}

@@ -195,7 +195,7 @@ impl Block for Integrator {
         }
         Some(j)
     }
-    fn project_cont(&mut self, x: &mut [f64]) {
+    fn project_cont(&mut self, _tick: &Tick, x: &mut [f64]) {
         for (i, v) in x.iter_mut().enumerate() {
             *v = v.max(self.lo[i]).min(self.hi[i]);
         }

@@ -178,6 +178,7 @@ impl Plan {
                 tick: *tick,
                 t: f.t,
                 kind: f.kind,
+                message: String::new(),
             });
         }
     }
@@ -208,14 +209,29 @@ impl Plan {
         }
     }
 
-    /// The first non-finite value among the block outputs, naming `block.port[i]`.
+    /// The first non-finite value among the block outputs, naming `block.port[i]`, or the solver's fault; where
+    /// a block says why it failed ([`Block::error`]), that block and its message instead.
     pub fn check_finite(&self) -> Result<(), NonFinite> {
-        if let Some(f) = self.cont.as_ref().and_then(|c| c.fault.as_ref()) {
-            return Err(f.clone());
-        }
+        let fault = self.cont.as_ref().and_then(|c| c.fault.as_ref());
         // Fast path: one pass over the whole buffer, without branching on block boundaries.
-        if self.buf.iter().all(|v| v.is_finite()) {
+        if fault.is_none() && self.buf.iter().all(|v| v.is_finite()) {
             return Ok(());
+        }
+        // Only now (something is wrong): a block that knows why names the cause.
+        for (b, blk) in self.blocks.iter().enumerate() {
+            if let Some(message) = blk.error() {
+                return Err(NonFinite {
+                    signal: self.ids[b].clone(),
+                    value: f64::NAN,
+                    tick: self.tick,
+                    t: self.tick as f64 * self.base_period,
+                    kind: FaultKind::Block,
+                    message,
+                });
+            }
+        }
+        if let Some(f) = fault {
+            return Err(f.clone());
         }
         for b in 0..self.blocks.len() {
             let (o0, o1) = self.out_range[b];
@@ -232,6 +248,7 @@ impl Plan {
                             tick: self.tick,
                             t: self.tick as f64 * self.base_period,
                             kind: FaultKind::Signal,
+                            message: String::new(),
                         });
                     }
                 }

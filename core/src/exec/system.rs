@@ -119,9 +119,10 @@ impl OdeSystem for PlanSystem<'_> {
         }
     }
 
-    fn project(&mut self, x: &mut [f64]) {
+    fn project(&mut self, t: f64, x: &mut [f64]) {
         for s in self.states {
-            self.blocks[s.block].project_cont(&mut x[s.x0..s.x0 + s.n]);
+            let tick = self.block_tick(s.block, t);
+            self.blocks[s.block].project_cont(&tick, &mut x[s.x0..s.x0 + s.n]);
         }
     }
 }

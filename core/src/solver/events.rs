@@ -62,7 +62,7 @@ impl Integrator {
                 // A fixed step is at most a sub-step long: one step of it to the left end.
                 Method::Rk4 { .. } => {
                     self.trial(sys, t, lo)?;
-                    self.project(sys);
+                    self.project(sys, t + lo);
                     std::mem::swap(&mut self.x, &mut self.xn);
                     self.stats.steps += 1;
                 }
@@ -75,7 +75,7 @@ impl Integrator {
         }
         let across = (t + hi) - tn;
         self.trial(sys, tn, across)?;
-        self.project(sys);
+        self.project(sys, t + hi);
         std::mem::swap(&mut self.x, &mut self.xn);
         self.stats.steps += 1;
         Ok(t + hi)

@@ -41,8 +41,8 @@ pub trait OdeSystem {
     fn derivatives(&mut self, t: f64, dx: &mut [f64]) -> Result<(), usize>;
     /// The surfaces at the stage last evaluated, into `g`.
     fn surfaces(&mut self, t: f64, g: &mut [f64]);
-    /// Projects a candidate state in place (a no-op for most models).
-    fn project(&mut self, x: &mut [f64]);
+    /// Projects a candidate state at time `t` in place (a no-op for most models).
+    fn project(&mut self, t: f64, x: &mut [f64]);
 }
 
 /// Counters of the integration so far (since the plan was built or reset).
@@ -225,10 +225,11 @@ impl Integrator {
                     continue;
                 }
             }
-            let projected = self.project(sys);
+            let tn = if last { b } else { t + h };
+            let projected = self.project(sys, tn);
             std::mem::swap(&mut self.x, &mut self.xn);
             self.stats.steps += 1;
-            t = if last { b } else { t + h };
+            t = tn;
             // Dopri5's last stage is f(t + h, x_new): reuse it as the next k1 (FSAL) unless projection moved x.
             if let Method::Dopri5 { .. } = self.method {
                 if !projected {
@@ -256,10 +257,10 @@ impl Integrator {
         deriv(sys, t, x, &mut self.k[slot], &mut self.stats)
     }
 
-    /// Applies the model's projection to the candidate `xn`; true when it changed it.
-    fn project(&mut self, sys: &mut impl OdeSystem) -> bool {
+    /// Applies the model's projection to the candidate `xn` (at time `t`); true when it changed it.
+    fn project(&mut self, sys: &mut impl OdeSystem, t: f64) -> bool {
         self.xs.copy_from_slice(&self.xn);
-        sys.project(&mut self.xn);
+        sys.project(t, &mut self.xn);
         self.xs != self.xn
     }
 }

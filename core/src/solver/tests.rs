@@ -54,7 +54,7 @@ impl OdeSystem for Linear {
             g[0] = self.stage_x[0] - l;
         }
     }
-    fn project(&mut self, _: &mut [f64]) {}
+    fn project(&mut self, _: f64, _: &mut [f64]) {}
 }
 
 #[test]
@@ -203,7 +203,7 @@ impl OdeSystem for Sliding {
     fn surfaces(&mut self, _: f64, g: &mut [f64]) {
         g[0] = self.stage_x;
     }
-    fn project(&mut self, _: &mut [f64]) {}
+    fn project(&mut self, _: f64, _: &mut [f64]) {}
 }
 
 #[test]
