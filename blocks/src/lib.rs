@@ -4,7 +4,7 @@
 //! (LQR, RLQR, PID, feedback linearisation, input maps), `design` (LQR, Kalman and pole-placement designs
 //! computed at planning time, and the `Lqr` state feedback), `quad` (Bebop 2 model, plant, wind, trajectory),
 //! `continuous` (continuous-time blocks integrated by the diagram's solver: transfer functions, filtered
-//! derivatives).
+//! derivatives), `fmi` (the `Fmu` block: FMI 2.0/3.0 FMUs, co-simulation and model exchange).
 //! A new block is one file in its family folder plus one `register` line in the family's `mod.rs`; it names its
 //! port indices as constants and builds its spec from them with `ports!` (module `ports`), and checks its
 //! parameters with the shared checks of module `validate`.
@@ -13,6 +13,7 @@ pub mod continuous;
 pub mod control;
 pub mod design;
 pub mod estimation;
+pub mod fmi;
 pub mod generic;
 pub mod neural;
 mod ports;
@@ -31,5 +32,6 @@ pub fn registry() -> Registry {
     design::register(&mut r);
     neural::register(&mut r);
     continuous::register(&mut r);
+    fmi::register(&mut r);
     r
 }

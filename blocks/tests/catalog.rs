@@ -1,6 +1,8 @@
 //! Catalog and construction checks for the `quad` and `control` families: every kind builds from its example,
 //! every parameter is documented, ports are fixed and tagged, and bad parameters come back as `ParamError`s.
 
+mod fmus;
+
 use ctrlgraph_core::registry::parse_param_text;
 use ctrlgraph_core::{BuildCtx, Inputs, Outputs, PortShape, Slot, Tick};
 
@@ -210,8 +212,9 @@ fn rendered_defaults_read_back_as_the_same_block() {
             checked += 1;
         }
         let mut ctx = BuildCtx::for_tests(0.01);
-        // Examples name files relative to the repository root (the Onnx example's model).
+        // Examples name files relative to the repository root (the Onnx example's model, the Fmu's FMU).
         ctx.dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        fmus::ensure(&ctx.dir);
         let a = k
             .build(&example, &ctx)
             .unwrap_or_else(|e| panic!("{}: {e:?}", k.name));

@@ -3,6 +3,7 @@
 //! exactly the stateless ones listed here.
 
 mod common;
+mod fmus;
 
 use common::{every_kind, run};
 
@@ -20,6 +21,7 @@ const WITHOUT_UPDATE: &[&str] = &[
     "ErrorState",
     "Expr",
     "FeedbackLinearization",
+    "Fmu",
     "Gain",
     "InputMap",
     "KalmanDesign",

@@ -3,6 +3,7 @@
 //! taken before it. This is what lets each block define its initial state once and have `new` and `reset` share it.
 
 mod common;
+mod fmus;
 
 use common::{every_kind, run};
 

@@ -26,8 +26,9 @@ pub struct Built {
 pub fn every_kind() -> Vec<Built> {
     let reg = ctrlgraph_blocks::registry();
     let mut ctx = BuildCtx::for_tests(DT);
-    // Catalog examples name files relative to the repository root (the Onnx model).
+    // Catalog examples name files relative to the repository root (the Onnx model, the Fmu's FMU).
     ctx.dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    super::fmus::ensure(&ctx.dir);
     reg.kinds()
         .map(|k| {
             let p = parse_param_text(k.example).unwrap();

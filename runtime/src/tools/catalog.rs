@@ -42,41 +42,51 @@ pub fn markdown(reg: &Registry) -> String {
         for k in reg.kinds().filter(|k| k.family == fam) {
             let _ = writeln!(s, "### `{}`\n\n{}\n", k.name, k.doc.trim());
             let _ = writeln!(s, "Example: `{}({})`\n", k.name, k.example);
-            match k.example_spec() {
-                Ok(spec) => {
-                    if !spec.inputs.is_empty() {
-                        s.push_str("| input | shape | unit | feedthrough | optional | description |\n|---|---|---|---|---|---|\n");
-                        for p in &spec.inputs {
-                            let _ = writeln!(
-                                s,
-                                "| `{}` | {} | {} | {} | {} | {} |",
-                                p.name,
-                                shape(p),
-                                p.unit.unwrap_or("—"),
-                                if p.feedthrough { "yes" } else { "no" },
-                                if p.optional { "yes" } else { "no" },
-                                p.doc
-                            );
+            // An FMU's ports are its variables: the example's FMU is built by a script, not shipped.
+            if k.family == "fmi" {
+                s.push_str(
+                    "Ports: one input per causality=\"input\" variable and one output per causality=\"output\" \
+                     variable of the FMU, named and tagged from its modelDescription.xml (docs/fmi.md).\n\n",
+                );
+            } else {
+                match k.example_spec() {
+                    Ok(spec) => {
+                        if !spec.inputs.is_empty() {
+                            s.push_str("| input | shape | unit | feedthrough | optional | description |\n|---|---|---|---|---|---|\n");
+                            for p in &spec.inputs {
+                                let _ = writeln!(
+                                    s,
+                                    "| `{}` | {} | {} | {} | {} | {} |",
+                                    p.name,
+                                    shape(p),
+                                    p.unit.unwrap_or("—"),
+                                    if p.feedthrough { "yes" } else { "no" },
+                                    if p.optional { "yes" } else { "no" },
+                                    p.doc
+                                );
+                            }
+                            s.push('\n');
                         }
-                        s.push('\n');
-                    }
-                    if !spec.outputs.is_empty() {
-                        s.push_str("| output | shape | unit | description |\n|---|---|---|---|\n");
-                        for p in &spec.outputs {
-                            let _ = writeln!(
-                                s,
-                                "| `{}` | {} | {} | {} |",
-                                p.name,
-                                shape(p),
-                                p.unit.unwrap_or("—"),
-                                p.doc
+                        if !spec.outputs.is_empty() {
+                            s.push_str(
+                                "| output | shape | unit | description |\n|---|---|---|---|\n",
                             );
+                            for p in &spec.outputs {
+                                let _ = writeln!(
+                                    s,
+                                    "| `{}` | {} | {} | {} |",
+                                    p.name,
+                                    shape(p),
+                                    p.unit.unwrap_or("—"),
+                                    p.doc
+                                );
+                            }
+                            s.push('\n');
                         }
-                        s.push('\n');
                     }
-                }
-                Err(e) => {
-                    let _ = writeln!(s, "(example does not build: {e})\n");
+                    Err(e) => {
+                        let _ = writeln!(s, "(example does not build: {e})\n");
+                    }
                 }
             }
             let params = (k.params)();

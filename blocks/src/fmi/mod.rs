@@ -1,0 +1,21 @@
+//! The `fmi` family: the `Fmu` block, which runs an FMI 2.0 or 3.0 FMU (co-simulation or model exchange) inside
+//! a diagram (docs/fmi.md).
+//!
+//! Files: `archive.rs` unpacks the `.fmu` into a private temporary folder; `model.rs` reads
+//! `modelDescription.xml`; `fmi2.rs` and `fmi3.rs` declare the C API by hand and load the binary with
+//! `libloading`, behind the common [`api::Api`]; `block.rs` is the block.
+
+pub mod api;
+pub mod archive;
+pub mod block;
+mod fmi2;
+mod fmi3;
+pub mod load;
+pub mod model;
+
+use ctrlgraph_core::Registry;
+
+/// Registers `Fmu`.
+pub fn register(r: &mut Registry) {
+    block::register(r);
+}
