@@ -1,5 +1,5 @@
-//! What the `Fmu` block asks of an FMU instance, the same for FMI 2 and 3 ([`Api`], implemented in `fmi2.rs`
-//! and `fmi3.rs`), the per-instance log that the FMU's logger callback fills, and the error of a failed call.
+//! What the `Fmu` block asks of an FMU instance, the same for FMI 2 and 3 ([`Api`], implemented in `fmi2/`
+//! and `fmi3/`), the per-instance log that the FMU's logger callback fills, and the error of a failed call.
 
 #![allow(unsafe_code)] // one `unsafe fn` in the trait: `Api::set_raw_state` takes a raw FMU state.
 

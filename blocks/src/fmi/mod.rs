@@ -2,7 +2,7 @@
 //! a diagram (docs/fmi.md).
 //!
 //! Files: `archive.rs` unpacks the `.fmu` into a private temporary folder; `model.rs` reads
-//! `modelDescription.xml`; `fmi2.rs` and `fmi3.rs` declare the C API by hand and load the binary with
+//! `modelDescription.xml`; `fmi2/` and `fmi3/` declare the C API by hand (`mod.rs`: types, loading, instantiation; `calls.rs`: the calls) and load the binary with
 //! `libloading`, behind the common [`api::Api`]; `block.rs` is the block.
 
 pub mod api;
