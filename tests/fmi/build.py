@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
 """Build the ctrlgraph test FMUs: tests/fmi/build.py OUT_DIR
 
-Compiles every FMU's shared library with ${CC:-cc} and packs it with its
+Compiles every FMU's shared library with ${CC:-cc} (one compilation unit per
+FMU, sources/<id>.c, which defines MODEL_SOURCE and includes src/fmi2.c or
+src/fmi3.c) and packs it with its
 hand-written modelDescription.xml (tests/fmi/models/<Model>/fmi{2,3}/) and
 its C sources into OUT_DIR/fmi2/<Model>.fmu and OUT_DIR/fmi3/<Model>.fmu.
 Also writes the malformed FMUs of the importer's error tests into OUT_DIR/bad/.
@@ -38,13 +40,25 @@ def die(msg):
     sys.exit(1)
 
 
+def unit(model_id, source, version):
+    """The FMU's one compilation unit, sources/<id>.c: the model file inside the wrapper."""
+    return ('/* %s, FMI %d.0: the FMU is this one file compiled with the FMI %d headers\n'
+            ' * on the include path, e.g.\n'
+            ' *   cc -shared -fPIC -std=c99 -I<fmi%d headers> %s.c -o %s.so -lm */\n'
+            '#define MODEL_SOURCE "%s"\n'
+            '#include "fmi%d.c"\n' % (model_id, version, version, version, model_id, model_id, source, version)).encode()
+
+
 def compile_fmu(model_id, source, version, tmp):
     cc = shlex.split(os.environ.get('CC') or 'cc')
     out = os.path.join(tmp, 'fmi%d-%s.so' % (version, model_id))
+    src = os.path.join(tmp, 'fmi%d-%s' % (version, model_id), model_id + '.c')
+    os.makedirs(os.path.dirname(src), exist_ok=True)
+    with open(src, 'wb') as f:
+        f.write(unit(model_id, source, version))
     cmd = cc + ['-shared', '-fPIC', '-O2', '-std=c99', '-Wall', '-Werror',
                 '-I', os.path.join(INCLUDE, 'fmi%d' % version), '-I', SRC,
-                '-DMODEL_SOURCE="%s"' % source,
-                os.path.join(SRC, 'fmi%d.c' % version), '-o', out, '-lm']
+                src, '-o', out, '-lm']
     try:
         r = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     except OSError as e:
@@ -75,9 +89,24 @@ def write_zip(path, entries):
     os.replace(tmp, path)
 
 
-def sources(model_source, version):
+BUILD_DESCRIPTION = '''<?xml version="1.0" encoding="UTF-8"?>
+<fmiBuildDescription fmiVersion="3.0">
+  <BuildConfiguration modelIdentifier="%s">
+    <SourceFileSet language="C99">
+      <SourceFile name="%s.c"/>
+    </SourceFileSet>
+  </BuildConfiguration>
+</fmiBuildDescription>
+'''
+
+
+def sources(model_id, model_source, version):
     names = ['fmi%d.c' % version, 'common.h', 'engine.h', model_source]
-    return {'sources/' + n: read(os.path.join(SRC, n)) for n in names}
+    e = {'sources/' + n: read(os.path.join(SRC, n)) for n in names}
+    e['sources/%s.c' % model_id] = unit(model_id, model_source, version)
+    if version == 3:
+        e['sources/buildDescription.xml'] = (BUILD_DESCRIPTION % (model_id, model_id)).encode()
+    return e
 
 
 def description(model_id, version):
@@ -165,7 +194,7 @@ def main(argv):
                 md = description(model_id, version)
                 e = {'modelDescription.xml': md,
                      'binaries/%s/%s.so' % (PLATFORM[version], model_id): so}
-                e.update(sources(source, version))
+                e.update(sources(model_id, source, version))
                 path = os.path.join(out, 'fmi%d' % version, model_id + '.fmu')
                 write_zip(path, e)
                 built.append(path)

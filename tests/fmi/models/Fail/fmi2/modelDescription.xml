@@ -7,8 +7,16 @@
   generationTool="ctrlgraph tests/fmi"
   variableNamingConvention="structured"
   numberOfEventIndicators="0">
-  <ModelExchange modelIdentifier="Fail" canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true"/>
-  <CoSimulation modelIdentifier="Fail" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true"/>
+  <ModelExchange modelIdentifier="Fail" canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true">
+    <SourceFiles>
+      <File name="Fail.c"/>
+    </SourceFiles>
+  </ModelExchange>
+  <CoSimulation modelIdentifier="Fail" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true">
+    <SourceFiles>
+      <File name="Fail.c"/>
+    </SourceFiles>
+  </CoSimulation>
   <UnitDefinitions>
     <Unit name="s">
       <BaseUnit s="1"/>

@@ -7,8 +7,16 @@
   generationTool="ctrlgraph tests/fmi"
   variableNamingConvention="structured"
   numberOfEventIndicators="0">
-  <ModelExchange modelIdentifier="MassSpringDamper" canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true"/>
-  <CoSimulation modelIdentifier="MassSpringDamper" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true"/>
+  <ModelExchange modelIdentifier="MassSpringDamper" canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true">
+    <SourceFiles>
+      <File name="MassSpringDamper.c"/>
+    </SourceFiles>
+  </ModelExchange>
+  <CoSimulation modelIdentifier="MassSpringDamper" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true">
+    <SourceFiles>
+      <File name="MassSpringDamper.c"/>
+    </SourceFiles>
+  </CoSimulation>
   <UnitDefinitions>
     <Unit name="N">
       <BaseUnit kg="1" m="1" s="-2"/>

@@ -7,8 +7,16 @@
   generationTool="ctrlgraph tests/fmi"
   variableNamingConvention="structured"
   numberOfEventIndicators="0">
-  <ModelExchange modelIdentifier="VanDerPol" canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true"/>
-  <CoSimulation modelIdentifier="VanDerPol" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true"/>
+  <ModelExchange modelIdentifier="VanDerPol" canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true">
+    <SourceFiles>
+      <File name="VanDerPol.c"/>
+    </SourceFiles>
+  </ModelExchange>
+  <CoSimulation modelIdentifier="VanDerPol" canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="true">
+    <SourceFiles>
+      <File name="VanDerPol.c"/>
+    </SourceFiles>
+  </CoSimulation>
   <LogCategories>
     <Category name="logEvents" description="Events and other information (only with logging on)"/>
     <Category name="logStatusError" description="Errors: invalid calls, invalid value references, failed checks"/>
