@@ -214,7 +214,8 @@ def check_validation(tag, path):
 
 def check_state_roundtrip(tag, path, model):
     """CS: step to 1 s, save the FMU state (and a serialized copy), step to 2 s, restore,
-    step to 2 s again: bit-identical outputs."""
+    step to 2 s again; the same from the deserialized copy and in a second instance given
+    the saved state (a clone): bit-identical outputs."""
     md = read_model_description(path)
     unzip = extract(path)
     try:
@@ -255,13 +256,31 @@ def check_state_roundtrip(tag, path, model):
         t, n = 1.0, 100
         run_to(200)
         third = get(vrs)
+        # clone: a second instance takes the first one's state at 1 s
+        clone = fmpy.instantiate_fmu(unzip, md, fmi_type='CoSimulation')
+        clone.setFMUState(state)
+        fmu_main = fmu
+        fmu = clone
+        t, n = 1.0, 100
+        run_to(200)
+        fourth = get(vrs)
+        clone.freeInstance()
+        fmu = fmu_main
         fmu.freeFMUState(state)
         fmu.freeFMUState(state2)
         fmu.terminate()
         fmu.freeInstance()
-        ok = list(first) == list(second) == list(third)
-        report('%s CS Get/Set/Serialize FMU state round trip' % tag, ok,
-               'outputs at t = 2 s: %r, after restore %r, after deserialize %r' % (list(first), list(second), list(third)))
+        ok = list(first) == list(second) == list(third) == list(fourth)
+        # the documented driving protocol reproduces FMPy's CS samples bit for bit
+        r = simulate(path, model, 'CS')
+        names = [v.name for v in md.modelVariables if v.causality == 'output']
+        i = int(np.argmin(np.abs(r['time'] - 2.0)))
+        fmpy_at_2 = [float(r[nm][i]) for nm in names]
+        report('%s CS doStep(t_n, t_{n+1} - t_n) loop equals FMPy bit for bit at t = 2 s' % tag,
+               fmpy_at_2 == list(first), 'FMPy %r, own loop %r' % (fmpy_at_2, list(first)))
+        report('%s CS Get/Set/Serialize FMU state round trip and clone' % tag, ok,
+               'outputs at t = 2 s: %r, after restore %r, after deserialize %r, clone %r'
+               % (list(first), list(second), list(third), list(fourth)))
     finally:
         shutil.rmtree(unzip, ignore_errors=True)
 
