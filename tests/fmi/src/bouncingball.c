@@ -28,7 +28,7 @@ static void model_calc(ModelState *s) { (void)s; }
 
 static void model_z(const ModelState *s, double *z) { z[0] = s->r[0]; }
 
-/* the bounce itself; returns 1 if the states changed */
+/* the bounce itself: h := 0, v := -e v, at rest below V_MIN */
 static void bounce(ModelState *s) {
     s->r[0] = 0.0;
     s->r[2] = -s->r[5] * s->r[2];
@@ -64,16 +64,16 @@ static int model_step(Instance *inst, ModelState *s, double h) {
     (void)inst;
     model_event(s); /* touching down at the start of the step */
     while (left > 0.0 && !s->resting) {
-        double p = s->r[0], v = s->r[2];
-        /* p + v t + g/2 t^2 = 0, first t > 0 (g < 0) */
-        double disc = v * v - 2.0 * g * p;
-        double tau = (v + sqrt(disc > 0.0 ? disc : 0.0)) / -g;
-        if (tau >= left || !(p > 0.0 || v > 0.0)) {
-            if (!(p > 0.0 || v > 0.0)) tau = 0.0; /* already at/under ground going down */
-            else {
+        double p = s->r[0], v = s->r[2], tau;
+        if (p <= 0.0 && v <= 0.0) {
+            tau = 0.0; /* on (or under) the ground and not rising: bounce now */
+        } else {
+            /* first root t > 0 of p + v t + g t^2 / 2 (g < 0) */
+            double disc = v * v - 2.0 * g * p;
+            tau = (v + sqrt(disc > 0.0 ? disc : 0.0)) / -g;
+            if (tau >= left) { /* no touch-down in the rest of the step */
                 s->r[0] = p + v * left + 0.5 * g * left * left;
                 s->r[2] = v + g * left;
-                left = 0.0;
                 break;
             }
         }
