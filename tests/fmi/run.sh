@@ -4,8 +4,8 @@
 # Builds the test FMUs into target/fmi (tests/fmi/build.py), runs the FMPy
 # reference checks with PYTHON (a venv python with tests/fmi/requirements.txt
 # installed) and writes FMPy's Co-Simulation fixture to
-# target/fmi/fmpy_cs_fixture.json.  CTRLGRAPH (the ctrlgraph binary) is for
-# the ctrlgraph-vs-FMPy checks, still to come (see below).
+# target/fmi/fmpy_cs_fixture.json.  CTRLGRAPH (the ctrlgraph binary), when
+# given, runs the ctrlgraph-vs-FMPy co-simulation comparison (see below).
 #
 # Exits non-zero on any failure; the last line is a summary.
 set -u
@@ -49,8 +49,11 @@ fi
 # and $OUT/bad, and FMPy's CS samples in $OUT/fmpy_cs_fixture.json (format in
 # tests/fmi/README.md).  Add them as further `step "name" command...` lines.
 # ---------------------------------------------------------------------------
-if [ -n "$CTRLGRAPH" ]; then
-    echo "== ctrlgraph-vs-FMPy checks: none yet ($CTRLGRAPH unused)"
+# Co-Simulation: every good FMU as `Fmu(interface: "cs")` in a diagram run by $CTRLGRAPH, every output at every
+# sample against FMPy's, bit for bit (tests/fmi/compare_ctrlgraph.py).
+if [ -n "$CTRLGRAPH" ] && [ ${#failed[@]} -eq 0 ]; then
+    step "ctrlgraph vs FMPy (co-simulation)" "$PYTHON" "$HERE/compare_ctrlgraph.py" "$CTRLGRAPH" "$OUT" \
+        "$OUT/fmpy_cs_fixture.json" "$OUT/ctrlgraph_vs_fmpy"
 fi
 
 if [ ${#failed[@]} -eq 0 ]; then

@@ -264,6 +264,33 @@ fn clones_and_resets_repeat_the_run_bit_for_bit() {
     }
 }
 
+#[test]
+fn co_simulation_with_every_steps_its_own_period() {
+    for v in ["fmi2", "fmi3"] {
+        let text = format!(
+            r#"Diagram(name: "msd", period: 0.01,
+                blocks: {{
+                    "force": Constant(value: [2.0]),
+                    "msd": Fmu(path: "{}", interface: "cs", every: 5),
+                }},
+                wires: [("force.y", "msd.F")])"#,
+            fmu(&format!("{v}/MassSpringDamper.fmu"))
+        );
+        let y = trace(&mut plan(&text), &["msd.x"], 300);
+        for (k, y) in y.iter().enumerate() {
+            // Held between the block's ticks: the value of the last multiple of 5.
+            let t = (k / 5 * 5) as f64 * 0.01;
+            let e = (y[0] - msd(t, 1.0, 4.0, 0.4, 2.0)).abs();
+            assert!(
+                e < 1e-9,
+                "{v}: tick {k}: x = {}, closed form at {t} s {}",
+                y[0],
+                msd(t, 1.0, 4.0, 0.4, 2.0)
+            );
+        }
+    }
+}
+
 /// The load error of `Fmu(path: …)`.
 fn load_error(path: &str) -> String {
     let text = format!(

@@ -24,6 +24,8 @@ fn every_shipped_diagram_validates_and_runs() {
     diagrams(&root, &mut files);
     files.sort();
     assert!(files.len() >= 5, "found only {files:?}");
+    // graphs/fmi runs the test FMUs, built into target/fmi.
+    ctrlgraph_tests::ensure_test_fmus();
     for f in &files {
         // Parts are meant to be used as subsystems: their `Io` block is their boundary, not a vehicle.
         if f.components().any(|c| c.as_os_str() == "parts") {

@@ -76,6 +76,13 @@ fn ticking_allocates_nothing() {
     files.push(root.join("graphs/examples/mass_spring_pid.ron"));
     // The `Expr` block runs its compiled expressions on a stack sized at load.
     files.push(root.join("graphs/examples/expr_pd.ron"));
+    // The `Fmu` block (co-simulation, and model exchange with events): nothing on the Rust side (what the FMU's C
+    // code allocates with malloc is not counted).
+    ctrlgraph_tests::ensure_test_fmus();
+    files.extend(
+        ["msd_pid_cs", "bouncing_ball_me", "van_der_pol_me"]
+            .map(|n| root.join(format!("graphs/fmi/{n}.ron"))),
+    );
     files.sort();
     for f in files {
         let loaded = ctrlgraph::load::load(&f, &[], 3).unwrap();

@@ -50,6 +50,9 @@ pub struct Fmu {
     z: Vec<f64>,
     zn: Vec<f64>,
     next_time: Option<f64>,
+    /// The base period and the block's `every`: a co-simulation step ends on the next tick's time.
+    base: f64,
+    every: u64,
 }
 
 impl Fmu {
@@ -67,6 +70,8 @@ impl Fmu {
         let sh = Arc::new(load(&p.path, p.interface, &p.params, p.tolerance, ctx)?);
         let inst = sh.first.lock().unwrap_or_else(|e| e.into_inner()).take();
         let mut b = Fmu::empty(sh, inst);
+        b.base = ctx.base_period;
+        b.every = (ctx.period / ctx.base_period).round().max(1.0) as u64;
         if let Err(e) = b.init() {
             let file = b.sh.file.clone();
             return Err(vec![ParamError::new("path", format!("{file}: initialising the FMU failed: {e}"))
@@ -85,7 +90,20 @@ impl Fmu {
             z: vec![0.0; sh.nz],
             zn: vec![0.0; sh.nz],
             next_time: None,
+            base: 0.0,
+            every: 1,
             sh,
+        }
+    }
+
+    /// The step from this tick to the block's next one, `t_{k+N} − t_k` with `t_k = k · base period` (as the
+    /// executor computes tick times): the FMU's time after the step is the next tick's time to the bit, and the
+    /// steps are FMPy's (`doStep(t_n, t_{n+1} − t_n)`), not a constant `dt` that drifts from `k · dt` by ulps.
+    fn step_to_next(&self, tick: &Tick) -> f64 {
+        if self.base > 0.0 {
+            (tick.index + self.every) as f64 * self.base - tick.t
+        } else {
+            tick.dt
         }
     }
 
@@ -233,6 +251,7 @@ impl Clone for Fmu {
     fn clone(&self) -> Fmu {
         let inst = self.inst.as_ref().map(|i| i.fresh());
         let mut b = Fmu::empty(self.sh.clone(), None);
+        (b.base, b.every) = (self.base, self.every);
         match inst {
             Some(Ok(i)) => b.inst = Some(i),
             Some(Err(e)) => {
@@ -341,7 +360,7 @@ impl Block for Fmu {
         let mut y = std::mem::take(&mut self.y);
         let r = self
             .set_inputs(u, false)
-            .and_then(|()| self.api()?.do_step(tick.t, tick.dt))
+            .and_then(|()| self.api()?.do_step(tick.t, self.step_to_next(tick)))
             .and_then(|()| self.read_outputs(&mut y));
         self.y = y;
         self.fail(r, tick.t);

@@ -337,7 +337,8 @@ pub fn instantiate(lib: &Arc<Lib>) -> R<Inst> {
             lib.resources.as_ptr(),
             &*callbacks,
             0,
-            1,
+            // loggingOn: debug logging off (errors are logged regardless; on, every call may log).
+            0,
         )
     };
     if comp.is_null() {

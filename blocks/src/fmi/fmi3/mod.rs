@@ -260,6 +260,8 @@ pub fn instantiate(lib: &Arc<Lib>) -> R<Inst> {
         lib.token.as_ptr(),
         lib.resources.as_ptr(),
     );
+    // visible = false, loggingOn = false (errors are logged regardless; debug logging may log every call), and for
+    // co-simulation no event mode, no early return, no intermediate variables.
     // SAFETY: the strings are NUL-terminated and live in `lib`; the log is boxed and outlives the instance.
     let inst = unsafe {
         match (lib.cs, lib.fns.inst_cs, lib.fns.inst_me) {
@@ -268,7 +270,7 @@ pub fn instantiate(lib: &Arc<Lib>) -> R<Inst> {
                 t,
                 r,
                 false,
-                true,
+                false,
                 false,
                 false,
                 std::ptr::null(),
@@ -277,7 +279,7 @@ pub fn instantiate(lib: &Arc<Lib>) -> R<Inst> {
                 logger,
                 None,
             ),
-            (false, _, Some(f)) => f(n, t, r, false, true, env, logger),
+            (false, _, Some(f)) => f(n, t, r, false, false, env, logger),
             _ => std::ptr::null_mut(),
         }
     };
