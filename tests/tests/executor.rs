@@ -192,3 +192,103 @@ fn a_block_that_says_why_it_failed_is_named_with_its_message() {
         }
     }
 }
+
+ctrlgraph_core::params! {
+    /// Parameters of the test block `Clockwork`.
+    pub struct ClockworkParams {
+        /// Unused.
+        unused: f64 = 0.0,
+    }
+}
+
+/// ẋ = 1 from x(0) = 0, so x = t: records the largest |x − tick.t| over the states handed to `project_cont`,
+/// and how many there were, on its outputs.
+#[derive(Clone)]
+struct Clockwork {
+    x: f64,
+    worst: f64,
+    calls: f64,
+}
+
+impl ctrlgraph_core::Block for Clockwork {
+    fn spec(&self) -> ctrlgraph_core::BlockSpec {
+        use ctrlgraph_core::{PortSpec, Shape};
+        ctrlgraph_core::BlockSpec {
+            inputs: vec![],
+            outputs: vec![
+                PortSpec::output("worst", Shape::SCALAR),
+                PortSpec::output("calls", Shape::SCALAR),
+            ],
+        }
+    }
+    fn output(
+        &mut self,
+        _: &ctrlgraph_core::Tick,
+        _: &ctrlgraph_core::Inputs,
+        y: &mut ctrlgraph_core::Outputs,
+    ) {
+        y.set_scalar(0, self.worst);
+        y.set_scalar(1, self.calls);
+    }
+    fn has_update(&self) -> bool {
+        false
+    }
+    fn cont_len(&self) -> usize {
+        1
+    }
+    fn read_cont(&self, x: &mut [f64]) {
+        x[0] = self.x;
+    }
+    fn write_cont(&mut self, x: &[f64]) {
+        self.x = x[0];
+    }
+    fn derivatives(&self, _: &ctrlgraph_core::Tick, _: &ctrlgraph_core::Inputs, dx: &mut [f64]) {
+        dx[0] = 1.0;
+    }
+    fn project_cont(&mut self, tick: &ctrlgraph_core::Tick, x: &mut [f64]) {
+        self.worst = self.worst.max((x[0] - tick.t).abs());
+        self.calls += 1.0;
+    }
+    fn surfaces(&self) -> usize {
+        1
+    }
+    /// x − 0.0123: one located crossing, so `project_cont` also sees the bisection's left end and the step across.
+    fn surface(&self, _: &ctrlgraph_core::Tick, _: &ctrlgraph_core::Inputs, g: &mut [f64]) {
+        g[0] = self.x - 0.0123;
+    }
+}
+
+/// `project_cont` is handed the time of the state it gets (an FMU handles its events at that time): for x = t, the
+/// two agree at every accepted step, under RK4 and Dopri5, across a located crossing too.
+#[test]
+fn project_cont_gets_the_time_of_the_accepted_state() {
+    let mut reg = ctrlgraph_blocks::registry();
+    reg.register::<ClockworkParams, Clockwork, _>("Clockwork", "test", "test block", "", |_, _| {
+        Ok(Clockwork {
+            x: 0.0,
+            worst: 0.0,
+            calls: 0.0,
+        })
+    });
+    for solver in ["Rk4(step: 0.001)", "Dopri5(rtol: 1e-9, atol: 1e-12)"] {
+        let text = format!(
+            r#"Diagram(name: "d", period: 0.01, solver: {solver}, blocks: {{ "c": Clockwork() }})"#
+        );
+        let mut p = load_plan_str(Path::new("mem.ron"), &text, &reg, &Overrides::default(), 0)
+            .unwrap_or_else(|d| panic!("{}", d.render(false)));
+        p.run(100);
+        p.output_phase();
+        let (worst, calls) = (
+            p.signal("c.worst").unwrap()[0],
+            p.signal("c.calls").unwrap()[0],
+        );
+        assert!(
+            calls >= 100.0,
+            "{solver}: project_cont called {calls} times"
+        );
+        assert!(
+            worst < 1e-12,
+            "{solver}: |x − t| up to {worst:e} at project_cont"
+        );
+    }
+}

@@ -109,6 +109,7 @@ fn mass_spring_damper_matches_the_closed_form_in_cs_and_me_fmi2_and_fmi3() {
             ("me", "solver: Dopri5(rtol: 1e-10, atol: 1e-12),", 1e-8),
         ] {
             let e = msd_error(&msd_diagram(&path, iface, "", solver), &[], 0.4);
+            println!("{v} {iface} {solver}: largest |x - closed form| = {e:e}");
             assert!(e < tol, "{v} {iface} {solver}: largest error {e:e}");
         }
     }
@@ -171,6 +172,7 @@ fn van_der_pol_model_exchange_matches_an_ode_block() {
             // The FMU under Dopri5 against the Ode under RK4: two solvers, one answer.
             across = across.max((d[0] - r[2]).abs()).max((d[1] - r[3]).abs());
         }
+        println!("{v}: FMU vs Ode (Dopri5) {same:e}; FMU (Dopri5) vs Ode (RK4) {across:e}");
         assert!(
             same < 1e-9,
             "{v}: FMU and Ode under Dopri5 differ by {same:e}"
@@ -216,6 +218,13 @@ fn bouncing_ball_bounces_at_the_analytic_times() {
             assert!(s[0] > -1e-9, "{v}: h = {} < 0 at t = {t}", s[0]);
         }
         assert!(found.len() >= 5, "{v}: {} bounces in 2.2 s", found.len());
+        let worst = found
+            .iter()
+            .zip(&want)
+            .take(5)
+            .map(|(f, w)| (f - w).abs())
+            .fold(0.0, f64::max);
+        println!("{v}: bounces {found:?}; largest |t_k - analytic| over the first 5 = {worst:e}");
         for (k, (f, w)) in found.iter().zip(&want).take(5).enumerate() {
             assert!(
                 (f - w).abs() < 1e-9,
