@@ -162,6 +162,15 @@ mod tests {
                 "{e}"
             );
         }
+        let many: Vec<(String, Vec<u8>)> = (0..=MAX_ENTRIES)
+            .map(|i| (format!("f{i}"), vec![]))
+            .collect();
+        let refs: Vec<(&str, &[u8])> = many
+            .iter()
+            .map(|(n, d)| (n.as_str(), d.as_slice()))
+            .collect();
+        let e = unpack(Path::new("many.fmu"), &zip_of(&refs)).unwrap_err();
+        assert!(e.contains("many.fmu") && e.contains("10001 entries"), "{e}");
         let e = unpack(Path::new("text.fmu"), b"hello, not a zip").unwrap_err();
         assert!(
             e.contains("text.fmu") && e.contains("not a zip archive"),

@@ -165,7 +165,15 @@ impl Api for Inst {
             f(
                 self.inst, t, h, true, &mut ev, &mut term, &mut early, &mut last,
             )
-        })
+        })?;
+        if term {
+            return Err(CallError {
+                func: "fmi3DoStep",
+                status: "terminateSimulation = true (the FMU asks to stop the simulation)".into(),
+                log: self.log.take(),
+            });
+        }
+        Ok(())
     }
     fn set_time(&self, t: f64) -> R {
         let f = opt!(self, set_time, "fmi3SetTime");
