@@ -381,3 +381,43 @@ fn a_failing_fmu_stops_the_run_naming_the_block_function_and_log() {
         }
     }
 }
+
+/// `linearize` through a model-exchange FMU (central differences of its derivatives, then the zero-order hold)
+/// against the same plant as a `StateSpace` block (exact Jacobians) in the same diagram.
+#[test]
+fn linearize_through_a_model_exchange_fmu_matches_a_state_space_block() {
+    use ctrlgraph_core::linearize::{linearize, Request};
+    for v in ["fmi2", "fmi3"] {
+        let text = format!(
+            r#"Diagram(name: "lin", period: 0.01,
+                blocks: {{
+                    "force": Constant(value: [0.0]),
+                    "msd": Fmu(path: "{}", interface: "me"),
+                    "ss": StateSpace(a: [[0.0, 1.0], [-4.0, -0.4]], b: [[0.0], [1.0]], c: [[1.0, 0.0], [0.0, 1.0]], d: [[0.0], [0.0]]),
+                }},
+                wires: [("force.y", "msd.F"), ("force.y", "ss.u")])"#,
+            fmu(&format!("{v}/MassSpringDamper.fmu"))
+        );
+        let p = plan(&text);
+        let req = Request {
+            inputs: vec![],
+            outputs: vec![],
+            open: false,
+            label: "",
+        };
+        let m = linearize(&p, &req).unwrap_or_else(|e| panic!("{v}: {e:?}"));
+        assert_eq!(m.states, ["msd.x", "msd.v", "ss.x[0]", "ss.x[1]"], "{v}");
+        let mut worst: f64 = 0.0;
+        for i in 0..2 {
+            for j in 0..2 {
+                worst = worst.max((m.a.get(i, j) - m.a.get(i + 2, j + 2)).abs());
+            }
+        }
+        println!("{v}: largest |A_fmu - A_statespace| = {worst:e}");
+        assert!(worst < 1e-8, "{v}: A differs by {worst:e}");
+        assert!(
+            (m.a.get(1, 0) - m.a.get(3, 2)).abs() < 1e-8 && m.a.get(1, 0) < -0.03,
+            "{v}"
+        );
+    }
+}
