@@ -13,7 +13,12 @@ ROOT = Path(__file__).resolve().parents[2]
 def cli_path():
     p = os.environ.get("CTRLGRAPH_CLI") or str(ROOT / "target" / "debug" / "ctrlgraph")
     if not Path(p).exists():
-        pytest.skip(f"the CLI is not built ({p}); build it with `cargo build -p ctrlgraph` or set CTRLGRAPH_CLI")
+        # A missing CLI fails the tests that compare with it (issue 35: no silent skip), unless the run says on
+        # purpose that it has none.
+        msg = f"the CLI is not built ({p}); build it with `cargo build -p ctrlgraph` or set CTRLGRAPH_CLI"
+        if os.environ.get("CTRLGRAPH_SKIP_CLI") == "1":
+            pytest.skip(msg + " (skipped on purpose: CTRLGRAPH_SKIP_CLI=1)")
+        pytest.fail(msg + "; CTRLGRAPH_SKIP_CLI=1 skips these tests on purpose")
     return p
 
 
