@@ -241,3 +241,46 @@ fn the_weights_of_the_recursive_lqr_change_its_next_riccati_step() {
         "tick 200: `ctrl.r`: `r` entries must be positive (R ≻ 0)"
     );
 }
+
+#[test]
+fn the_weights_of_the_robust_lqr_change_its_next_step() {
+    let d = scratch("rlqr");
+    let changes = d.join("q.ron");
+    std::fs::write(
+        &changes,
+        "Changes([(t: 1.0, set: {\"ctrl.q\": [5.0, 5.0, 1.0, 1.0, 1.0, 1.0, 5.0, 5.0]}), \
+         (t: 2.0, set: {\"ctrl.q\": [-1.0, 5.0, 1.0, 1.0, 1.0, 1.0, 5.0, 5.0]})])",
+    )
+    .unwrap();
+    let (plain, tuned) = (d.join("plain"), d.join("tuned"));
+    let base = [
+        "graphs/standalone/rlqr.ron",
+        "--scenario",
+        "gusts",
+        "--duration",
+        "3",
+    ];
+    run(&[&["run"], &base[..], &["--out", plain.to_str().unwrap()]].concat());
+    run(&[
+        &["run"],
+        &base[..],
+        &[
+            "--changes",
+            changes.to_str().unwrap(),
+            "--out",
+            tuned.to_str().unwrap(),
+        ],
+    ]
+    .concat());
+    // Q enters P_i, which the update of tick 100 computes: the gain of tick 101 is the first to use it (R enters
+    // the gain itself, so the RecursiveLqr test above sees its change at tick 100).
+    let (p, t) = (log(&plain), log(&tuned));
+    assert_eq!(p[..102], t[..102]);
+    assert_ne!(p[102], t[102]);
+    let s = summary(&tuned);
+    assert_eq!(s["changes"]["applied"], 1);
+    assert_eq!(
+        s["changes"]["refused"][0],
+        "tick 200: `ctrl.q`: `q` entries must be zero or positive (Q ⪰ 0)"
+    );
+}

@@ -122,6 +122,14 @@ pub struct RlqrData {
 }
 
 impl RlqrData {
+    /// The same data with other weights (Q ⪰ 0 and R ≻ 0 diagonal, checked by the caller).
+    pub fn with_weights(mut self, q: M8, r: M4) -> Self {
+        self.q = q;
+        self.r_inv = spd_inverse(&r);
+        self.r = r;
+        self
+    }
+
     /// Builds the data; `h_norm` is ‖HᵀH‖₂ (= largest eigenvalue of HHᵀ), `mu` may be `f64::INFINITY`.
     /// With H = 0 (`h_norm = 0`) λ̂ would be 0: the l extra rows are then dropped by giving them a zero Σ block
     /// and a zero `E` (as `Recursive_LQR_c.m`, S3.6) — the caller should pass `E_F = E_G = 0` in that case.

@@ -9,7 +9,7 @@ use crate::validate::{
     broadcast_len_ok, disc_param, entries, finish, fixed, fixed_or_scalar, gamma_param, positive,
     row, row_count,
 };
-use ctrlgraph_core::{Block, BlockSpec, Inputs, Outputs, ParamError, Registry, Tick};
+use ctrlgraph_core::{Block, BlockSpec, Inputs, Outputs, ParamError, Registry, Tick, Tunable};
 
 ctrlgraph_core::params! {
     /// Parameters of `Rlqr`.
@@ -143,6 +143,34 @@ impl Rlqr {
 impl Block for Rlqr {
     fn spec(&self) -> BlockSpec {
         GainPorts::spec()
+    }
+    /// The diagonals of Q and R; the next step of the recursion uses the new ones (E_F, E_G, μ and the limit
+    /// gain do not depend on them).
+    fn tunables(&self) -> Vec<Tunable> {
+        vec![
+            Tunable::new("q", self.data.q.diagonal().as_slice()),
+            Tunable::new("r", self.data.r.diagonal().as_slice()),
+        ]
+    }
+    fn tune(&mut self, name: &str, value: &[f64]) -> Result<(), String> {
+        let (q, r) = match name {
+            "q" if value.iter().any(|v| *v < 0.0) => {
+                return Err("`q` entries must be zero or positive (Q ⪰ 0)".into())
+            }
+            "q" => (
+                M8::from_diagonal(&V8::from_column_slice(value)),
+                self.data.r,
+            ),
+            _ if value.iter().any(|v| *v <= 0.0) => {
+                return Err("`r` entries must be positive (R ≻ 0)".into())
+            }
+            _ => (
+                self.data.q,
+                M4::from_diagonal(&V4::from_column_slice(value)),
+            ),
+        };
+        self.data = self.data.with_weights(q, r);
+        Ok(())
     }
 
     fn output(&mut self, _tick: &Tick, u: &Inputs, y: &mut Outputs) {
