@@ -201,24 +201,15 @@ fn a_change_outside_the_diagrams_bounds_is_refused_at_load() {
     assert_eq!(summary(&out)["changes"]["applied"], 3);
 }
 
-#[test]
-fn the_weights_of_the_recursive_lqr_change_its_next_riccati_step() {
-    let d = scratch("lqr");
-    let changes = d.join("r.ron");
-    std::fs::write(
-        &changes,
-        "Changes([(t: 1.0, set: {\"ctrl.r\": [0.05, 0.05, 0.05, 0.05]}), \
-         (t: 2.0, set: {\"ctrl.r\": [0.0, 0.05, 0.05, 0.05]})])",
-    )
-    .unwrap();
+/// `diagram` for 3 s of the gusts scenario without and with `--changes changes`, in `d`: the two logs' lines and
+/// the tuned run's summary.
+fn plain_and_tuned(
+    d: &Path,
+    diagram: &str,
+    changes: &Path,
+) -> (Vec<String>, Vec<String>, serde_json::Value) {
     let (plain, tuned) = (d.join("plain"), d.join("tuned"));
-    let base = [
-        "graphs/standalone/lqr.ron",
-        "--scenario",
-        "gusts",
-        "--duration",
-        "3",
-    ];
+    let base = [diagram, "--scenario", "gusts", "--duration", "3"];
     run(&[&["run"], &base[..], &["--out", plain.to_str().unwrap()]].concat());
     run(&[
         &["run"],
@@ -231,10 +222,22 @@ fn the_weights_of_the_recursive_lqr_change_its_next_riccati_step() {
         ],
     ]
     .concat());
-    let (p, t) = (log(&plain), log(&tuned));
+    (log(&plain), log(&tuned), summary(&tuned))
+}
+
+#[test]
+fn the_weights_of_the_recursive_lqr_change_its_next_riccati_step() {
+    let d = scratch("lqr");
+    let changes = d.join("r.ron");
+    std::fs::write(
+        &changes,
+        "Changes([(t: 1.0, set: {\"ctrl.r\": [0.05, 0.05, 0.05, 0.05]}), \
+         (t: 2.0, set: {\"ctrl.r\": [0.0, 0.05, 0.05, 0.05]})])",
+    )
+    .unwrap();
+    let (p, t, s) = plain_and_tuned(&d, "graphs/standalone/lqr.ron", &changes);
     assert_eq!(p[..101], t[..101]);
     assert_ne!(p[101], t[101]);
-    let s = summary(&tuned);
     assert_eq!(s["changes"]["applied"], 1);
     assert_eq!(
         s["changes"]["refused"][0],
@@ -252,32 +255,11 @@ fn the_weights_of_the_robust_lqr_change_its_next_step() {
          (t: 2.0, set: {\"ctrl.q\": [-1.0, 5.0, 1.0, 1.0, 1.0, 1.0, 5.0, 5.0]})])",
     )
     .unwrap();
-    let (plain, tuned) = (d.join("plain"), d.join("tuned"));
-    let base = [
-        "graphs/standalone/rlqr.ron",
-        "--scenario",
-        "gusts",
-        "--duration",
-        "3",
-    ];
-    run(&[&["run"], &base[..], &["--out", plain.to_str().unwrap()]].concat());
-    run(&[
-        &["run"],
-        &base[..],
-        &[
-            "--changes",
-            changes.to_str().unwrap(),
-            "--out",
-            tuned.to_str().unwrap(),
-        ],
-    ]
-    .concat());
     // Q enters P_i, which the update of tick 100 computes: the gain of tick 101 is the first to use it (R enters
     // the gain itself, so the RecursiveLqr test above sees its change at tick 100).
-    let (p, t) = (log(&plain), log(&tuned));
+    let (p, t, s) = plain_and_tuned(&d, "graphs/standalone/rlqr.ron", &changes);
     assert_eq!(p[..102], t[..102]);
     assert_ne!(p[102], t[102]);
-    let s = summary(&tuned);
     assert_eq!(s["changes"]["applied"], 1);
     assert_eq!(
         s["changes"]["refused"][0],

@@ -11,7 +11,7 @@ pub mod pid;
 pub mod recursive_lqr;
 pub mod rlqr;
 
-use crate::quad::model::M8;
+use crate::quad::model::{M4, M8, V4, V8};
 use ctrlgraph_core::Registry;
 
 /// Registers the family's kinds.
@@ -79,5 +79,21 @@ impl GainPorts {
                     .doc("gain K_i (4×8, column-major)"),
             ],
         }
+    }
+}
+
+/// The weights (Q, R) after a change of the diagonal `name` (`q` or `r`) to `value`, as the online LQRs tune them:
+/// Q ⪰ 0 and R ≻ 0, or the reason it is refused.
+pub(crate) fn tuned_weights(name: &str, value: &[f64], q: &M8, r: &M4) -> Result<(M8, M4), String> {
+    if name == "q" {
+        if value.iter().any(|v| *v < 0.0) {
+            return Err("`q` entries must be zero or positive (Q ⪰ 0)".into());
+        }
+        Ok((M8::from_diagonal(&V8::from_column_slice(value)), *r))
+    } else {
+        if value.iter().any(|v| *v <= 0.0) {
+            return Err("`r` entries must be positive (R ≻ 0)".into());
+        }
+        Ok((*q, M4::from_diagonal(&V4::from_column_slice(value))))
     }
 }

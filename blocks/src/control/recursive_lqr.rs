@@ -107,16 +107,7 @@ impl Block for RecursiveLqr {
         ]
     }
     fn tune(&mut self, name: &str, value: &[f64]) -> Result<(), String> {
-        let (q, r) = match name {
-            "q" if value.iter().any(|v| *v < 0.0) => {
-                return Err("`q` entries must be zero or positive (Q ⪰ 0)".into())
-            }
-            "q" => (M8::from_diagonal(&V8::from_column_slice(value)), self.r),
-            _ if value.iter().any(|v| *v <= 0.0) => {
-                return Err("`r` entries must be positive (R ≻ 0)".into())
-            }
-            _ => (self.q, M4::from_diagonal(&V4::from_column_slice(value))),
-        };
+        let (q, r) = super::tuned_weights(name, value, &self.q, &self.r)?;
         if self.fixed_k.is_some() {
             let (f, g) = discretise(0.0, &self.gamma, self.period, self.disc);
             self.fixed_k = Some(dare(&f, &g, &q, &r, 1e-14, 1_000_000).0);

@@ -153,22 +153,7 @@ impl Block for Rlqr {
         ]
     }
     fn tune(&mut self, name: &str, value: &[f64]) -> Result<(), String> {
-        let (q, r) = match name {
-            "q" if value.iter().any(|v| *v < 0.0) => {
-                return Err("`q` entries must be zero or positive (Q ⪰ 0)".into())
-            }
-            "q" => (
-                M8::from_diagonal(&V8::from_column_slice(value)),
-                self.data.r,
-            ),
-            _ if value.iter().any(|v| *v <= 0.0) => {
-                return Err("`r` entries must be positive (R ≻ 0)".into())
-            }
-            _ => (
-                self.data.q,
-                M4::from_diagonal(&V4::from_column_slice(value)),
-            ),
-        };
+        let (q, r) = super::tuned_weights(name, value, &self.data.q, &self.data.r)?;
         self.data = self.data.with_weights(q, r);
         Ok(())
     }
