@@ -114,27 +114,18 @@ impl std::error::Error for TuneError {}
 impl Plan {
     /// Every tunable parameter with its current value, in block order.
     pub fn tunables(&self) -> Vec<Param> {
-        self.blocks
-            .iter()
-            .zip(&self.ids)
-            .flat_map(|(blk, id)| {
-                blk.tunables().into_iter().map(move |t| Param {
-                    name: format!("{id}.{}", t.name),
-                    value: t.value,
-                })
-            })
+        self.tunable_values()
+            .into_iter()
+            .map(|(name, value)| Param { name, value })
             .collect()
     }
 
     /// The current value of tunable parameter `name` (`block.param`).
     pub fn tunable(&self, name: &str) -> Result<Vec<f64>, TuneError> {
-        let (b, local) = self.tunable_of(name)?;
-        Ok(self.blocks[b]
-            .tunables()
-            .into_iter()
-            .find(|t| t.name == local)
-            .map(|t| t.value)
-            .unwrap_or_default())
+        match self.tunable_value(name) {
+            Some((_, value)) => Ok(value),
+            None => Err(self.unknown(name)),
+        }
     }
 
     /// Checks a change of `name` to `value` without applying it: the name, the length, finite values.
@@ -174,40 +165,34 @@ impl Plan {
     /// the block's own check; a refused value leaves the block unchanged.
     pub fn tune(&mut self, name: &str, value: &[f64]) -> Result<(), TuneError> {
         self.check_tune(name, value)?;
-        let (b, local) = self.tunable_of(name)?;
+        let (b, _) = self.tunable_value(name).ok_or_else(|| self.unknown(name))?;
+        let local = name.rsplit_once('.').map_or(name, |(_, l)| l);
         self.blocks[b]
-            .tune(&local, value)
+            .tune(local, value)
             .map_err(|reason| TuneError::Refused {
                 name: name.into(),
                 reason,
             })
     }
 
-    /// The block and the local name of tunable parameter `name`.
-    fn tunable_of(&self, name: &str) -> Result<(usize, String), TuneError> {
-        let split = name.rsplit_once('.');
-        let block = split.and_then(|(id, _)| self.ids.iter().position(|i| i == id));
-        if let (Some(b), Some((_, local))) = (block, split) {
-            if self.blocks[b].tunables().iter().any(|t| t.name == local) {
-                return Ok((b, local.to_string()));
-            }
-        }
-        // The block's own list when the block exists, else every tunable name of the plan.
-        let known: Vec<String> = match block {
-            Some(b) => self.blocks[b]
-                .tunables()
+    /// Why `name` names no tunable parameter: the closest name, and the block's own tunable parameters when the
+    /// block exists (else every one of the plan).
+    fn unknown(&self, name: &str) -> TuneError {
+        let all: Vec<String> = self.tunable_values().into_iter().map(|(n, _)| n).collect();
+        let block = name.rsplit_once('.').map(|(id, _)| format!("{id}."));
+        let own: Vec<String> = match &block {
+            Some(prefix) if self.ids.iter().any(|i| format!("{i}.") == *prefix) => all
                 .iter()
-                .map(|t| format!("{}.{}", self.ids[b], t.name))
+                .filter(|n| n.starts_with(prefix))
+                .cloned()
                 .collect(),
-            None => self.tunables().into_iter().map(|p| p.name).collect(),
+            _ => all.clone(),
         };
-        let all: Vec<String> = self.tunables().into_iter().map(|p| p.name).collect();
-        let suggestion =
-            crate::suggest::closest(name, all.iter().map(String::as_str)).map(str::to_string);
-        Err(TuneError::Unknown {
+        TuneError::Unknown {
             name: name.into(),
-            suggestion,
-            known,
-        })
+            suggestion: crate::suggest::closest(name, all.iter().map(String::as_str))
+                .map(str::to_string),
+            known: own,
+        }
     }
 }

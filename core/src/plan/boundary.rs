@@ -130,24 +130,9 @@ impl Plan {
             let bad = |msg: String, hint: &str| {
                 flat.diag_at(Diagnostic::new(Code::BadParam, msg).hint(hint), *o)
             };
-            let current = self.blocks.iter().zip(&self.ids).find_map(|(blk, id)| {
-                let local = name.strip_prefix(id.as_str())?.strip_prefix('.')?;
-                blk.tunables()
-                    .into_iter()
-                    .find(|t| t.name == local)
-                    .map(|t| t.value)
-            });
-            let Some(value) = current else {
-                let known: Vec<String> = self
-                    .blocks
-                    .iter()
-                    .zip(&self.ids)
-                    .flat_map(|(blk, id)| {
-                        blk.tunables()
-                            .into_iter()
-                            .map(move |t| format!("{id}.{}", t.name))
-                    })
-                    .collect();
+            let Some((_, value)) = self.tunable_value(name) else {
+                let known: Vec<String> =
+                    self.tunable_values().into_iter().map(|(n, _)| n).collect();
                 diags.push(bad(
                     format!("`tunable:` bounds `{name}`, which is not a tunable parameter"),
                     &if known.is_empty() {

@@ -277,3 +277,30 @@ impl Plan {
         self.blocks.is_empty()
     }
 }
+
+/// Tunable parameters by name (`block.param`), shared by the diagram's bounds (planning) and `tune` (run time).
+impl Plan {
+    /// Every tunable parameter as (`block.param`, current value), in block order.
+    pub(crate) fn tunable_values(&self) -> Vec<(String, Vec<f64>)> {
+        self.blocks
+            .iter()
+            .zip(&self.ids)
+            .flat_map(|(blk, id)| {
+                blk.tunables()
+                    .into_iter()
+                    .map(move |t| (format!("{id}.{}", t.name), t.value))
+            })
+            .collect()
+    }
+
+    /// The block of tunable parameter `block.param` and its current value (block ids hold no `.`).
+    pub(crate) fn tunable_value(&self, name: &str) -> Option<(usize, Vec<f64>)> {
+        let (id, local) = name.rsplit_once('.')?;
+        let b = self.ids.iter().position(|i| i == id)?;
+        let t = self.blocks[b]
+            .tunables()
+            .into_iter()
+            .find(|t| t.name == local)?;
+        Some((b, t.value))
+    }
+}
